@@ -194,28 +194,16 @@ class StationSolver:
                 c[k] = sign * (rot[arm] - (m.rot_hi[arm] if side == "max" else m.rot_lo[arm]))
                 gc[k] = sign * m.rot_grad[arm]
                 k += 1
-        # traction
-        tight, pc = self._tight_spans(lp, act.traction)
-        G, dG = m.span_terms(fr, lp, tight, hessian)
-        G = G.copy()
-        G[2] += m.radii[0]  # the last tight span pulls W1 at its tangent point: couple r1
-        if lp.kind[pc] == "W":
-            w = lp.index[pc]
-            cand = [i for i, ws in enumerate(act.contacts) if ws[0] == w]
-            if cand:
-                i_best = max(cand, key=lambda i: lam[1 + i])
-                ch = act.contacts[i_best][1]
-                n = normal[w, ch]
-                t = -perp(n)
-                J = fr.jac[m.i_wheel[w]]
-                G += J.T @ t
-                if hessian:
-                    dG += m.geometric(fr, t, fr.pos[m.i_wheel[w]], np.array([WHEEL_BODY_INDEX[w]]))
-                    if not interior[w, ch]:
-                        dist = gap[w, ch] + m.radii[w]
-                        dn = (np.eye(2) - np.outer(n, n)) / dist
-                        dG += J.T @ (-(_ROT @ dn)) @ J
-        r = -gE + gc.T @ lam + Ft * G
+        # traction shared by the wheel contacts in proportion to their normal forces (mu N_k),
+        # each stepping the tension of the spans behind it up to the sprocket (eq. 18)
+        mu = Ft
+        Gc, dGc = self.contact_traction_terms(fr, lp, act, gaps, hessian)
+        lam_c = lam[1:1 + len(act.contacts)]
+        G = lam_c @ Gc if len(act.contacts) else np.zeros(N_DOF)
+        dG = np.einsum("k,kij->ij", lam_c, dGc) if hessian and len(act.contacts) else \
+            np.zeros((N_DOF, N_DOF))
+        tight = []
+        r = -gE + gc.T @ lam + mu * G
         a = KAPPA * c
         b = lam
         rr = np.sqrt(a * a + b * b)
@@ -226,8 +214,10 @@ class StationSolver:
         n_unk = N_DOF + nc + 1
         J = np.zeros((n_unk, n_unk))
         if hessian:
-            J[:N_DOF, :N_DOF] = Jq + Ft * dG
+            J[:N_DOF, :N_DOF] = Jq + mu * dG
             J[:N_DOF, N_DOF:N_DOF + nc] = gc.T
+            if len(act.contacts):
+                J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += mu * Gc.T
             J[:N_DOF, N_DOF + nc] = G
             J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
             J[N_DOF:N_DOF + nc, N_DOF:N_DOF + nc] = np.diag(db)
@@ -236,11 +226,123 @@ class StationSolver:
         scale = np.full(n_unk, self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, tight, gaps)
 
+    def contact_traction_terms(self, fr: Frame, lp: Loop, act: ActiveSet, gaps,
+                               hessian: bool = True):
+        """Generalised force ``G_k`` (K, 9) of a unit traction at each candidate contact ``k``
+        and its derivative (K, 9, 9).
+
+        A unit tangential force of the terrain on the track at wheel ``w`` (along ``t = -perp(n)``,
+        forwards under a ground wheel) loads the wheel at its axle (the wheel turns freely, so the
+        moment ``r t`` is taken by the tension step across it) and raises the tension of every span
+        from ``w`` back to the sprocket by one (eq. 18): their extra pull, plus the couple ``r1``
+        those spans put on the sprocket, i.e. on SF through the motor. Contacts of the sprocket
+        itself and of wheels the track does not wrap are frictionless (zero rows)."""
+        m = self.model
+        K = len(act.contacts)
+        Gc = np.zeros((K, N_DOF))
+        dGc = np.zeros((K, N_DOF, N_DOF))
+        if not K:
+            return Gc, dGc
+        n = len(lp.kind)
+        p1 = lp.element_position("W", 0)
+        if p1 < 0:
+            raise RuntimeError("the track does not wrap the sprocket")
+        qs, dqs = m.span_pulls(fr, lp, hessian)
+        order = [(p1 + i) % n for i in range(n)]
+        suf = np.zeros((n + 1, N_DOF))
+        dsuf = np.zeros((n + 1, N_DOF, N_DOF))
+        for i in range(n - 1, -1, -1):
+            suf[i] = suf[i + 1] + qs[order[i]]
+            dsuf[i] = dsuf[i + 1] + dqs[order[i]]
+        gap, normal, _, interior = gaps
+        for k, (w, ch) in enumerate(act.contacts):
+            if w == 0:
+                continue
+            pos = lp.element_position("W", w)
+            nrm = normal[w, ch]
+            t = -perp(nrm)
+            J = fr.jac[m.i_wheel[w]]
+            cw = fr.pos[m.i_wheel[w]]
+            if pos >= 0:
+                i = (pos - p1) % n
+                Gc[k] = suf[i]
+                if hessian:
+                    dGc[k] = dsuf[i]
+            else:
+                # a wheel the track passes (just) below: the tension steps where it presses the
+                # span that passes it, so that the traction is continuous as the wheel enters
+                # or leaves the loop
+                rel = cw[None, :] - lp.start
+                along = np.einsum("ij,ij->i", rel, lp.d)
+                off = np.abs(np.einsum("ij,ij->i", rel, perp(lp.d)) - m.radii[w])
+                inside = (along > 0) & (along < lp.ell)
+                if not inside.any():
+                    continue
+                j = int(np.argmin(np.where(inside, off, np.inf)))
+                b = (j + 1) % n
+                d = lp.d[j]
+                Jb = fr.jac[m.i_wheel[lp.index[b]]] if lp.kind[b] == "W" else np.zeros_like(J)
+                Delta = Jb - J
+                i_next = (b - p1) % n if b != p1 else n
+                Gc[k] = suf[i_next] - Delta.T @ d
+                if hessian:
+                    a = j
+                    Ja = fr.jac[m.i_wheel[lp.index[a]]] if lp.kind[a] == "W" else np.zeros_like(J)
+                    mm = perp(d)
+                    # d turns with the span a -> b: dd = m m^T / l (J_b - J_a) dq
+                    dG = dsuf[i_next] - Delta.T @ (np.outer(mm, mm) / lp.ell[j]) @ (Jb - Ja)
+                    fs, ps, bs = [d], [cw], [WHEEL_BODY_INDEX[w]]
+                    if lp.kind[b] == "W":
+                        fs.append(-d)
+                        ps.append(lp.centers[b])
+                        bs.append(WHEEL_BODY_INDEX[lp.index[b]])
+                    dG += m.geometric(fr, np.array(fs), np.array(ps), np.array(bs))
+                    dGc[k] = dG
+            Gc[k] += J.T @ t
+            Gc[k, 2] += m.radii[0]
+            if hessian:
+                dG = dGc[k] + m.geometric(fr, t, cw, np.array([WHEEL_BODY_INDEX[w]]))
+                if not interior[w, ch]:
+                    dist = gap[w, ch] + m.radii[w]
+                    dn = (np.eye(2) - np.outer(nrm, nrm)) / dist
+                    dG += J.T @ (-(_ROT @ dn)) @ J
+                dGc[k] = dG
+        return Gc, dGc
+
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25):
-        """Semi-smooth Newton with backtracking on ``|F / W|^2``.
+        """Semi-smooth Newton: full steps first (limited in size), then, if that fails, from the
+        start again with backtracking on ``|F / W|^2``.
 
-        Returns (x, eval, converged, iterations)."""
+        The merit ``|F|^2`` of the Fischer-Burmeister system has local minima where contacts
+        switch; full steps cross them and converge in most cases the damped iteration stalls
+        in. Returns (x, eval, converged, iterations)."""
+        x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter)
+        if ok:
+            return x, ev, ok, it_full
+        x, ev, ok, it = self._newton_damped(x0, act, s, max_iter)
+        return x, ev, ok, it + it_full
+
+    def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
+        x = x0.copy()
+        try:
+            ev = self.evaluate(x, act, s)
+            for it in range(1, max_iter + 1):
+                if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
+                    return x, ev, True, it - 1
+                dx = np.linalg.solve(ev.J, -ev.F)
+                if not np.isfinite(dx).all():
+                    break
+                big = max(np.abs(dx[2:N_DOF]).max() / 0.3, np.abs(dx[:2]).max() / 0.1, 1.0)
+                x = x + dx / big
+                ev = self.evaluate(x, act, s)
+                if not np.isfinite(ev.F).all():
+                    break
+        except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
+            pass
+        return x0, None, False, max_iter
+
+    def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25):
         x = x0.copy()
         ev = self.evaluate(x, act, s)
         phi = float(np.sum((ev.F / ev.scale) ** 2))
@@ -368,7 +470,6 @@ class StationSolver:
         consistent. Returns (x, act, ev, ok, iterations, message)."""
         x = self.pack(q0, act, lam0)
         total = 0
-        seen = set()
         for _ in range(max_rounds):
             x, ev, ok, it = self.newton(x, act, s)
             total += it
@@ -384,16 +485,7 @@ class StationSolver:
                     lam[(kind, key)] = 0.0
                 x = self.pack(x[:N_DOF], act, lam)
                 continue
-            want = self.traction_contact(x, act, ev)
-            if want == act.traction:
-                return x, act, ev, True, total, "ok"
-            key = (want, act.traction)
-            if key in seen:
-                return x, act, ev, True, total, "ok (traction contact ambiguous)"
-            seen.add(key)
-            act = act.copy()
-            act.traction = want
-            x = self.pack(x[:N_DOF], act, lam)
+            return x, act, ev, True, total, "ok"
         return x, act, ev, False, total, "no consistent contact set"
 
     # ------------------------------------------------------------------ start & fallback
@@ -598,16 +690,15 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     robot = solver.robot
     q = x[:N_DOF].copy()
     fr = m.frame(q)
-    lp = m.loop(fr)
     lam = solver.multipliers(x, act)
     thr = 1e-9 * solver.W
     for key in list(lam):
         if key != "Ft" and lam[key] < thr:
             lam[key] = 0.0
+    loaded = frozenset(w for w, c in act.contacts if lam[("contact", (w, c))] > 0)
+    lp = m.loop(fr, keep=loaded)
     T_up = float(lam[("track",)])
-    Ft = float(lam["Ft"])
-    tight, pc = solver._tight_spans(lp, act.traction)
-    tight_set = set(tight)
+    mu = float(lam["Ft"])
     n = len(lp.kind)
     names = lp.names
     edge_names = {}
@@ -618,48 +709,86 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             k_edge += 1
     elem_names = [nm if lp.kind[j] == "W" else edge_names[lp.index[j]] for j, nm in
                   enumerate(names)]
-    tension = np.array([T_up + Ft if j in tight_set else T_up for j in range(n)])
-    spans = tuple(
-        Span(elem_names[j], elem_names[(j + 1) % n], tuple(lp.start[j]), tuple(lp.end[j]),
-             float(tension[j]))
-        for j in range(n)
-    )
     p1 = lp.element_position("W", 0)
-    T_down = float(tension[(p1 - 1) % n])
-    T_upspan = float(tension[p1])
-    # wheel forces from the ground
     gap, normal, closest, interior = m.chain_gaps(fr)
+    # traction mu N_k at every loaded contact of a wrapped wheel other than the sprocket; the
+    # tension steps up by it across the wheel, going round the loop from W1 (eq. 18)
+    step = np.zeros(n)
     ground = np.zeros((8, 2))
     normal_mag = np.zeros(8)
-    cpoint: list = [None] * 8
+    moment = np.zeros(8)  # of the terrain forces about each axle
+    traction_vec = np.zeros(2)
+    traction_moment = 0.0
+    cp_sum = np.zeros(2)
+    used: list[str] = []
     for ws in act.contacts:
         w, sg = ws
         N = float(lam[("contact", ws)])
         if N == 0.0:
             continue
-        ground[w] += N * normal[w, sg]
+        nrm = normal[w, sg]
+        pos = lp.element_position("W", w)
+        f_t = mu * N if (w != 0 and pos >= 0) else 0.0
+        t = -perp(nrm)
+        ground[w] += N * nrm + f_t * t
         normal_mag[w] += N
-        cpoint[w] = tuple(closest[w, sg])
-    traction_vec = np.zeros(2)
-    traction_pt = np.zeros(2)
-    kind_c, idx_c = lp.kind[pc], lp.index[pc]
-    if kind_c == "W":
-        w = idx_c
+        moment[w] += m.radii[w] * f_t  # (p - c) x (N n + f t) with p - c = -r n
+        if f_t != 0.0:
+            step[pos] += f_t
+            traction_vec += f_t * t
+            traction_moment += float(closest[w, sg][0] * f_t * t[1]
+                                     - closest[w, sg][1] * f_t * t[0])
+            cp_sum += N * closest[w, sg]
+            used.append(WHEEL_NAMES[w])
+    tension = np.zeros(n)
+    T = T_up
+    for i in range(n):
+        j = (p1 + i) % n
+        if i > 0:
+            T += step[j]
+        tension[j] = T
+    spans = tuple(
+        Span(elem_names[j], elem_names[(j + 1) % n], tuple(lp.start[j]), tuple(lp.end[j]),
+             float(tension[j]))
+        for j in range(n)
+    )
+    T_down = float(tension[(p1 - 1) % n])
+    T_upspan = float(tension[p1])
+    # each wheel's terrain force acts at the point of its rim that gives the moment of its
+    # contact forces (the contact point itself when there is one contact)
+    cpoint: list = [None] * 8
+    centers_all = fr.pos[m.i_wheel]
+    for w in range(8):
+        F = ground[w]
+        Fn = float(np.linalg.norm(F))
+        if normal_mag[w] == 0.0 or Fn == 0.0:
+            continue
         cands = [ws for ws in act.contacts if ws[0] == w and lam[("contact", ws)] > 0]
-        if cands:
-            ws = max(cands, key=lambda t: lam[("contact", t)])
-            nrm = normal[ws[0], ws[1]]
-            traction_vec = Ft * (-perp(nrm))
-            traction_pt = closest[ws[0], ws[1]]
-        else:
-            traction_pt = fr.pos[m.i_wheel[w]]
-        ground[w] += traction_vec
-        contact_name = WHEEL_NAMES[w]
+        nbar = sum(lam[("contact", ws)] * normal[ws] for ws in cands)
+        nbar = nbar / max(np.linalg.norm(nbar), 1e-300)
+        # rim point c - r u with cross(-r u, F) = moment: cross(u, F) = -moment / r
+        sin_a = float(np.clip(-moment[w] / (m.radii[w] * Fn), -1.0, 1.0))
+        cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
+        fh = F / Fn
+        # u = cos_a fh + sin_a * (rotate fh by -90 deg); cross(u, F) = sin_a * Fn... pick the
+        # root nearest the mean contact normal
+        best = None
+        for cs in (cos_a, -cos_a):
+            u = cs * fh - sin_a * perp(fh)
+            score = float(u @ nbar)
+            if best is None or score > best[0]:
+                best = (score, u)
+        cpoint[w] = tuple(centers_all[w] - m.radii[w] * best[1])
+    if used and float(np.linalg.norm(traction_vec)) > 0:
+        Fh = traction_vec
+        c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in set(used)), 1e-300)
+        nh = perp(Fh) / np.linalg.norm(Fh)
+        beta = (float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment) / np.linalg.norm(Fh)
+        traction_pt = c0 + beta * nh
+        contact_name = "+".join(dict.fromkeys(used))
     else:
-        # at an edge the tension jump is the traction: the extra pull of the tight span
-        traction_vec = -Ft * lp.d[pc]
-        traction_pt = lp.centers[pc]
-        contact_name = edge_names[idx_c]
+        traction_pt = fr.A.copy()
+        contact_name = "none"
     wheels = []
     touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
     centers = fr.pos[m.i_wheel]
@@ -730,8 +859,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         pv = ARM_PIVOT_NAME[arm]
         pivots[pv] = tuple(fr.pos[m.kin.index(pv)])
     pivots = {k2: pivots[k2] for k2 in ("A", "D", "F", "V", "E")}
-    total_normal = float(normal_mag.sum() + sum(max(e.normal_force, 0.0) for e in edges))
-    fric = abs(Ft) / total_normal if total_normal > 0 else (0.0 if Ft == 0 else math.inf)
+    # every loaded wheel contact supplies the same fraction |mu| of its normal force
+    fric = abs(mu) if used else 0.0
     clearance = body_clearance(m, fr)
     E, _, _ = m.energy(fr, hessian=False)
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
@@ -760,8 +889,6 @@ def _names(act: ActiveSet, lam: dict) -> tuple[str, ...]:
     out += [f"{SPRING_NAMES[k]}:{side}" for k, side in act.stops if lam[("stop", (k, side))] > 0]
     out += [f"{ARM_NAMES[a]}:hinge-{side}" for a, side in act.hinges
             if lam[("hinge", (a, side))] > 0]
-    kind, i = act.traction
-    out.append(f"traction@{'W' + str(i + 1) if kind == 'W' else 'E' + str(i)}")
     return tuple(out)
 
 

@@ -63,6 +63,9 @@ EXTENSION = 50.0
 #: Hessian) does not flicker between equivalent topologies; the length differs from the
 #: strict taut-string length by O(l tol^2) ~ 1e-13 m.
 WRAP_TOL = 1e-6
+#: Wrong-sign wrap a loaded wheel may have and stay in the reported loop [rad] (its length error
+#: is O(l KEEP_TOL^2)).
+KEEP_TOL = 1e-5
 #: A corner is a wrap point only if it is farther than this from every wheel rim [m].
 CORNER_RIM_TOL = 1e-9
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
@@ -160,12 +163,14 @@ def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
-              corners: np.ndarray) -> Loop:
+              corners: np.ndarray, keep: frozenset[int] = frozenset()) -> Loop:
     """The taut track around the wheels (clockwise, W1..W8) and the step edges it must wrap.
 
     Wheels the belt does not reach (a negative wrap: the wheel lies inside the loop) are
     skipped; a convex terrain corner that lies inside the loop, outside every wheel, becomes a
     zero-radius wrap point of the span it cuts (deepest first, repeated until none is inside).
+    Wheels in ``keep`` (loaded ground wheels of a solution, which touch the track's line) stay in
+    the loop unless their wrap is below ``-KEEP_TOL``.
     """
     kind = ["W"] * 8
     index = list(range(8))
@@ -179,7 +184,8 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                             for k, i in zip(kind, index, strict=True)])
             d, ell, start, end, wrap = _spans(c, rho)
             is_w = np.array([k == "W" for k in kind])
-            bad_w = is_w & (wrap < -WRAP_TOL)
+            kept = np.array([k == "W" and i in keep for k, i in zip(kind, index, strict=True)])
+            bad_w = is_w & (wrap < np.where(kept, -KEEP_TOL, -WRAP_TOL))
             bad_w[0] = False  # the sprocket stays in the loop (a pose far from any solution)
             # an edge the belt turns clockwise around no longer presses on it
             bad_e = (~is_w) & (wrap > WRAP_TOL)
@@ -395,9 +401,9 @@ class StaticsModel:
         return L, gL, H
 
     # ------------------------------------------------------------------ track
-    def loop(self, fr: Frame) -> Loop:
-        """The track path at this configuration."""
-        return belt_loop(fr.pos[self.i_wheel], self.radii, self.corners)
+    def loop(self, fr: Frame, keep: frozenset[int] = frozenset()) -> Loop:
+        """The track path at this configuration (``keep``: see :func:`belt_loop`)."""
+        return belt_loop(fr.pos[self.i_wheel], self.radii, self.corners, keep)
 
     def span_terms(self, fr: Frame, lp: Loop, spans, hessian: bool = True):
         """Sum over ``spans`` (indices) of ``-(J_b - J_a)^T d`` and its derivative.
@@ -435,6 +441,18 @@ class StaticsModel:
                 if fs:
                     dQ += self.geometric(fr, np.array(fs), np.array(ps), np.array(bs))
         return Q, dQ
+
+    def span_pulls(self, fr: Frame, lp: Loop, hessian: bool = True):
+        """Per span ``j``: ``-(J_b - J_a)^T d_j`` (its pull at unit tension) and its derivative.
+
+        Returns (q (n, 9), dq (n, 9, 9)); :meth:`span_terms` is their sum over a set of spans.
+        """
+        n = len(lp.kind)
+        qs = np.zeros((n, N_DOF))
+        dqs = np.zeros((n, N_DOF, N_DOF))
+        for j in range(n):
+            qs[j], dqs[j] = self.span_terms(fr, lp, (j,), hessian)
+        return qs, dqs
 
     # ------------------------------------------------------------------ contacts
     def contact_gaps(self, fr: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
