@@ -11,12 +11,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from xxbot.description.io import default_robot
-from xxbot.description.robot import SPRING_NAMES
+from xxbot.description.robot import ARM_NAMES, SPRING_NAMES
 from xxbot.description.terrain import Terrain
 from xxbot.dynamics.layout import chain_layout
-from xxbot.dynamics.model import SPRING_ARM, SimConfig, build_model, compile_model
+from xxbot.dynamics.model import ARM_PARENT, SPRING_ARM, SimConfig, build_model, compile_model
 from xxbot.errors import InputError
-from xxbot.kinematics.forward import Kinematics
+from xxbot.kinematics.forward import Kinematics, arm_rotations
 
 mujoco = pytest.importorskip("mujoco")
 
@@ -191,7 +191,9 @@ def test_export_loads_from_file(tmp_path):
     p = tmp_path / "m.xml"
     p.write_text(xml)
     m = mujoco.MjModel.from_xml_path(str(p))
-    assert m.nu == 1 and m.ntendon == 4
+    assert m.nu == 1
+    assert [m.tendon(i).name for i in range(m.ntendon)] == [*SPRING_NAMES, "stop_BFR",
+                                                             "stop_BRF"]
 
 
 @pytest.mark.parametrize("h", [0.0, 0.002, 0.008, 0.015, 0.03])
@@ -203,3 +205,105 @@ def test_any_grouser_height_compiles_and_clears(h):
     mujoco.mj_forward(m, d)
     assert min((d.contact[i].dist for i in range(d.ncon)), default=1.0) >= -1e-9
     assert any(info.link_has_grouser) == (h > 0)
+
+
+# ------------------------------------------------------------------ hinge stops (rotation_range)
+BOGIE_ARMS = ("BFF", "BFR", "BRR", "BRF")
+
+
+def _rotations(m, info, d) -> dict[str, float]:
+    """Each arm's rotation relative to SF from its design pose, the statics' definition
+    (``arm_rotations``) on the DOFs read from the MuJoCo state."""
+    from xxbot.dynamics.readout import Reader
+
+    mujoco.mj_kinematics(m, d)
+    rot = arm_rotations(Kinematics(info.robot), Reader(m, info).dofs(d))
+    return dict(zip(ARM_NAMES, rot, strict=True))
+
+
+def _chain(arm: str) -> list[str]:
+    """The arm and the arms between it and SF in the MJCF tree."""
+    out = [arm]
+    while ARM_PARENT[out[0]] != "SF":
+        out.insert(0, ARM_PARENT[out[0]])
+    return out
+
+
+def test_model_has_the_hinge_stops_of_the_description():
+    """Every ``rotation_range`` is a stop in the model: a joint ``range`` for an arm on SF, a
+    fixed tendon (bogie joint + arm joint) for the nested BFR, BRF; set to the ends of that
+    range, the arm's rotation relative to SF (``arm_rotations``) is the description's stop.
+    FSA and RSA get one here too (the default has none): their range is the spring's, narrowed
+    to the hinge stop, and for RSA shifted by the tensioner's spawn offset."""
+    lo_deg = {"FSA": -20.0, "RSA": -30.0}
+    robot = ROBOT.with_values(**{"bodies.FSA.rotation_range": (math.radians(-20), math.radians(5)),
+                                 "bodies.RSA.rotation_range": (math.radians(-30), math.radians(5))})
+    xml, info = build_model(robot, FLAT, SimConfig())
+    m = compile_model(xml)
+    d = mujoco.MjData(m)
+    assert info.arm_offset["RSA"] != 0.0
+    for arm in ARM_NAMES:
+        rr = robot.body(arm).rotation_range
+        assert rr is not None
+        if arm in lo_deg:
+            assert rr[0] == pytest.approx(math.radians(lo_deg[arm]))
+        if ARM_PARENT[arm] == "SF":
+            j = m.joint(f"hinge_{arm}")
+            assert m.jnt_limited[j.id]
+            ends = [(j.qposadr[0], v) for v in j.range]
+            settings_ = [[e] for e in ends]
+        else:
+            t = m.tendon(f"stop_{arm}")
+            assert m.tendon_limited[t.id]
+            rng = m.tendon_range[t.id]
+            assert tuple(rng) == pytest.approx(rr, abs=1e-8)  # MJCF: 9 digits
+            ja, jb = (m.joint(f"hinge_{a}").qposadr[0] for a in _chain(arm))
+            # the bogie joint inside its own range, the arm's joint makes up the rest
+            settings_ = [[(ja, 0.1 * v), (jb, 0.9 * v)] for v in rng]
+        got = []
+        for setting in settings_:
+            d.qpos[:] = m.qpos0
+            for adr, v in setting:
+                d.qpos[adr] = v
+            got.append(_rotations(m, info, d)[arm])
+        assert got == pytest.approx(list(rr), abs=1e-8), arm
+
+
+@pytest.fixture(scope="module")
+def weightless_models():
+    """The default model and the same robot without bogie hinge stops, without gravity or
+    contacts (only joints, springs and stops act on the arms)."""
+    free = ROBOT.with_values(**{f"bodies.{a}.rotation_range": None for a in BOGIE_ARMS})
+    out = {}
+    for key, robot in (("stops", ROBOT), ("free", free)):
+        xml, info = build_model(robot, FLAT, SimConfig())
+        m = compile_model(xml)
+        m.opt.gravity[:] = 0.0
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        out[key] = (m, info)
+    return out
+
+
+def _push(m, info, arm: str, sign: float, torque: float = 30.0, duration: float = 0.5) -> float:
+    """Rotation [rad] of ``arm`` relative to SF after ``duration`` of a torque on it relative
+    to SF (on every joint between SF and the arm)."""
+    d = mujoco.MjData(m)
+    for a in _chain(arm):
+        d.qfrc_applied[m.joint(f"hinge_{a}").dofadr[0]] = sign * torque
+    mujoco.mj_step(m, d, nstep=int(round(duration / m.opt.timestep)))
+    return _rotations(m, info, d)[arm]
+
+
+@pytest.mark.parametrize("arm", BOGIE_ARMS)
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_arm_pushed_beyond_its_stop_stops_there(weightless_models, arm, sign):
+    """30 N m on a bogie arm relative to SF for 0.5 s: it comes to rest on its hinge stop
+    (the soft stop lets it in by a fraction of a degree: measured 0.05-0.12 deg), where the
+    same robot without the stop swings 20-34 deg further (to the bogie's 45 deg safety range
+    plus the scissor spring's range)."""
+    lo, hi = ROBOT.body(arm).rotation_range
+    stop = hi if sign > 0 else lo
+    rot = _push(*weightless_models["stops"], arm, sign)
+    assert abs(rot - stop) < math.radians(0.3)
+    free = _push(*weightless_models["free"], arm, sign)
+    assert sign * (free - stop) > math.radians(15.0)

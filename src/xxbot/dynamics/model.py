@@ -11,7 +11,10 @@ Model (docs/dynamics.md has the full account):
   the common bogie pivot (so the relative angle that sets the bogie spring is one joint).
   The hinge ``range`` of FSA, RSA, BFR, BRF is where the spring reaches its top-out length
   ``max_length`` (the preload stop of eq. 10) and its bump-stop length ``min_length``. The
-  bogies' rocking joints (BFF, BRR) have only a wide safety range (not in the paper).
+  arms' hinge stops ``Body.rotation_range`` (rotation relative to SF from the design pose) are
+  the ``range`` of the joints on SF (FSA, RSA: narrowed to it; the bogies BFF, BRR: it, or a
+  wide +-45 deg safety range without one) and, for the nested BFR and BRF, the ``range`` of a
+  fixed tendon ``stop_<arm>`` = bogie joint + arm joint (:func:`joint_ranges`).
 * **Springs** S1..S4: spatial tendons between the anchors with ``stiffness = k``, virtual free
   length ``springlength = max_length + preload / k`` and ``damping``: on ``[min, max]`` the
   tendon force is ``preload + k (max_length - L)`` (eq. 10), compression positive.
@@ -275,13 +278,52 @@ def _spring_range(robot: Robot, spring: str) -> tuple[float, float]:
     return (min(top, bump), max(top, bump))
 
 
+def joint_ranges(robot: Robot) -> dict[str, tuple[float, float]]:
+    """``range`` [rad] of each arm's MJCF hinge, measured from the design pose (before the
+    spawn offset of the tensioner), counter-clockwise positive (axis ``-Y``).
+
+    * FSA, RSA (on SF) and BFR, BRF (on their bogie's other arm): between the spring's bump
+      stop and its top-out stop (eq. 10), narrowed to the arm's hinge stop
+      ``Body.rotation_range`` for FSA and RSA (their joint angle is their rotation relative to
+      SF, the quantity ``rotation_range`` bounds; :func:`~xxbot.kinematics.forward.arm_rotations`);
+    * BFF, BRR (the bogies, on SF): ``rotation_range``, or the +-45 deg safety range without one.
+
+    The hinge stops of BFR and BRF are relative to SF, i.e. on the sum of two joint angles:
+    :func:`hinge_stop_tendons`.
+    """
+    out: dict[str, tuple[float, float]] = {}
+    for sp, arm in SPRING_ARM.items():
+        out[arm] = _spring_range(robot, sp)
+    for arm in ("BFF", "BRR"):
+        out[arm] = (-BOGIE_ROCK_RANGE, BOGIE_ROCK_RANGE)
+    for arm in ("FSA", "RSA", "BFF", "BRR"):
+        rr = robot.body(arm).rotation_range
+        if rr is None:
+            continue
+        lo, hi = out[arm] if arm in ("FSA", "RSA") else rr
+        lo, hi = max(lo, rr[0]), min(hi, rr[1])
+        if lo >= hi:
+            raise InputError(f"bodies.{arm}.rotation_range_deg",
+                             "leaves no motion inside the spring's stops")
+        out[arm] = (lo, hi)
+    return out
+
+
+def hinge_stop_tendons(robot: Robot) -> dict[str, tuple[float, float]]:
+    """Hinge stops of the nested arms (BFR on BFF, BRF on BRR) with a ``rotation_range``:
+    ``{arm: (lo, hi)}`` [rad], the range of a fixed tendon ``stop_<arm>`` =
+    ``hinge_<parent> + hinge_<arm>``, the arm's rotation relative to SF from its design pose."""
+    return {arm: tuple(robot.body(arm).rotation_range)  # type: ignore[misc]
+            for arm in ("BFR", "BRF") if robot.body(arm).rotation_range is not None}
+
+
 def _close_with_tensioner(robot: Robot, kin: Kinematics, q: np.ndarray, chord: float, n: int,
                           half_t: float, radii: np.ndarray) -> tuple[float, ChainLayout]:
     """Angle [rad] to turn the rear swing arm (the tensioner, S2) from ``q`` so that ``n`` links
     of length ``chord`` close round the wheels, and that layout. If no angle in the spring's
     range closes the loop, the nearest end of the range is used (the layout's ``residual``
     says by how much it is open)."""
-    lo, hi = _spring_range(robot, "S2")
+    lo, hi = joint_ranges(robot)["RSA"]
     k = BODY_DOF["RSA"]
 
     def lay(phi: float) -> ChainLayout:
@@ -492,11 +534,7 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
     ET.SubElement(sf, "joint", name="pitch", type="hinge", axis="0 -1 0", damping="0",
                   armature="0")
     elems["SF"] = sf
-    ranges: dict[str, tuple[float, float]] = {}
-    for sp, arm in SPRING_ARM.items():
-        ranges[arm] = _spring_range(robot, sp)
-    for arm in ("BFF", "BRR"):
-        ranges[arm] = (-BOGIE_ROCK_RANGE, BOGIE_ROCK_RANGE)
+    ranges = joint_ranges(robot)
     order = ["SF", "FSA", "BFF", "BFR", "BRR", "BRF", "RSA"]
     for name in order:
         b = robot.body(name)
@@ -507,7 +545,7 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
             el = ET.SubElement(elems[parent], "body", name=name, pos=_xz(rel),
                                axisangle=_f(0, -1, 0, off))
             lo, hi = ranges[name]
-            lo, hi = lo - off, hi - off
+            lo, hi = lo - off, hi - off  # the joint's zero is the spawn pose (RSA turned in)
             ET.SubElement(el, "joint", name=f"hinge_{name}", type="hinge", axis="0 -1 0",
                           range=_f(lo, hi))
             elems[name] = el
@@ -572,6 +610,13 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
                            rgba="0.1 0.7 0.1 1")
         ET.SubElement(sp, "site", site=f"{s.name}a")
         ET.SubElement(sp, "site", site=f"{s.name}b")
+    # hinge stops of the nested bogie arms: their rotation relative to SF is the sum of the
+    # bogie's and their own joint angle (a fixed tendon with the stop as its range)
+    for arm, (lo, hi) in hinge_stop_tendons(robot).items():
+        ft = ET.SubElement(tendon, "fixed", name=f"stop_{arm}", range=_f(lo, hi),
+                           solreflimit=_f(*cfg.limit_solref))
+        for jn in (ARM_PARENT[arm], arm):
+            ET.SubElement(ft, "joint", joint=f"hinge_{jn}", coef="1")
 
     # ---- track links
     link_mass = max(tr.mass, 1e-3) / n
