@@ -570,3 +570,55 @@ class Terrain:
                  f"{unit}", f"x_{unit},z_{unit}"]
         lines += [f"{x * scale!r},{z * scale!r}" for x, z in self.vertices]
         Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+# ---------------------------------------------------------------------- treads (Figure 6)
+def treads(polyline: Any) -> list[tuple[float, float, float]]:
+    """Horizontal runs of a terrain profile after the starting level, in X order.
+
+    The k-th of these is where the quasi-static climb and the dynamics place the paper's
+    "k-th step" configuration (Figure 6, Tables 6-8; docs/climb.md).
+
+    Parameters
+    ----------
+    polyline
+        ``(n, 2)`` profile vertices [m] (``Terrain.polyline``).
+
+    Returns
+    -------
+    list of (x_start, x_end, z) [m]
+        Every horizontal segment except the first one (the starting floor), consecutive
+        collinear segments merged. For a staircase climbed in +X these are the treads of
+        steps 1..n (the last one is the top landing).
+    """
+    p = np.asarray(polyline, dtype=float).reshape(-1, 2)
+    out = []
+    for a, b in zip(p[:-1], p[1:], strict=True):
+        dx, dz = b - a
+        if dx > 0 and abs(dz) <= 1e-9 * max(1.0, abs(dx)):
+            out.append((float(a[0]), float(b[0]), float(a[1])))
+    # Merge collinear consecutive horizontal segments (a polyline may split a tread).
+    merged: list[tuple[float, float, float]] = []
+    for t in out:
+        if merged and abs(merged[-1][1] - t[0]) < 1e-12 and abs(merged[-1][2] - t[2]) < 1e-12:
+            merged[-1] = (merged[-1][0], t[1], t[2])
+        else:
+            merged.append(t)
+    return merged[1:]
+
+
+def tread_middle(tr: Any, k: int) -> float | None:
+    """X [m] of the middle of tread ``k`` (0-based) of :func:`treads`; a longer last tread
+    (the landing) uses half the typical (median) run. ``None`` if there is no tread ``k``."""
+    if k >= len(tr):
+        return None
+    runs = [b - a for a, b, _ in tr[:-1]]
+    typical = float(np.median(runs)) if runs else tr[-1][1] - tr[-1][0]
+    a, b, _ = tr[k]
+    return a + 0.5 * min(b - a, typical)
+
+
+def tread_middles(polyline: Any) -> list[float]:
+    """X [m] of the middle of every tread of :func:`treads` (:func:`tread_middle`), in order."""
+    tr = treads(polyline)
+    return [m for m in (tread_middle(tr, k) for k in range(len(tr))) if m is not None]

@@ -14,7 +14,8 @@ Outcomes (``SimulationResult.outcome``, the ``simulate.schema.json`` enum):
 * ``timeout``: the duration ran out first (on flat ground: the run simply ended).
 
 The four configurations of the paper's Figure 6 are found with the quasi-static climb's
-definitions (:mod:`xxbot.report.paper_compare`): *flat ground* is the last output sample,
+definitions (docs/climb.md; the treads from :func:`xxbot.description.terrain.treads`, as
+:mod:`xxbot.report.paper_compare` uses them): *flat ground* is the last output sample,
 after settling, before the track first touches the staircase; the *k-th step* is the sample at
 which the front wheel W3's centre is nearest in X to the middle of the k-th tread. The snapshot
 at each is the mean over ``SNAPSHOT_WINDOW`` around it (the link-passing ripple averaged out;
@@ -32,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.description.robot import BODY_DOF, GROUND_WHEEL_NAMES, Robot
-from xxbot.description.terrain import Terrain
+from xxbot.description.terrain import Terrain, tread_middles
 from xxbot.dynamics.model import ModelInfo, SimConfig, build_model
 from xxbot.errors import InputError
 
@@ -114,15 +115,6 @@ class SimulationResult:
             "weight_N": self.info.robot.weight,
             "terrain": self.info.terrain.to_dict(),
         }
-
-
-def _tread_middles(terrain: Terrain) -> list[float]:
-    """X of the middle of each tread (the quasi-static climb's definition, one piece of code:
-    :mod:`xxbot.report.paper_compare`, imported lazily; see docs/dev/requests.md)."""
-    from xxbot.report.paper_compare import _tread_middle, treads
-
-    tr = treads(terrain.polyline)
-    return [m for m in (_tread_middle(tr, k) for k in range(len(tr))) if m is not None]
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
@@ -384,7 +376,7 @@ def _find_events(cols: dict[str, np.ndarray], terrain: Terrain, settle: float,
             out["flat_ground"] = float(t[idx[len(idx) // 2]])
     if not np.isfinite(x_first):
         return out
-    mids = _tread_middles(terrain)
+    mids = tread_middles(terrain.polyline)
     xw3 = cols["W3_x_m"]
     for k, name in enumerate(EVENTS[1:]):
         if k >= len(mids):

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from xxbot.description.terrain import tread_middle, treads
 from xxbot.errors import InputError
 from xxbot.statics.output import atomic_write_text, edge_names, nosing_radius
 
@@ -55,43 +56,6 @@ QUANTITIES: tuple[str, ...] = (
 FLOOR_TOL = 1e-3
 #: A contact force below this is "not loaded" [N].
 LOAD_TOL = 1e-6
-
-
-# ---------------------------------------------------------------------------- terrain
-def treads(polyline: Sequence[Sequence[float]]) -> list[tuple[float, float, float]]:
-    """Horizontal runs of the terrain after the starting level, in X order.
-
-    Returns
-    -------
-    list of (x_start, x_end, z) [m]
-        Every horizontal segment except the first one (the starting floor). For a staircase
-        climbed in +X these are the treads of steps 1..n (the last one is the top landing).
-    """
-    p = np.asarray(polyline, dtype=float).reshape(-1, 2)
-    out = []
-    for a, b in zip(p[:-1], p[1:], strict=True):
-        dx, dz = b - a
-        if dx > 0 and abs(dz) <= 1e-9 * max(1.0, abs(dx)):
-            out.append((float(a[0]), float(b[0]), float(a[1])))
-    # Merge collinear consecutive horizontal segments (a polyline may split a tread).
-    merged: list[tuple[float, float, float]] = []
-    for t in out:
-        if merged and abs(merged[-1][1] - t[0]) < 1e-12 and abs(merged[-1][2] - t[2]) < 1e-12:
-            merged[-1] = (merged[-1][0], t[1], t[2])
-        else:
-            merged.append(t)
-    return merged[1:]
-
-
-def _tread_middle(tr: Sequence[tuple[float, float, float]], k: int) -> float | None:
-    """X of the middle of tread ``k`` (0-based); a longer last tread (the landing) uses half the
-    typical run."""
-    if k >= len(tr):
-        return None
-    runs = [b - a for a, b, _ in tr[:-1]]
-    typical = float(np.median(runs)) if runs else tr[-1][1] - tr[-1][0]
-    a, b, _ = tr[k]
-    return a + 0.5 * min(b - a, typical)
 
 
 # ---------------------------------------------------------------------------- events
@@ -154,7 +118,7 @@ def find_events(data: Mapping[str, Any], verified_only: bool = True) -> dict[str
     tr = treads(poly)
     xs = np.array([_w3_x(st) for st in stations])
     for k, name in enumerate(EVENTS[1:]):
-        xm = _tread_middle(tr, k)
+        xm = tread_middle(tr, k)
         if xm is None:
             continue
         cand = np.nonzero(ok & (xs > tr[k][0]) & (xs < tr[k][1]))[0]
