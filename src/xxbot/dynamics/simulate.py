@@ -6,8 +6,12 @@ Outcomes (``SimulationResult.outcome``, the ``simulate.schema.json`` enum):
 * ``climbed``: every ground wheel centre is beyond the last step edge (by ``CLIMB_MARGIN``)
   and above the top landing's level;
 * ``tipped_over``: ``|pitch| > TIP_PITCH``;
-* ``stalled``: the sprocket-centre A advanced less than ``STALL_FRACTION`` of the track
-  travel the sprocket imposed over the last ``STALL_WINDOW`` seconds;
+* ``stalled``: the robot's centre of gravity advanced (in X, the direction of the drive) less
+  than ``STALL_FRACTION``
+  of the track travel the sprocket imposed over the last ``STALL_WINDOW`` seconds, both taken
+  as the difference of their means over the first and the last ``STALL_SMOOTH`` seconds of
+  the window (:func:`stall_check`): a robot rocking on a bogie moves A back and forth by
+  centimetres, its centre of gravity much less, and the means average the rocking out;
 * ``derailed``: a track hinge lies more than ``DERAIL_DISTANCE`` outside the hull of the
   wheels (the track came off), or the loop closure opened by more than 1 cm;
 * ``diverged``: non-finite state or MuJoCo's bad-acceleration warning;
@@ -40,6 +44,7 @@ from xxbot.errors import InputError
 TIP_PITCH = math.radians(75.0)
 STALL_WINDOW = 6.0
 STALL_FRACTION = 0.1
+STALL_SMOOTH = 1.0
 DERAIL_DISTANCE = 0.08
 CLIMB_MARGIN = 0.05
 SNAPSHOT_WINDOW = 0.4
@@ -115,6 +120,72 @@ class SimulationResult:
             "weight_N": self.info.robot.weight,
             "terrain": self.info.terrain.to_dict(),
         }
+
+
+@dataclass(frozen=True)
+class StallCheck:
+    """Outcome of :func:`stall_check` over one window.
+
+    Attributes
+    ----------
+    stalled
+        True when ``moved < fraction * imposed`` (and the sprocket imposed some travel), or
+        when neither the sprocket nor the robot moved at all.
+    moved, imposed
+        Advance of the centre of gravity [m] (X of its mean positions, positive in the direction
+        of the drive; negative when it rolled back) and
+        track travel imposed by the sprocket [m] (difference of the means), over the window.
+    """
+
+    stalled: bool
+    moved: float
+    imposed: float
+
+
+def stall_check(t: np.ndarray, cog: np.ndarray, travel: np.ndarray, *, direction: float = 1.0,
+                window: float = STALL_WINDOW, smooth: float = STALL_SMOOTH,
+                fraction: float = STALL_FRACTION) -> StallCheck | None:
+    """Did the robot stop advancing while the sprocket drove the track (the ``stalled``
+    outcome)? Judged on the last ``window`` seconds of the series.
+
+    Parameters
+    ----------
+    t
+        Sample times [s], increasing, ``(n,)``.
+    cog
+        Centre of gravity of the robot ``(n, 2)`` (X, Z) [m].
+    travel
+        Track length the sprocket has driven since the start of driving [m], ``(n,)``
+        (``|sprocket angle| * pitch radius``).
+    direction
+        +1 driving forward (+X), -1 in reverse.
+    window, smooth, fraction
+        Window [s]; the positions compared are the means over its first and last ``smooth``
+        seconds (the rocking of a landing averaged out); stalled below ``fraction`` of the
+        imposed travel. A rocking of amplitude ``a`` and period ``P`` leaves at most
+        ``a |sin(pi smooth / P) / (pi smooth / P)|`` in each mean (0.27 a at 1.3 s, 0.83 a at
+        3 s), where the end point of A kept all of it.
+
+    Returns
+    -------
+    StallCheck or None
+        ``None`` while the series is shorter than ``window``.
+    """
+    t = np.asarray(t, float)
+    if len(t) < 2 or t[-1] - t[0] < window:
+        return None
+    j0 = int(np.searchsorted(t, t[-1] - window))
+    j1 = int(np.searchsorted(t, t[j0] + smooth, side="right"))
+    j2 = int(np.searchsorted(t, t[-1] - smooth))
+    j1, j2 = max(j1, j0 + 1), min(j2, len(t) - 1)
+    cog = np.asarray(cog, float)
+    travel = np.asarray(travel, float)
+    d = cog[j2:].mean(axis=0) - cog[j0:j1].mean(axis=0)
+    moved = float(math.copysign(1.0, direction) * d[0])
+    imposed = float(travel[j2:].mean() - travel[j0:j1].mean())
+    if imposed > 1e-3:
+        return StallCheck(moved < fraction * imposed, moved, imposed)
+    return StallCheck(moved < 1e-3, moved, imposed)
 
 
 def _hull(points: np.ndarray) -> np.ndarray:
@@ -210,7 +281,7 @@ def simulate(
     outcome, message = "timeout", ""
     climbed_at: float | None = None
     hist_t: list[float] = []
-    hist_x: list[float] = []
+    hist_cog: list[tuple[float, float]] = []
     hist_s: list[float] = []
     sprocket_angle0 = None
     wheel_names = list(GROUND_WHEEL_NAMES)
@@ -259,7 +330,7 @@ def simulate(
         if sprocket_angle0 is None:
             sprocket_angle0 = float(data.qpos[rd.q_sprocket])
         hist_t.append(float(data.time))
-        hist_x.append(float(np.hypot(q[0] - info.spawn_dofs[0], q[1] - info.spawn_dofs[1])))
+        hist_cog.append(cog)
         hist_s.append(abs(float(data.qpos[rd.q_sprocket]) - sprocket_angle0) * rd.sprocket_R)
         if abs(q[2]) > TIP_PITCH:
             outcome = "tipped_over"
@@ -281,17 +352,17 @@ def simulate(
                 message = (f"the track came off the wheels at t = {data.time:.2f} s (a hinge "
                            f"{worst * 1e3:.0f} mm outside the wheels)")
                 break
-        if hist_t[-1] - hist_t[0] > STALL_WINDOW:
-            j = int(np.searchsorted(hist_t, hist_t[-1] - STALL_WINDOW))
-            moved = hist_x[-1] - hist_x[j]
-            imposed = hist_s[-1] - hist_s[j]
-            if imposed > 1e-3 and moved < STALL_FRACTION * imposed:
+        if k % 25 == 0 and hist_t[-1] - hist_t[0] > STALL_WINDOW:
+            n_w = int(STALL_WINDOW / (nstep * cfg.timestep)) + 2
+            sc = stall_check(np.asarray(hist_t[-n_w:]), np.asarray(hist_cog[-n_w:]),
+                             np.asarray(hist_s[-n_w:]), direction=1.0 if omega >= 0 else -1.0)
+            if sc is not None and sc.stalled and sc.imposed > 1e-3:
                 outcome = "stalled"
-                message = (f"stalled at t = {data.time:.2f} s: A moved {moved * 1e3:.0f} mm "
-                           f"while the sprocket drove {imposed * 1e3:.0f} mm of track in the "
-                           f"last {STALL_WINDOW:g} s")
+                message = (f"stalled at t = {data.time:.2f} s: the centre of gravity moved "
+                           f"{sc.moved * 1e3:.0f} mm while the sprocket drove "
+                           f"{sc.imposed * 1e3:.0f} mm of track in the last {STALL_WINDOW:g} s")
                 break
-            if imposed <= 1e-3 and omega != 0 and moved < 1e-3:
+            if sc is not None and sc.stalled and omega != 0:
                 outcome = "stalled"
                 message = (f"stalled at t = {data.time:.2f} s: the motor cannot turn the "
                            f"sprocket (torque limit {cfg.max_torque:g} N m)")
