@@ -66,6 +66,9 @@ FORCE_TOL = 1e-10
 GEOM_TOL = 1e-12
 #: Feasibility tolerance of inactive constraints [m].
 FEAS_TOL = 1e-10
+#: Smallest stability margin of a stable station [m]: a robot balanced on one support point
+#: (margin 0) is in unstable equilibrium.
+MIN_MARGIN = 1e-4
 #: Multiplier sign tolerance (x weight).
 SIGN_TOL = 1e-9
 
@@ -151,10 +154,13 @@ class StationSolver:
         m = self.model
         q = x[:N_DOF]
         fr = m.frame(q)
-        lp = m.loop(fr)
-        E, gE, HE = m.energy(fr, hessian)
         nc = act.n
         lam = x[N_DOF:N_DOF + nc]
+        # loaded wheels touch the track's line: keep them in the loop (no flicker of the
+        # tension steps between equivalent topologies)
+        lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:], strict=False)
+                                       if v > 0))
+        E, gE, HE = m.energy(fr, hessian)
         Ft = x[N_DOF + nc]
         c = np.zeros(nc)
         gc = np.zeros((nc, N_DOF))
@@ -269,35 +275,9 @@ class StationSolver:
                 if hessian:
                     dGc[k] = dsuf[i]
             else:
-                # a wheel the track passes (just) below: the tension steps where it presses the
-                # span that passes it, so that the traction is continuous as the wheel enters
-                # or leaves the loop
-                rel = cw[None, :] - lp.start
-                along = np.einsum("ij,ij->i", rel, lp.d)
-                off = np.abs(np.einsum("ij,ij->i", rel, perp(lp.d)) - m.radii[w])
-                inside = (along > 0) & (along < lp.ell)
-                if not inside.any():
-                    continue
-                j = int(np.argmin(np.where(inside, off, np.inf)))
-                b = (j + 1) % n
-                d = lp.d[j]
-                Jb = fr.jac[m.i_wheel[lp.index[b]]] if lp.kind[b] == "W" else np.zeros_like(J)
-                Delta = Jb - J
-                i_next = (b - p1) % n if b != p1 else n
-                Gc[k] = suf[i_next] - Delta.T @ d
-                if hessian:
-                    a = j
-                    Ja = fr.jac[m.i_wheel[lp.index[a]]] if lp.kind[a] == "W" else np.zeros_like(J)
-                    mm = perp(d)
-                    # d turns with the span a -> b: dd = m m^T / l (J_b - J_a) dq
-                    dG = dsuf[i_next] - Delta.T @ (np.outer(mm, mm) / lp.ell[j]) @ (Jb - Ja)
-                    fs, ps, bs = [d], [cw], [WHEEL_BODY_INDEX[w]]
-                    if lp.kind[b] == "W":
-                        fs.append(-d)
-                        ps.append(lp.centers[b])
-                        bs.append(WHEEL_BODY_INDEX[lp.index[b]])
-                    dG += m.geometric(fr, np.array(fs), np.array(ps), np.array(bs))
-                    dGc[k] = dG
+                # a wheel inside the track's loop touches the terrain through a sagging
+                # track: frictionless (as in the reported solution)
+                continue
             Gc[k] += J.T @ t
             Gc[k, 2] += m.radii[0]
             if hessian:
@@ -695,7 +675,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     for key in list(lam):
         if key != "Ft" and lam[key] < thr:
             lam[key] = 0.0
-    loaded = frozenset(w for w, c in act.contacts if lam[("contact", (w, c))] > 0)
+    loaded = frozenset(w for w, c in act.contacts if x[N_DOF + 1 + act.contacts.index((w, c))] > 0)
     lp = m.loop(fr, keep=loaded)
     T_up = float(lam[("track",)])
     mu = float(lam["Ft"])
@@ -913,8 +893,11 @@ def classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool, 
                 f"side would need compression (T_down = {eq.track.tension_down:.1f} N)", False)
     if au is not None and not au.success:
         return "no_equilibrium", f"audit failed: {au.message}", False
-    if stab.margin < 0:
+    if stab.margin < MIN_MARGIN:
         d = stab.tipping_direction
+        if stab.margin >= 0:
+            return (f"tips_{d}", f"balanced on a single support (stability margin "
+                    f"{stab.margin * 1e3:.2f} mm): unstable ({d})", False)
         return f"tips_{d}", f"stability margin {stab.margin * 1e3:.1f} mm < 0 ({d})", False
     bottomed = [s.name for s in eq.springs if s.state == "bump stop"]
     if bottomed:

@@ -206,7 +206,7 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                 wc = c[is_w]
                 wr = rho[is_w]
                 dist_w = np.linalg.norm(pc[:, None, :] - wc[None, :, :], axis=-1) - wr[None, :]
-                inside &= (dist_w > CORNER_RIM_TOL).all(axis=1)
+                inside &= (dist_w > -CORNER_RIM_TOL).all(axis=1)
                 if inside.any():
                     best = None
                     for j in np.nonzero(inside)[0]:
