@@ -97,3 +97,25 @@ def test_bad_climb_arguments(kwargs):
 def test_nonsense_stairs(args):
     with pytest.raises(InputError):
         Terrain.staircase(*args)
+
+
+def test_step_independence_as_the_traction_builds_up():
+    """Towards the first riser the traction, the tensions and the load split change at every
+    station: 1 mm and 5 mm sweeps still agree where both are verified."""
+    s_range = (0.55, 0.665)
+    coarse = climb(ROBOT, STAIRS, step=0.005, s_range=s_range)
+    fine = climb(ROBOT, STAIRS, step=0.001, s_range=s_range)
+    by_s = {round(st.s, 6): st for st in fine.stations if st.success}
+    common = 0
+    for st in coarse.stations:
+        other = by_s.get(round(st.s, 6))
+        if other is None or not st.success:
+            continue
+        common += 1
+        np.testing.assert_allclose(st.q, other.q, atol=1e-7)
+        assert st.friction_required == pytest.approx(other.friction_required, abs=1e-6)
+        assert st.track.tension_down == pytest.approx(other.track.tension_down, abs=1e-4)
+    assert common >= 15
+    # the stretch is not trivial: traction and tension grow along it
+    mus = [st.friction_required for st in coarse.stations if st.success]
+    assert max(mus) - min(mus) > 0.1

@@ -212,7 +212,7 @@ class StationSolver:
         r = -gE + gc.T @ lam + mu * G
         a = KAPPA * c
         b = lam
-        rr = np.sqrt(a * a + b * b)
+        rr = np.hypot(a, b)
         phi = a + b - rr
         safe = rr > 1e-300
         da = np.where(safe, 1 - a / np.where(safe, rr, 1.0), 1 - 1 / math.sqrt(2))
