@@ -62,10 +62,14 @@ SETTINGS: dict[str, dict] = {
     "friction drive (no teeth)": {"sprocket_teeth": False, "sprocket_friction": 1.5},
     "dt 1.5 ms": {"timestep": 0.0015},
     "30 links, dt 2 ms": {"n_links": 30, "timestep": 0.002},
+    "sparse Jacobian (MuJoCo's auto at 60 DOFs)": {"jacobian": "sparse"},
+    "dt 1.5 ms, refsafe off (closures stay 2 ms)": {"timestep": 0.0015, "refsafe": False},
 }
 QUICK = ("default", "reference (dt 0.5 ms)",
          "baseline: prototype (60 links nested, pyramidal+noslip)", "dt 2 ms", "30 links",
-         "elliptic impratio 10, no noslip", "noslip 3 iterations", "dt 1.5 ms")
+         "elliptic impratio 10, no noslip", "noslip 3 iterations", "dt 1.5 ms",
+         "sparse Jacobian (MuJoCo's auto at 60 DOFs)",
+         "dt 1.5 ms, refsafe off (closures stay 2 ms)")
 
 
 def _pin_one_core() -> str:
@@ -168,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"default settings: {base_cfg.n_links} links in {base_cfg.chain_segments} nested "
           f"sub-chains, dt {base_cfg.timestep * 1e3:g} ms, {base_cfg.solver}/"
           f"{base_cfg.integrator}, cone {base_cfg.cone}, impratio {base_cfg.impratio:g}, "
-          f"noslip {base_cfg.noslip_iterations}, sprocket teeth {base_cfg.sprocket_teeth}")
+          f"noslip {base_cfg.noslip_iterations}, {base_cfg.jacobian} Jacobian, refsafe "
+          f"{base_cfg.refsafe}, sprocket teeth {base_cfg.sprocket_teeth}")
     names = [n for n in SETTINGS if not args.quick or n in QUICK]
     rows = {}
     for name in names:

@@ -179,6 +179,7 @@ def test_chain_layout_closes_and_clears(n):
     ({"friction": float("nan")}, "friction"),
     ({"chain_segments": 0}, "chain_segments"),
     ({"slope": 2.0}, "slope"),
+    ({"jacobian": "band"}, "jacobian"),
 ])
 def test_bad_config_names_the_field(kw, field):
     with pytest.raises(InputError) as exc:

@@ -107,6 +107,13 @@ class SimConfig:
         Friction cone, elliptic cone impedance ratio and noslip iterations (the creep remedy).
     solver, iterations, tolerance, integrator
         MuJoCo solver settings.
+    jacobian
+        MuJoCo's constraint Jacobian storage (``"dense"``, ``"sparse"``, ``"auto"``: sparse
+        from 60 DOFs, which the default model has). Dense is faster here (measured in
+        ``benchmarks/bench_dynamics.py``; the same equations, so the same results to round-off).
+    refsafe
+        MuJoCo's ``refsafe`` flag: True clamps every ``solref`` time constant to at least two
+        time steps (above 1 ms that softens the 2 ms loop closures and the tension drops).
     contact_solref, limit_solref, connect_solref
         ``(timeconst, dampratio)`` of contacts, joint stops, track closure.
     connect_solimp
@@ -143,6 +150,8 @@ class SimConfig:
     iterations: int = 50
     tolerance: float = 1e-8
     integrator: str = "implicitfast"
+    jacobian: str = "dense"
+    refsafe: bool = True
     contact_solref: tuple[float, float] = (0.005, 1.0)
     limit_solref: tuple[float, float] = (0.005, 1.0)
     connect_solref: tuple[float, float] = (0.002, 1.0)
@@ -179,6 +188,8 @@ class SimConfig:
             raise InputError("cone", f"must be 'pyramidal' or 'elliptic', got {self.cone!r}")
         if self.solver not in ("Newton", "CG", "PGS"):
             raise InputError("solver", f"must be Newton, CG or PGS, got {self.solver!r}")
+        if self.jacobian not in ("dense", "sparse", "auto"):
+            raise InputError("jacobian", f"must be dense, sparse or auto, got {self.jacobian!r}")
         if self.integrator not in ("implicitfast", "implicit", "Euler", "RK4"):
             raise InputError("integrator", f"unknown integrator {self.integrator!r}")
         if not (math.isfinite(self.slope) and abs(self.slope) < math.pi / 2):
@@ -502,8 +513,10 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
                         integrator=cfg.integrator, solver=cfg.solver,
                         iterations=str(cfg.iterations), tolerance=_f(cfg.tolerance),
                         cone=cfg.cone, impratio=_f(cfg.impratio),
-                        noslip_iterations=str(int(cfg.noslip_iterations)))
-    ET.SubElement(opt, "flag", energy="disable")
+                        noslip_iterations=str(int(cfg.noslip_iterations)),
+                        jacobian=cfg.jacobian)
+    ET.SubElement(opt, "flag", energy="disable",
+                  refsafe="enable" if cfg.refsafe else "disable")
     ET.SubElement(root, "size", memory="64M")
     vis = ET.SubElement(root, "visual")
     ET.SubElement(vis, "global", offwidth="1280", offheight="720")
