@@ -1,5 +1,6 @@
 """The paper's square system (check (a) of issue 3) against closed forms, virtual work, the
-SLSQP energy minimum and the core solver; and it must reject non-equilibria."""
+SLSQP energy minimum and the core solver (uniform mobilisation of the traction: one ratio mu at
+every wheel contact under the track); and it must reject non-equilibria."""
 
 from __future__ import annotations
 
@@ -59,6 +60,28 @@ def test_track_path_two_unequal_circles(r1, r2, d, ang):
     assert p.length == pytest.approx(exact, rel=1e-12, abs=1e-13)
 
 
+@given(r=st.floats(0.02, 0.2), ang=st.floats(-math.pi, math.pi), eps=st.floats(1e-10, 1e-8))
+@settings(max_examples=40, deadline=None)
+def test_pinned_span_is_the_limit_of_the_tangent(r, ang, eps):
+    """An edge reaching a wheel's rim (``pinned``): the zero-length span along the rim's
+    tangent is the limit of the outer tangent from the edge to the wheel and back (loop
+    wheel -> edge -> far wheel, and edge first), in tangent points, directions and length
+    (A13-A19)."""
+    c = np.array([[0.0, 0.0], [r * (1 + eps) * math.cos(ang), r * (1 + eps) * math.sin(ang)],
+                  [3.0 * math.cos(ang + 2.5), 3.0 * math.sin(ang + 2.5)]])
+    radii = np.array([r, 0.0, 0.05])
+    c_on = c.copy()
+    c_on[1] = c[1] / (1 + eps)  # the edge on the rim
+    for order in ([0, 1, 2], [1, 0, 2]):  # wheel -> edge, then edge -> wheel
+        ex = track_path(c[order], radii[order])
+        lim = track_path(c_on[order], radii[order], pinned=[True, False, False])
+        np.testing.assert_allclose(lim.start[0], ex.start[0], atol=1e-3 * r)
+        np.testing.assert_allclose(lim.end[0], ex.end[0], atol=1e-3 * r)
+        np.testing.assert_allclose(lim.direction[0], ex.direction[0], atol=1e-3)
+        assert lim.span_length[0] == 0.0
+        assert lim.length == pytest.approx(ex.length, abs=1e-6 * r)
+
+
 def test_design_track_length_is_nominal():
     q = ROBOT.design_dofs
     pts = KIN.wheel_centers(q)
@@ -85,7 +108,7 @@ def _flat_active(q):
     return ActiveSet(WHEEL_NAMES, (), tuple((w, TerrainFeature("segment", 1))
                                             for w in WHEEL_NAMES[2:]),
                      dict.fromkeys(SPRING_NAMES, "free"), True, "A", float(q[0]),
-                     Traction("track", "W8"))
+                     Traction("contacts"))
 
 
 @given(dq=st.lists(st.floats(-0.05, 0.05), min_size=9, max_size=9))
@@ -127,21 +150,86 @@ def test_arm_moments_are_virtual_work(dq):
         assert b[row] * W == pytest.approx(-d(energy), abs=1e-6)
 
 
-@pytest.mark.parametrize("traction", [Traction("track", "E0"), Traction("track", "W8"),
-                                      Traction("SF", point="A")])
-def test_affine_form_is_the_force_equations(traction):
-    """The fast path (A x + b built row by row) equals the equations as written, for any
-    forces, with an edge, a spring on its stop and a slack track."""
+#: the default robot with a rotation range on BFF and BRR (whatever the default design has)
+HINGED = ROBOT.with_values(**{"bodies.BFF.rotation_range": (-0.4, 0.4),
+                              "bodies.BRR.rotation_range": (-0.4, 0.4)})
+
+
+def _stairs_active(traction, taut=True):
+    springs = dict.fromkeys(SPRING_NAMES, "free") | {"S1": "max", "S4": "min"}
+    contacts = tuple((w, TerrainFeature("segment", 1)) for w in WHEEL_NAMES[1:]) + \
+        (("W3", TerrainFeature("vertex", 2)),)
+    return ActiveSet(("W1", "W2", "E0", "W3", "W4", "W5", "W6", "W7", "W8"), ((1.5, 0.14),),
+                     contacts, springs, taut, "A", 0.6, traction,
+                     {"BFF": "min", "BRR": "max"})
+
+
+def _stairs_q():
     q = ROBOT.design_dofs.copy()
     q[:3] = (0.6, 0.37, 0.01)
-    springs = dict.fromkeys(SPRING_NAMES, "free") | {"S1": "max", "S4": "min"}
+    return q
+
+
+@pytest.mark.parametrize("traction", [Traction("contacts"), Traction("SF", point="A")])
+def test_affine_form_is_the_force_equations(traction):
+    """The fast path (``A x + b + mu B x_N`` built row by row) equals the equations as
+    written, for any forces and mu, with an edge, two contacts on one wheel, W2 in contact, a
+    spring on each stop, two hinge stops and a slack track."""
+    q = _stairs_q()
     for taut in (True, False):
-        act = ActiveSet(("W1", "W2", "E0", "W3", "W4", "W5", "W6", "W7", "W8"), ((1.5, 0.14),),
-                        tuple((w, TerrainFeature("segment", 1)) for w in WHEEL_NAMES[3:]),
-                        springs, taut, "A", 0.6, traction)
-        system = PaperSystem(ROBOT, STAIRS, act)
+        system = PaperSystem(HINGED, STAIRS, _stairs_active(traction, taut))
         z = np.concatenate([q, np.random.default_rng(1).uniform(-1, 1, system.n - 9)])
         np.testing.assert_allclose(system.fast_residuals(z), system.residuals(z), atol=1e-14)
+
+
+def test_jacobian_is_the_derivative_of_the_equations():
+    """Force columns exact (bilinear in mu and N), DOF columns by central differences:
+    both against central differences of the equations as written."""
+    q = _stairs_q()
+    system = PaperSystem(HINGED, STAIRS, _stairs_active(Traction("contacts")))
+    z = np.concatenate([q, np.random.default_rng(2).uniform(-1, 1, system.n - 9)])
+    J = system.jacobian(z)
+    h = 1e-6
+    for j in range(system.n):
+        e = np.zeros(system.n)
+        e[j] = h
+        col = (system.residuals(z + e) - system.residuals(z - e)) / (2 * h)
+        np.testing.assert_allclose(J[:, j], col, atol=1e-7, err_msg=f"column {j}")
+
+
+def test_traction_is_mu_times_each_normal_force_and_steps_the_tension():
+    """Body by body: with only the normal forces, mu and the tensions set, the residual of
+    each wheel's tension equation is ``T_out - T_in - mu sum N`` (W2..W8 under the track; W1
+    frictionless), and the global Fx balance sees ``sum N (n_x + mu t_x)``."""
+    q = _stairs_q()
+    act = _stairs_active(Traction("contacts"))
+    system = PaperSystem(HINGED, STAIRS, act)
+    sl, rng = system.slices, np.random.default_rng(3)
+    z = np.zeros(system.n)
+    z[:9] = q
+    z[sl["T"]] = rng.uniform(0.1, 1.0, system.n_span)
+    z[sl["N"]] = rng.uniform(0.1, 1.0, len(system.contacts))
+    mu = 0.37
+    z[sl["S"]] = mu
+    r = system.residuals(z)
+    geo = system.geometry(q)
+    T = z[sl["T"]]
+    for k, el in enumerate(act.loop):
+        if el == "W1" or el.startswith("E"):
+            continue
+        N = sum(z[sl["N"]][i] for i, (w, _) in enumerate(system.contacts) if w == el)
+        row = system.equation_names.index(f"{el} axle moment: tension step (eqs. 11-17)")
+        assert r[row] == pytest.approx(T[k] - T[k - 1] - mu * N, abs=1e-15)
+    fx = sum(z[sl["N"]][i] * (c[1][0] + mu * c[3][0])
+             for i, c in enumerate(geo["contact"]))
+    fx += sum(z[sl["NE"]][int(el[1:])] * nb[0] for el, (_, nb, _) in geo["edges"].items())
+    assert r[0] == pytest.approx(fx, abs=1e-14)
+    # the forward tangent t = -perp(n): forward on a tread, upward against a riser/nosing
+    for (_, f), c in zip(system.contacts, geo["contact"], strict=True):
+        n, t = c[1], c[3]
+        assert t == pytest.approx(np.array([n[1], -n[0]]))
+        if f.kind == "segment":
+            assert t == pytest.approx(np.array([1.0, 0.0]))
 
 
 # ----------------------------------------------------------------------------- vs SLSQP
@@ -238,57 +326,180 @@ def test_active_set_nonsense():
     with pytest.raises(InputError, match="springs.S1"):
         ActiveSet(WHEEL_NAMES, **{**ok, "springs": {**ok["springs"], "S1": "stuck"}})
     with pytest.raises(InputError, match="traction"):
-        ActiveSet(WHEEL_NAMES, **{**ok, "traction": Traction("track", "W3")})
+        ActiveSet(WHEEL_NAMES, **{**ok, "traction": Traction("track")})
+    with pytest.raises(InputError, match="traction.direction"):
+        ActiveSet(WHEEL_NAMES, **{**ok, "traction": Traction("SF", direction=(0.0, 0.0))})
+    with pytest.raises(InputError, match="hinges"):
+        ActiveSet(WHEEL_NAMES, **{**ok, "hinges": {"W3": "min"}})
+    with pytest.raises(InputError, match="hinges.BFF"):
+        ActiveSet(WHEEL_NAMES, **{**ok, "hinges": {"BFF": "stuck"}})
 
 
 # ----------------------------------------------------------------------------- vs the core
 core = pytest.importorskip("xxbot.statics.equilibrium")
+from xxbot.statics.paper_system import check_equilibrium  # noqa: E402
+
+R1 = ROBOT.wheel("W1").radius
+TIGHT = dict(dof_tol=1e-9, force_tol=1e-7 * W)
 
 
-def _core_sweep(terrain, stations):
-    from xxbot.statics.paper_system import check_equilibrium
+def _assert_agrees(eq, terrain, robot=ROBOT):
+    ch = check_equilibrium(eq, robot, terrain, **TIGHT)
+    assert ch.success, f"s = {eq.s}: {ch.message}"
+    return ch
 
-    guess, out = None, []
-    for s in stations:
-        eq = core.solve_station(ROBOT, terrain, s, guess)
-        guess = eq.extras.get("warm")
-        out.append((eq, check_equilibrium(eq, ROBOT, terrain)))
-    return out
+
+def _assert_traction_physics(ch, eq):
+    """Uniform mobilisation in the paper system's own numbers: the tension rises by mu N
+    across every wheel under the track (T_down - T_up = sum f), C = r1 sum f (eq. 18), and the
+    traction resultant is the sum of the tangential forces (|mu| sum N along the tangents)."""
+    p = ch.paper
+    n = len(eq.track.spans)
+    tf = np.array([p["traction_fx"], p["traction_fz"]])
+    mu = p["mu_W"] / W
+    assert p[f"T{n - 1}"] - p["T0"] >= -1e-9 * W  # tight side into the sprocket when climbing
+    sum_f = p[f"T{n - 1}"] - p["T0"]
+    assert p["C"] == pytest.approx(R1 * sum_f, abs=1e-9 * W)
+    loaded = [w for w in eq.wheels if w.contact_point is not None and w.touched
+              and w.name != "W1"]
+    assert sum_f == pytest.approx(mu * sum(w.normal_force for w in loaded), abs=1e-7 * W)
+    assert np.linalg.norm(tf) <= sum_f + 1e-7 * W  # tangents of different directions add up
+    assert eq.friction_required == pytest.approx(mu, abs=1e-9)
 
 
 def test_core_flat_ground_agrees():
-    for eq, ch in _core_sweep(FLAT, (1.0, 1.2)):
+    """On flat ground no traction is needed: mu = 0, all tensions equal, C = 0."""
+    for s in (0.3, 1.0):
+        eq = core.solve_station(ROBOT, STAIRS if s < 0.5 else FLAT, s)
         assert eq.audit.success, eq.message  # a verified equilibrium (whatever its outcome)
-        assert ch.success, ch.message
-        assert ch.max_dof_diff < 1e-9
-        assert ch.max_force_diff < 1e-7 * W
-        assert abs(ch.paper["C"]) < 1e-9 * W
+        ch = _assert_agrees(eq, STAIRS if s < 0.5 else FLAT)
+        p = ch.paper
+        assert p["mu_W"] < 1e-9 * W
+        assert abs(p["C"]) < 1e-9 * W
+        n = len(eq.track.spans)
+        assert max(abs(p[f"T{k}"] - p["T0"]) for k in range(n)) < 1e-9 * W
+        assert sum(p[f"{w}_fz"] for w in WHEEL_NAMES) == pytest.approx(W, rel=1e-9)  # A20
 
 
-def test_core_staircase_agrees_where_it_succeeds():
-    results = _core_sweep(STAIRS, np.arange(0.3, 0.65, 0.05))
-    good = [(eq, ch) for eq, ch in results if eq.audit.success]
-    assert len(good) >= 5
-    for eq, ch in good:
-        assert ch.success, f"s = {eq.s}: {ch.message}"
-        assert ch.max_dof_diff < 1e-9
-        assert ch.max_force_diff < 1e-7 * W
+@pytest.fixture(scope="module")
+def nosing_chain():
+    """Warm-started core chain from flat ground (s = 0.3 m) to the first nosing of the
+    staircase (0.55 .. 0.66 m, 5 mm then 2 mm steps), as a climb would do it."""
+    solver = core.get_solver(ROBOT, STAIRS)
+    prev = core.solve_station(ROBOT, STAIRS, 0.3)
+    out = []
+    for s in np.concatenate([np.arange(0.55, 0.60, 0.005), np.arange(0.60, 0.6601, 0.002)]):
+        prev = core.solver_solve(solver, float(s), prev.extras["warm"])
+        out.append(prev)
+    return out
 
 
-def test_core_climb_onto_the_first_nosing_agrees():
-    """A short sweep of the core's climb where the first nosing presses the track (eqs. 19-22)
-    and the traction moves to the edge: every verified station agrees with the paper system."""
-    climb = pytest.importorskip("xxbot.statics.climb").climb
-    from xxbot.statics.paper_system import check_equilibrium
-
-    res = climb(ROBOT, STAIRS, step=0.01, s_range=(0.55, 0.62))
-    checked = [(eq, check_equilibrium(eq, ROBOT, STAIRS)) for eq in res.stations
-               if eq.audit.success]
-    assert any(eq.edges for eq, _ in checked), "no verified station with a step edge"
+def test_core_chain_onto_the_first_nosing_agrees(nosing_chain):
+    """Where the front span meets the first nosing (eqs. 19-22) the traction grows from zero:
+    every verified station agrees with the paper system, tensions stepping by mu N across the
+    wheels, and mu grows with s once the edge presses."""
+    checked = [(eq, _assert_agrees(eq, STAIRS)) for eq in nosing_chain if eq.audit.success]
+    assert len(checked) >= 0.8 * len(nosing_chain)
+    with_edge = [(eq, ch) for eq, ch in checked if eq.edges]
+    assert len(with_edge) >= 10, "no verified stations with a step edge"
     for eq, ch in checked:
-        assert ch.success, f"s = {eq.s}: {ch.message}"
-        assert ch.max_dof_diff < 1e-9
-        assert ch.max_force_diff < 1e-7 * W
+        _assert_traction_physics(ch, eq)
+    mus = [ch.paper["mu_W"] / W for _, ch in with_edge]
+    assert mus[-1] > 0.1 and np.all(np.diff(mus) > 0)
+    for eq, ch in with_edge:  # the nosing pushes the track back and up
+        assert ch.paper["E0_fx"] < 0 < ch.paper["E0_fz"]
+        # and the tension is the same on both sides of the frictionless edge
+        k = [sp.start_of for sp in eq.track.spans].index("E0")
+        assert eq.track.spans[k].tension == pytest.approx(eq.track.spans[k - 1].tension,
+                                                          abs=1e-9 * W)
+
+
+def test_core_traction_station_perturbed_is_rejected(nosing_chain):
+    """A station with traction: moving a DOF, stepping one tension more than mu N, or
+    turning a wheel's terrain force is caught."""
+    eq = [e for e in nosing_chain if e.audit.success and e.friction_required > 0.1][0]
+    assert check_equilibrium(eq, ROBOT, STAIRS).success
+    q = eq.q.copy()
+    q[1] += 1e-5  # the robot lifted: contacts open, the track stretches
+    ch = check_equilibrium(dataclasses.replace(eq, q=q), ROBOT, STAIRS)
+    assert not ch.success
+    spans = list(eq.track.spans)
+    k = next(i for i, sp in enumerate(spans) if sp.start_of == "W6")
+    spans[k] = dataclasses.replace(spans[k], tension=spans[k].tension + 1.0)
+    ch = check_equilibrium(dataclasses.replace(
+        eq, track=dataclasses.replace(eq.track, spans=tuple(spans))), ROBOT, STAIRS)
+    assert not ch.success and ch.worst_force.startswith("T")
+    wheels = tuple(dataclasses.replace(w, ground_force=(w.ground_force[0] + 1.0,
+                                                        w.ground_force[1]))
+                   if w.name == "W5" else w for w in eq.wheels)
+    ch = check_equilibrium(dataclasses.replace(eq, wheels=wheels), ROBOT, STAIRS)
+    assert not ch.success and ch.worst_force.startswith("W5_")
+
+
+@pytest.mark.parametrize("deg", [3.0, 10.0])
+def test_uniform_slope_closed_form(deg):
+    """Analytic case: on a plane slope of angle a, with every ground wheel on it, the
+    contacts share one normal n, so the global force balance sum N (n + mu t) = W e_z gives
+    mu = tan(a), sum N = W cos(a), sum f = W sin(a) whatever the load distribution, and
+    C = r1 W sin(a) (eq. 18). The paper system alone (Newton from the flat-ground pose
+    turned onto the slope) and the core (warm-started from flat ground) both find it."""
+    a = math.radians(deg)
+    slope = Terrain.from_points([(-5.0, -5.0 * math.tan(a)), (5.0, 5.0 * math.tan(a))])
+    flat = Terrain.flat(x_start=-5.0, length=10.0)
+    e0 = core.solve_station(ROBOT, flat, 0.0)
+    assert e0.audit.success and e0.friction_required == 0.0
+    q = e0.q.copy()
+    c, s = math.cos(a), math.sin(a)
+    q[0], q[1] = c * e0.q[0] - s * e0.q[1], s * e0.q[0] + c * e0.q[1]
+    q[2:] += a
+    from xxbot.statics.paper_system import active_set_from_equilibrium
+
+    act = dataclasses.replace(active_set_from_equilibrium(e0, flat), station_value=float(q[0]))
+    system = PaperSystem(ROBOT, slope, act)
+    out = system.solve(system.force_guess(q + 1e-4))
+    assert out.success, out.message
+    u = out.unknowns
+    assert u.traction == pytest.approx(math.tan(a), rel=1e-9)
+    assert sum(u.normal.values()) == pytest.approx(W * c, rel=1e-9)
+    assert u.tensions[-1] - u.tensions[0] == pytest.approx(W * s, rel=1e-9)
+    assert u.torque == pytest.approx(R1 * W * s, rel=1e-9)
+    # the core, warm-started with the flat-ground multipliers
+    w0 = e0.extras["warm"]
+    eq = core.solve_station(ROBOT, slope, float(q[0]), core.WarmStart(q, w0.active, w0.lam))
+    assert eq.audit.success, eq.message
+    ch = _assert_agrees(eq, slope)
+    assert eq.friction_required == pytest.approx(math.tan(a), rel=1e-9)
+    assert eq.drive_torque == pytest.approx(R1 * W * s, rel=1e-9)
+    np.testing.assert_allclose(eq.traction.force, W * s * np.array([c, s]), atol=1e-7 * W)
+    _assert_traction_physics(ch, eq)
+
+
+def test_core_hinge_stop_agrees():
+    """An arm held on a hinge stop (a rotation range set, from the robot's own flat-ground
+    pose, between the design pose and that pose): the stop moment is one more unknown of the
+    arm's moment balance (A22-A27), and the paper system finds the core's."""
+    from xxbot.description.robot import ARM_NAMES
+    from xxbot.kinematics.forward import arm_rotations
+
+    e0 = core.solve_station(ROBOT, FLAT, 1.0)
+    rot = arm_rotations(KIN, e0.q)
+    i = int(np.argmax(np.abs(rot)))
+    arm, r = ARM_NAMES[i], float(rot[i])
+    assert abs(r) > 1e-3
+    old = ROBOT.body(arm).rotation_range or (-1.0, 1.0)
+    rng = (0.5 * r, old[1]) if r < 0 else (old[0], 0.5 * r)
+    robot = ROBOT.with_values(**{f"bodies.{arm}.rotation_range": rng})
+    eq = core.solve_station(robot, FLAT, 1.0, e0.extras["warm"])
+    assert eq.audit.success, eq.message
+    h = {x.name: x for x in eq.hinges}[arm]
+    assert h.state == ("lower stop" if r < 0 else "upper stop")
+    ch = _assert_agrees(eq, FLAT, robot)
+    assert abs(ch.paper[f"M_{arm}"]) > 1e-3 * W  # the stop holds the arm
+    assert ch.paper[f"M_{arm}"] == pytest.approx(h.stop_moment, abs=1e-7 * W)
+    # without the stop moment the arm does not balance
+    hinges = tuple(dataclasses.replace(x, state="free") if x.name == arm else x
+                   for x in eq.hinges)
+    assert not check_equilibrium(dataclasses.replace(eq, hinges=hinges), robot, FLAT).success
 
 
 def test_slsqp_reference_is_the_core_problem_on_flat_ground():
@@ -306,8 +517,6 @@ def test_slsqp_reference_is_the_core_problem_on_flat_ground():
 
 def test_core_non_equilibrium_is_rejected():
     """The check fails if the core returned positions or forces that do not balance."""
-    from xxbot.statics.paper_system import check_equilibrium
-
     eq = core.solve_station(ROBOT, FLAT, 1.0)
     assert eq.audit.success and check_equilibrium(eq, ROBOT, FLAT).success
     q = eq.q.copy()

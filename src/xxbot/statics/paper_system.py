@@ -1,24 +1,42 @@
 """The paper's own square system (Sections 3-4, Appendix C), written as force equations.
 
 This is the independent check (a) of a quasi-static equilibrium (issue 3): given a solution --
-positions, forces and the active set -- found by any method (the minimum-potential-energy
-solver of :mod:`xxbot.statics.equilibrium`, or :mod:`xxbot.statics.slsqp_reference`), the
-paper's force and moment balances, with that active set fixed, are solved by Newton's method
-from a perturbed neighbourhood of the solution; the two must agree. Nothing here calls the
-energy model: the equations are derived body by body, as in the paper.
+positions, forces and the active set -- found by any method (the core solver of
+:mod:`xxbot.statics.equilibrium`, or :mod:`xxbot.statics.slsqp_reference`), the paper's force
+and moment balances, with that active set fixed, are solved by Newton's method from a perturbed
+neighbourhood of the solution; the two must agree. Nothing here calls the energy model or the
+core solver: the equations are derived body by body, as in the paper.
+
+Traction model (what holds the robot at its station)
+----------------------------------------------------
+The paper has no tangential terrain force (its C is then undetermined, see below). Two models
+of it are available (:class:`Traction`):
+
+* ``on="contacts"`` -- the core's model, *uniform mobilisation*: every loaded contact k (wheel,
+  terrain feature) of a wheel W2..W8 that the track wraps supplies a tangential force
+  ``f_k = mu N_k`` along ``t_k = -perp(n_k) = (n_z, -n_x)`` (``n_k`` the unit contact normal
+  from the terrain to the wheel centre: ``t`` points forward under a ground wheel, upward
+  against a riser), with ONE unknown ratio ``mu`` for the whole station (it may be negative).
+  The force acts on the track at the contact point ``c - r n``. Contacts of the sprocket W1,
+  step edges and wheels the track does not wrap are frictionless.
+* ``on=<body>`` (e.g. ``"SF"`` at point ``"A"``) -- a station force of unknown magnitude along a
+  fixed direction: the multiplier of a plain ``x_A = s`` constraint (a plain energy
+  minimisation, the SLSQP reference). All contacts are then frictionless.
 
 Unknowns (generalising Table 3)
 -------------------------------
 * the 9 DOFs ``q`` (Table 2);
 * one tension per straight span of the track, in loop order W1 -> W2 -> ... -> W8 -> W1 with the
   step edges that press on the track inserted between the wheels (the paper's T1..T8 and the
-  T_Ci of eq. 19-20); span 0 leaves the sprocket (T1), the last span enters it (T8);
+  T_Ci of eq. 19-20); span 0 leaves the sprocket (T1 = T_up), the last span enters it
+  (T8 = T_down);
 * the drive torque C on the sprocket W1;
-* the normal force N_i of every ground wheel in contact (eqs. 3-8; a lifted wheel has N = 0 and
-  no equation);
+* the normal force N_i of every wheel-terrain contact (eqs. 3-8; a lifted wheel has N = 0 and no
+  equation; a wheel in the foot of a riser has two);
 * the reaction N_Ci of every step edge pressing on the track;
 * the four spring forces F_el (compression positive);
-* the magnitude of the station force (the tangential force the terrain supplies, ``traction``).
+* the stop moment of every arm on a hinge stop (``Body.rotation_range``);
+* the traction unknown: ``mu`` (``on="contacts"``) or the station force's magnitude.
 
 Equations
 ---------
@@ -28,18 +46,22 @@ Equations
   each arm about its pivot: FSA about D (A22), BFF and BFR about F (A23, A24), BRR and BRF about
   V (A25, A26), RSA about E (A27). Each arm is taken with its wheel and the piece of track
   wrapped on the wheel: the track acts through its two tangent points Q (Appendix B) with the
-  span tensions, the terrain through the wheel's contact. The subframe's balance is the global
-  balance minus the six arms; its pin reactions never appear.
-* **Track branches** (eqs. 11-18): across a frictionless wheel the tension does not change
-  (11-17); across the sprocket ``C = r1 (T_in - T_out)`` (eq. 18: ``T8 = T1 + C / r1``).
-  Where the station force acts on the track at a contact, the tension steps by its magnitude.
+  span tensions, the terrain through the wheel's contacts (``N n + f t`` at the contact point),
+  a hinge stop through its moment. The subframe's balance is the global balance minus the six
+  arms; its pin reactions and the stop moments (internal couples) never appear.
+* **Track branches** (eqs. 11-18), one per element of the loop: across a wheel W2..W8 the
+  wheel's moment balance about its free axle, divided by its radius: ``T_out - T_in = sum_k f_k
+  = mu sum_k N_k`` over its contacts (eqs. 11-17 when it has none, or with ``on=<body>``);
+  across the sprocket ``C = r1 (T_in - T_out)`` (eq. 18: ``T8 = T1 + C / r1``). Going round the
+  loop from W1 the tension steps up by each wheel's traction, so ``T_down = T_up + sum f``.
 * **Step edges** (eqs. 19-20): the little piece of track over an edge is in equilibrium under
-  the two span tensions and the edge reaction.
+  the two span tensions and the edge reaction (frictionless: the same tension on both sides).
 * **Contacts** (eqs. 3-8): the centre of each wheel in contact is at its radius from the terrain
   feature it touches (tread, riser, or nosing corner).
 * **Track length** (eq. 9, A19) when taut; ``T1 = 0`` when the solution says it is slack.
 * **Springs** (eq. 10): ``F = F_pre + k (L_max - L)`` in the elastic range; on the preload
   stop ``L = L_max`` (and the force is free, below the preload); on the bump stop ``L = L_min``.
+* **Hinge stops**: an arm on a stop has its rotation relative to SF at that end of its range.
 * **Station** (eq. 2, generalised): the X of the station point equals the station value.
 
 Where the paper simplifies or has typos (what is generalised here)
@@ -49,16 +71,18 @@ Where the paper simplifies or has typos (what is generalised here)
   Moments here are the counter-clockwise cross product ``(p - o) x F`` in our X-Z frame.
 * Eqs. 11-17 make all eight tensions equal, and eq. 18 then forces C = 0; the paper has no
   tangential terrain force and no horizontal balance, so its C is undetermined by statics. Here
-  the station force is the terrain's tangential force (the traction): on the track it steps the
-  tension at its contact, and C follows from eq. 18; the horizontal balance is added.
+  the terrain's tangential forces ``f_k`` step the tension across the wheels (11-17 become the
+  wheels' moment balances), C follows from eq. 18 (``C = r1 sum f``), and the horizontal
+  balance is added.
 * The edge reaction N_Ci is "considered vertical" (Section 4) and eq. 20 then makes the two
-  tensions around an edge differ (a hidden friction). Frictionless, as everywhere else, the
+  tensions around an edge differ (a hidden friction). Frictionless, as the core has it, the
   reaction lies along the bisector of the two spans and T_Ci = T_prev; eqs. 19-20 become the two
   components of the track piece's balance with a reaction of magnitude N_Ci along that bisector.
   It enters all three global balances (eq. 21-22 generalised), not only the vertical one.
-* Wheel forces are taken vertical (eqs. 3-8: contact at the lowest point). Here each acts along
-  the terrain normal at the contact (vertical on a tread, horizontal on a riser, radial on a
-  nosing), through the wheel centre.
+* Wheel forces are taken vertical (eqs. 3-8: contact at the lowest point). Here each normal
+  force acts along the terrain normal at the contact (vertical on a tread, horizontal on a
+  riser, radial on a nosing), through the wheel centre, and the traction along the tangent at
+  the contact point, one radius from the centre.
 * A22 (FSA) takes the span W2 -> W3 as ``T1`` at ``Q21`` with ``eps21`` (a point on W2, the
   branch of the sprocket) and the span W3 -> W4 as ``T2`` with ``eps34``: they are ``T2`` at
   ``Q32`` (on W3) with ``eps32`` and ``T3`` at ``Q34``. A25's last lever arm
@@ -66,7 +90,8 @@ Where the paper simplifies or has typos (what is generalised here)
   bogie's equation). The signs of the lever-arm terms change from one equation to the next
   (A23 ``X_F - X_Q43``, A24 ``X_Q54 - X_F``; A22's spring term ``+ F sin(beta3) (X_N - X_D)``
   where a cross product subtracts) and A21's moment omits every horizontal force. With all
-  tensions equal the tension typos are harmless; here every moment is the cross product.
+  tensions equal the tension typos are harmless; with tensions stepping across the wheels they
+  are not: here every moment is the cross product, with each span's own tension.
 * The paper neglects the weight of the arms, wheels and track; each body here has its weight at
   its centre of gravity (with massless arms a slack track leaves a bogie's pose undetermined).
 
@@ -78,14 +103,14 @@ Entry points
 * :func:`check_solution` ``(robot, terrain, active, q, forces)``: the same for any solution;
   :func:`infer_active_set` reads an active set off a bare configuration (SLSQP's);
 * :class:`PaperSystem`: the equations (:meth:`~PaperSystem.residuals`, as written;
-  :meth:`~PaperSystem.linear`, their affine form in the forces), :meth:`~PaperSystem.solve`
-  (Newton), :meth:`~PaperSystem.quantities` (comparable physical values).
+  :meth:`~PaperSystem.linear`, their form ``A x + b + mu B N`` at fixed DOFs),
+  :meth:`~PaperSystem.solve` (Newton), :meth:`~PaperSystem.quantities` (comparable physical
+  values).
 
 Compared quantities are the DOFs, the span tensions, C, the terrain force vector on each wheel
-(normal plus the traction where it acts), each edge's force vector and the spring forces. At an
-edge carrying the traction the core calls the traction the tension step (along the tight
-span) while here it is the force's component across the bisector: the same force, labelled
-differently, so the edge's force vector is compared, not the traction's magnitude.
+(normals plus tractions) and its moment about the axle, each edge's force, the spring forces,
+the hinge stop moments, the traction resultant (force and moment about the origin) and
+``|mu|`` (times the weight, so that one force tolerance applies).
 """
 
 from __future__ import annotations
@@ -97,9 +122,9 @@ from typing import Any
 
 import numpy as np
 
-from xxbot.description.robot import SPRING_NAMES, WHEEL_NAMES, Robot
+from xxbot.description.robot import ARM_NAMES, BODY_NAMES, SPRING_NAMES, WHEEL_NAMES, Robot
 from xxbot.errors import InputError
-from xxbot.kinematics.forward import Kinematics
+from xxbot.kinematics.forward import Kinematics, arm_rotations
 
 #: Arms, their pivot point and wheel (Appendix C: A22-A27).
 ARM_EQUATIONS: tuple[tuple[str, str, str, str], ...] = (
@@ -112,6 +137,7 @@ ARM_EQUATIONS: tuple[tuple[str, str, str, str], ...] = (
 )
 WHEEL_ARM = {w: arm for arm, _, w, _ in ARM_EQUATIONS}
 SPRING_STATES = ("free", "max", "min")
+HINGE_STATES = ("free", "min", "max")
 
 
 # ----------------------------------------------------------------------------- terrain
@@ -236,9 +262,16 @@ class TrackPath:
     length: float
 
 
-def track_path(centers: np.ndarray, radii: np.ndarray, strict: bool = True) -> TrackPath:
+def track_path(centers: np.ndarray, radii: np.ndarray, strict: bool = True,
+               pinned: Sequence[bool] | None = None) -> TrackPath:
     """Track path around circles in clockwise loop order (zero radius: a step edge).
-    ``strict=False`` tolerates a circle containing its neighbour (optimisers' trial points)."""
+    ``strict=False`` tolerates a circle containing its neighbour (optimisers' trial points).
+
+    ``pinned[k]`` marks a span between a step edge and a wheel whose rim passes through the
+    edge (a wheel held on the nosing through the track): the span has zero length and leaves
+    or reaches the wheel at the rim point on the line from its centre to the edge, along the
+    rim's tangent there -- the limit of the outer tangent as the edge reaches the rim, extended
+    smoothly to nearby poses (the wheel's contact with the corner keeps it on the rim)."""
     n = len(centers)
     start = np.empty((n, 2))
     end = np.empty((n, 2))
@@ -247,6 +280,16 @@ def track_path(centers: np.ndarray, radii: np.ndarray, strict: bool = True) -> T
     m = np.empty((n, 2))
     for k in range(n):
         j = (k + 1) % n
+        if pinned is not None and pinned[k]:
+            w, e = (k, j) if radii[k] > 0.0 else (j, k)
+            v = centers[e] - centers[w]
+            mk = v / math.hypot(*v)
+            rim = centers[w] + radii[w] * mk
+            start[k], end[k] = (rim, centers[e]) if w == k else (centers[e], rim)
+            u[k] = (mk[1], -mk[0])
+            ell[k] = 0.0
+            m[k] = mk
+            continue
         start[k], end[k], u[k], ell[k], m[k] = _tangent(centers[k], radii[k], centers[j],
                                                          radii[j], strict)
     ang = np.arctan2(m[:, 1], m[:, 0])
@@ -285,20 +328,24 @@ def contact_label(wheel: str, feature: TerrainFeature) -> str:
 
 @dataclass(frozen=True)
 class Traction:
-    """Where the station force (the tangential force the terrain supplies) acts.
+    """How the terrain holds the robot at its station: the traction unknown that eq. 2 closes.
 
-    ``on="track"``: at the contact of ``at`` (a wheel name W3..W8, at its contact ``feature``
-    -- the first of that wheel's contacts if None -- or ``"E<k>"``, an edge), along the
-    terrain tangent (forward), stepping the track tension there.
-    ``on=<body name>``: at the named kinematic point ``point`` of that body (e.g. ``"A"`` on
-    SF) along the fixed unit vector ``direction`` (the multiplier of a plain ``x_A = s``).
+    ``on="contacts"`` (the core's model): uniform mobilisation -- every contact of a wheel
+    W2..W8 that the track wraps supplies ``mu N`` along its forward tangent ``t = -perp(n)``,
+    one unknown ``mu`` per station; the tension steps by it across the wheel.
+    ``on=<body name>``: a station force of unknown magnitude at the named kinematic point
+    ``point`` of that body (e.g. ``"A"`` on ``"SF"``) along the fixed unit vector
+    ``direction`` (the multiplier of a plain ``x_A = s``); the contacts are frictionless.
     """
 
-    on: str = "track"
-    at: str = "W8"
-    feature: TerrainFeature | None = None
+    on: str = "contacts"
     point: str = "A"
     direction: tuple[float, float] = (1.0, 0.0)
+
+    @property
+    def mobilised(self) -> bool:
+        """True for the uniform-mobilisation model (unknown ``mu``)."""
+        return self.on == "contacts"
 
 
 @dataclass(frozen=True)
@@ -316,7 +363,8 @@ class ActiveSet:
         ``(wheel, feature)`` pairs: each wheel in contact and the terrain feature it touches
         (a wheel may touch two, e.g. tread and riser; W1 and W2, on the subframe, enter the
         global balance only). A wheel in contact need not be in ``loop``: with a wrap angle
-        of zero (a straight run of wheels on a tread) the track exerts nothing on it.
+        of zero (a straight run of wheels on a tread) the track exerts nothing on it, and it
+        carries no traction.
     springs
         Spring name -> ``"free"`` (elastic, eq. 10), ``"max"`` (on the preload stop) or
         ``"min"`` (on the bump stop).
@@ -325,7 +373,14 @@ class ActiveSet:
     station_point, station_value
         The station: X of this kinematic point equals this value [m] (eq. 2 generalised).
     traction
-        Where the station force acts.
+        The traction model (:class:`Traction`).
+    hinges
+        Arm name -> ``"free"``, ``"min"`` (on the lower end of its ``rotation_range``) or
+        ``"max"`` (upper end); arms not named are free.
+    pinned
+        ``(edge, wheel)`` pairs, next to each other in ``loop``: the edge lies on the wheel's
+        rim (the wheel sits on that nosing, through the track; the wheel must have a contact
+        with that corner). Their span has zero length (:func:`track_path`).
     """
 
     loop: tuple[str, ...]
@@ -336,6 +391,8 @@ class ActiveSet:
     station_point: str
     station_value: float
     traction: Traction = field(default_factory=Traction)
+    hinges: Mapping[str, str] = field(default_factory=dict)
+    pinned: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         if not self.loop or self.loop[0] != "W1":
@@ -356,16 +413,40 @@ class ActiveSet:
                 raise InputError("active_set.contacts", f"{w} is not a wheel")
             if not isinstance(f, TerrainFeature):
                 raise InputError("active_set.contacts", f"{w}: not a terrain feature: {f!r}")
+        if len(set(self.contacts)) != len(self.contacts):
+            raise InputError("active_set.contacts", "a contact appears twice")
         for s in SPRING_NAMES:
             if self.springs.get(s) not in SPRING_STATES:
                 raise InputError(f"active_set.springs.{s}",
                                  f"must be one of {SPRING_STATES}, got {self.springs.get(s)!r}")
+        for a, state in self.hinges.items():
+            if a not in ARM_NAMES:
+                raise InputError("active_set.hinges", f"{a!r} is not an arm ({ARM_NAMES})")
+            if state not in HINGE_STATES:
+                raise InputError(f"active_set.hinges.{a}",
+                                 f"must be one of {HINGE_STATES}, got {state!r}")
+        n = len(self.loop)
+        for e, w in self.pinned:
+            if e not in self.loop or w not in self.loop or not e.startswith("E"):
+                raise InputError("active_set.pinned", f"({e}, {w}): not an edge and a wheel "
+                                 "of the loop")
+            i, j = self.loop.index(e), self.loop.index(w)
+            if (i - j) % n not in (1, n - 1):
+                raise InputError("active_set.pinned", f"{e} and {w} are not neighbours")
         tr = self.traction
-        if tr.on == "track":
-            wheels = [w for w, _ in self.contacts]
-            if not (tr.at in wheels or (tr.at.startswith("E") and tr.at in self.loop)):
-                raise InputError("active_set.traction.at",
-                                 f"{tr.at} is neither a wheel in contact nor an edge")
+        if not isinstance(tr, Traction) or not (tr.mobilised or tr.on in BODY_NAMES):
+            raise InputError("active_set.traction.on",
+                             f"must be 'contacts' or a body name {BODY_NAMES}, got {tr!r}")
+        if not tr.mobilised:
+            d = np.asarray(tr.direction, float)
+            if d.shape != (2,) or not np.all(np.isfinite(d)) or math.hypot(*d) == 0.0:
+                raise InputError("active_set.traction.direction",
+                                 f"must be a finite non-zero 2-vector, got {tr.direction!r}")
+
+    def arms_on_stop(self) -> tuple[tuple[str, str], ...]:
+        """``(arm, "min" | "max")`` of every arm on a hinge stop, in ARM_NAMES order."""
+        return tuple((a, self.hinges[a]) for a in ARM_NAMES
+                     if self.hinges.get(a, "free") != "free")
 
 
 @dataclass
@@ -374,7 +455,9 @@ class PaperUnknowns:
 
     ``tensions`` has one entry per span of ``ActiveSet.loop`` (span k leaves element k);
     ``normal`` maps each contact label (:func:`contact_label`) to its N; ``edge`` has N_Ci per
-    edge; ``springs`` the four F_el (S1..S4); ``traction`` the station force's magnitude;
+    edge; ``springs`` the four F_el (S1..S4); ``hinge`` the stop moment [N m] (counter-clockwise
+    on the arm) of each arm of :meth:`ActiveSet.arms_on_stop`; ``traction`` is ``mu``
+    (dimensionless, ``Traction.on == "contacts"``) or the station force's magnitude [N];
     ``torque`` C.
     """
 
@@ -385,9 +468,10 @@ class PaperUnknowns:
     edge: np.ndarray
     springs: np.ndarray
     traction: float
+    hinge: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def forces(self) -> dict[str, float]:
-        """Every force unknown by name [N or N m]."""
+        """Every force unknown by name [N or N m; ``mu`` dimensionless]."""
         out = {f"T{k}": float(t) for k, t in enumerate(self.tensions)}
         out["C"] = float(self.torque)
         out.update({f"N_{w}": float(v) for w, v in self.normal.items()})
@@ -411,6 +495,12 @@ class PaperSystem:
         The active set (fixed).
     kinematics
         Optional precompiled :class:`~xxbot.kinematics.forward.Kinematics` of ``robot``.
+
+    Notes
+    -----
+    The scaled unknown vector ``z`` holds ``q`` (m, rad), the forces over the weight ``W``,
+    the torque and stop moments over ``W x 1 m``, and ``mu`` as it is (``on="contacts"``) or
+    the station force over ``W``.
     """
 
     def __init__(self, robot: Robot, terrain: Any, active: ActiveSet,
@@ -428,19 +518,38 @@ class PaperSystem:
                                                                       c[1].index)))
         self.labels = tuple(contact_label(w, f) for w, f in self.contacts)
         self.n_edge = len(active.edges)
-        tr = active.traction
-        self.traction_contact = -1  # index into contacts when on a wheel
-        if tr.on == "track" and not tr.at.startswith("E"):
-            cand = [i for i, (w, f) in enumerate(self.contacts)
-                    if w == tr.at and (tr.feature is None or f == tr.feature)]
-            if not cand:
-                raise InputError("active_set.traction.feature",
-                                 f"{tr.at} has no contact with {tr.feature}")
-            self.traction_contact = cand[0]
+        self.mobilised = active.traction.mobilised
+        # contacts that carry traction mu N: wheels W2..W8 the track wraps
+        self.frictional = np.array([self.mobilised and w != "W1" and w in self.loop
+                                    for w, _ in self.contacts], dtype=bool)
+        self.stops = active.arms_on_stop()
+        self._arm_index = {a: i for i, a in enumerate(ARM_NAMES)}
+        self._limits = {}
+        for a, side in self.stops:
+            rng = robot.body(a).rotation_range
+            if rng is None:
+                raise InputError(f"active_set.hinges.{a}", "the arm has no rotation_range")
+            self._limits[a] = float(rng[0] if side == "min" else rng[1])
+        self._pinned = np.zeros(self.n_span, dtype=bool)
+        for e, w in active.pinned:
+            i, j = self.loop.index(e), self.loop.index(w)
+            self._pinned[i if (j - i) % self.n_span == 1 else j] = True
+            corner = np.asarray(active.edges[int(e[1:])], float)
+            if not any(c == w and f.kind == "vertex" and
+                       math.hypot(*(self.poly[f.index] - corner)) < 1e-12
+                       for c, f in self.contacts):
+                raise InputError("active_set.pinned",
+                                 f"{w} sits on edge {e} but has no contact with that corner")
         self._pidx = {n: self.kin.index(n) for n in self.kin.point_names}
         self._masses = {b.name: b.mass for b in robot.bodies}
+        tr = active.traction
+        if not self.mobilised and tr.point not in self._pidx:
+            raise InputError("active_set.traction.point", f"no kinematic point {tr.point!r}")
+        if active.station_point not in self._pidx:
+            raise InputError("active_set.station_point",
+                             f"no kinematic point {active.station_point!r}")
         sizes = [("q", 9), ("T", self.n_span), ("C", 1), ("N", len(self.contacts)),
-                 ("NE", self.n_edge), ("F", 4), ("S", 1)]
+                 ("NE", self.n_edge), ("F", 4), ("S", 1), ("H", len(self.stops))]
         self.slices: dict[str, slice] = {}
         i = 0
         for name, n in sizes:
@@ -453,7 +562,8 @@ class PaperSystem:
 
     # -- packing ------------------------------------------------------------------------
     def pack(self, u: PaperUnknowns) -> np.ndarray:
-        """Unknowns -> scaled vector (forces over the weight, torque over weight x 1 m)."""
+        """Unknowns -> scaled vector (forces over the weight, torques over weight x 1 m,
+        ``mu`` unscaled)."""
         z = np.empty(self.n)
         s = self.slices
         z[s["q"]] = u.q
@@ -462,12 +572,14 @@ class PaperSystem:
         z[s["N"]] = [u.normal[lb] / self.W for lb in self.labels]
         z[s["NE"]] = np.asarray(u.edge, float) / self.W
         z[s["F"]] = np.asarray(u.springs, float) / self.W
-        z[s["S"]] = u.traction / self.W
+        z[s["S"]] = u.traction if self.mobilised else u.traction / self.W
+        z[s["H"]] = np.asarray(u.hinge, float).reshape(len(self.stops)) / self.W
         return z
 
     def unpack(self, z: np.ndarray) -> PaperUnknowns:
         """Scaled vector -> unknowns (SI)."""
         s, W = self.slices, self.W
+        S = float(z[s["S"]][0])
         return PaperUnknowns(
             q=z[s["q"]].copy(),
             tensions=z[s["T"]] * W,
@@ -475,7 +587,8 @@ class PaperSystem:
             normal={lb: float(v * W) for lb, v in zip(self.labels, z[s["N"]], strict=True)},
             edge=z[s["NE"]] * W,
             springs=z[s["F"]] * W,
-            traction=float(z[s["S"]][0] * W),
+            traction=S if self.mobilised else S * W,
+            hinge=z[s["H"]] * W,
         )
 
     def _equation_names(self) -> list[str]:
@@ -487,17 +600,19 @@ class PaperSystem:
             elif el.startswith("E"):
                 names += [f"edge {el} x (eq. 20)", f"edge {el} z (eq. 19)"]
             else:
-                names.append(f"tension across {el} (eqs. 11-17)")
+                names.append(f"{el} axle moment: tension step (eqs. 11-17)")
         names += [f"contact {lb} (eqs. 3-8)" for lb in self.labels]
         names.append("track length (eq. 9)" if self.active.taut else "slack track T1 = 0")
         names += [f"spring {s} (eq. 10, {self.active.springs[s]})" for s in SPRING_NAMES]
         names.append("station (eq. 2)")
+        names += [f"hinge stop {a} ({side})" for a, side in self.stops]
         return names
 
     # -- geometry at q ------------------------------------------------------------------
     def geometry(self, q: np.ndarray) -> dict[str, Any]:
-        """Points, track path, contact gaps and normals, spring lengths and directions, and
-        the tangent frame at every contact and edge, at ``q``."""
+        """Points, track path, contacts (gap, unit normal n, contact point ``c - r n`` and
+        forward tangent ``t = (n_z, -n_x)``), step-edge frames (point, bisector normal,
+        tangent), spring lengths and directions, and arm rotations at ``q``."""
         pts = self.kin.points(q)
         P = {n: pts[i] for n, i in self._pidx.items()}
         centers, radii = [], []
@@ -508,7 +623,7 @@ class PaperSystem:
             else:
                 centers.append(P[el])
                 radii.append(self.robot.wheel(el).radius)
-        path = track_path(np.array(centers), np.array(radii))
+        path = track_path(np.array(centers), np.array(radii), pinned=self._pinned)
         contact = []
         for w, f in self.contacts:
             r = self.robot.wheel(w).radius
@@ -526,28 +641,19 @@ class PaperSystem:
             v = P[f"{s}b"] - P[f"{s}a"]
             L = math.hypot(*v)
             spr[s] = (L, v / L)
-        return {"P": P, "path": path, "contact": contact, "edges": edge_frame, "springs": spr}
+        rot = arm_rotations(self.kin, q) if self.stops else None
+        return {"P": P, "path": path, "contact": contact, "edges": edge_frame, "springs": spr,
+                "rotation": rot}
 
-    def traction_frame(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Point of application and unit direction of the station force at ``q``: on the
-        track, the contact point and the forward terrain tangent ``(n_z, -n_x)`` (n the
-        contact normal; for an edge, the bisector of its two spans)."""
-        return self._traction_frame(self.geometry(q))
-
-    def _traction_frame(self, geo: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    def _station_force_frame(self, geo: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
         tr = self.active.traction
-        if tr.on != "track":
-            d = np.asarray(tr.direction, float)
-            return geo["P"][tr.point], d / math.hypot(*d)
-        if tr.at.startswith("E"):
-            pt, _, t = geo["edges"][tr.at]
-            return pt, t
-        _, _, cp, t = geo["contact"][self.traction_contact]
-        return cp, t
+        d = np.asarray(tr.direction, float)
+        return geo["P"][tr.point], d / math.hypot(*d)
 
     # -- residuals ----------------------------------------------------------------------
     def residuals(self, z: np.ndarray) -> np.ndarray:
-        """Scaled residuals of all equations (forces / W, moments / (W x 1 m), lengths in m)."""
+        """Scaled residuals of all equations (forces / W, moments / (W x 1 m), lengths in m,
+        angles in rad), written body by body."""
         u = self.unpack(z)
         return self._residuals(u, self.geometry(u.q))
 
@@ -557,10 +663,12 @@ class PaperSystem:
         loop, n = self.loop, self.n_span
         T = u.tensions
         tr = act.traction
+        mu = u.traction if self.mobilised else 0.0
         # external forces on the whole robot (track included): (point, force)
         ext: list[tuple[np.ndarray, np.ndarray]] = []
         # forces on each arm's free body (arm + its wheel + the track wrapped on the wheel)
         arm_f: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {a: [] for a in WHEEL_ARM.values()}
+        arm_m: dict[str, float] = dict.fromkeys(WHEEL_ARM.values(), 0.0)  # pure couples
         for b, m in self._masses.items():
             f = np.array([0.0, -m * g])
             ext.append((P[f"G_{b}"], f))
@@ -574,6 +682,9 @@ class PaperSystem:
                                        (spring.body_b, f"{s}b", 1.0)):
                 if body in arm_f:
                     arm_f[body].append((P[anchor], sign * u.springs[k] * e))
+        # hinge stops: a couple on the arm (and the opposite one on SF, internal to the whole)
+        for j, (a, _) in enumerate(self.stops):
+            arm_m[a] += u.hinge[j]
         # track tensions at the two tangent points Q of each ground wheel's wrap (A22-A27)
         for k, el in enumerate(loop):
             if el in WHEEL_ARM:
@@ -581,23 +692,28 @@ class PaperSystem:
                 arm = WHEEL_ARM[el]
                 arm_f[arm].append((path.end[k_in], -T[k_in] * path.direction[k_in]))
                 arm_f[arm].append((path.start[k], T[k] * path.direction[k]))
-        # wheel contacts: N along the terrain normal, through the wheel centre (eqs. 3-8)
+        # wheel contacts (eqs. 3-8): N along the terrain normal and the traction mu N along
+        # the tangent, at the contact point c - r n (the normal's line passes the centre)
+        traction_at: dict[str, float] = {}
         for i, (w, _) in enumerate(self.contacts):
-            f = u.normal[self.labels[i]] * contact[i][1]
-            ext.append((P[w], f))
+            N = u.normal[self.labels[i]]
+            _, nrm, cp, t = contact[i]
+            f_t = mu * N if self.frictional[i] else 0.0
+            traction_at[w] = traction_at.get(w, 0.0) + f_t
+            f = N * nrm + f_t * t
+            ext.append((cp, f))
             if w in WHEEL_ARM:  # W1, W2 are on the subframe: global balance only
-                arm_f[WHEEL_ARM[w]].append((P[w], f))
+                arm_f[WHEEL_ARM[w]].append((cp, f))
         # step edges: reaction along the bisector of the two spans (eqs. 19-22, frictionless)
         for el, (pt, nb, _) in geo["edges"].items():
             ext.append((pt, u.edge[int(el[1:])] * nb))
-        # station force
-        pt, t_dir = self._traction_frame(geo)
-        f = u.traction * t_dir
-        ext.append((pt, f))
-        if tr.on == "track" and tr.at in WHEEL_ARM:
-            arm_f[WHEEL_ARM[tr.at]].append((pt, f))
-        elif tr.on in arm_f:
-            arm_f[tr.on].append((pt, f))
+        # station force of a plain x = s constraint
+        if not self.mobilised:
+            pt, d = self._station_force_frame(geo)
+            f = u.traction * d
+            ext.append((pt, f))
+            if tr.on in arm_f:
+                arm_f[tr.on].append((pt, f))
 
         res: list[float] = []
         F = np.sum([f for _, f in ext], axis=0)
@@ -606,22 +722,20 @@ class PaperSystem:
         res += [F[0] / W, F[1] / W, M / W]
         for arm, piv, _, _ in ARM_EQUATIONS:
             o = P[piv]
-            res.append(sum(_cross(p - o, f) for p, f in arm_f[arm]) / W)
+            res.append((sum(_cross(p - o, f) for p, f in arm_f[arm]) + arm_m[arm]) / W)
         for k, el in enumerate(loop):
             k_in = (k - 1) % n
             if el == "W1":
                 r1 = self.robot.wheel("W1").radius
                 res.append((u.torque - r1 * (T[k_in] - T[k])) / W)
             elif el.startswith("E"):
-                _, nb, te = geo["edges"][el]
+                _, nb, _ = geo["edges"][el]
                 f = -T[k_in] * path.direction[k_in] + T[k] * path.direction[k]
                 f = f + u.edge[int(el[1:])] * nb
-                if tr.on == "track" and tr.at == el:
-                    f = f + u.traction * te
                 res += [f[0] / W, f[1] / W]
             else:
-                step = u.traction if (tr.on == "track" and tr.at == el) else 0.0
-                res.append((T[k] - T[k_in] - step) / W)
+                # the wheel's moment about its axle / r: r T_out - r T_in - r sum f = 0
+                res.append((T[k] - T[k_in] - traction_at.get(el, 0.0)) / W)
         res += [c[0] for c in contact]
         if act.taut:
             res.append(path.length - self.robot.track.nominal_length)
@@ -639,29 +753,34 @@ class PaperSystem:
             else:
                 res.append(L - spring.min_length)
         res.append(P[act.station_point][0] - act.station_value)
+        for a, _ in self.stops:
+            res.append(geo["rotation"][self._arm_index[a]] - self._limits[a])
         return np.asarray(res)
 
-    def linear(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The same equations as :meth:`residuals` in their affine form at fixed ``q``:
-        ``residuals = A @ x + b`` with ``x`` the scaled forces (``z[9:]``). Built directly,
-        row by row from the geometry (the fast path of the Newton solve; the tests check it
-        against :meth:`residuals`)."""
+    def linear(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The same equations as :meth:`residuals` at fixed ``q``, in the form
+        ``residuals = A @ x + b + mu * (B @ x_N)``, with ``x`` the scaled forces (``z[9:]``),
+        ``x_N`` its normal forces and ``mu`` the traction ratio (``B`` is zero unless
+        ``Traction.on == "contacts"``; column k of ``B`` is a unit tangential force at contact
+        k). Built directly, row by row from the geometry (the fast path of the Newton solve;
+        the tests check it against :meth:`residuals`)."""
         geo = self.geometry(q)
         P, path, contact, spr = geo["P"], geo["path"], geo["contact"], geo["springs"]
         act, W, n = self.active, self.W, self.n_span
         sl = {k: v.start - 9 for k, v in self.slices.items()}
         A = np.zeros((self.n, self.n - 9))
+        B = np.zeros((self.n, len(self.contacts)))
         b = np.zeros(self.n)
         o = P["W3"]
         arm_row = {arm: 3 + i for i, (arm, _, _, _) in enumerate(ARM_EQUATIONS)}
         pivot = {arm: P[piv] for arm, piv, _, _ in ARM_EQUATIONS}
 
-        def external(col, pt, f, arm=None):
-            A[0, col] += f[0]
-            A[1, col] += f[1]
-            A[2, col] += _cross(pt - o, f)
+        def external(M, col, pt, f, arm=None):
+            M[0, col] += f[0]
+            M[1, col] += f[1]
+            M[2, col] += _cross(pt - o, f)
             if arm is not None:
-                A[arm_row[arm], col] += _cross(pt - pivot[arm], f)
+                M[arm_row[arm], col] += _cross(pt - pivot[arm], f)
 
         for bname, m in self._masses.items():  # weights: the constant part
             G = P[f"G_{bname}"]
@@ -677,6 +796,8 @@ class PaperSystem:
                                        (spring.body_b, f"{sname}b", 1.0)):
                 if body in arm_row:
                     A[arm_row[body], sl["F"] + k] += _cross(P[anchor] - pivot[body], sign * e)
+        for j, (a, _) in enumerate(self.stops):  # unit stop moment on the arm
+            A[arm_row[a], sl["H"] + j] += 1.0
         for k, el in enumerate(self.loop):  # tensions at the tangent points
             k_in = (k - 1) % n
             if el in WHEEL_ARM:
@@ -686,17 +807,16 @@ class PaperSystem:
                 A[arm_row[arm], sl["T"] + k] += _cross(path.start[k] - pivot[arm],
                                                        path.direction[k])
         for i, (w, _) in enumerate(self.contacts):
-            external(sl["N"] + i, P[w], contact[i][1], WHEEL_ARM.get(w))
+            _, nrm, cp, t = contact[i]
+            external(A, sl["N"] + i, cp, nrm, WHEEL_ARM.get(w))
+            if self.frictional[i]:
+                external(B, i, cp, t, WHEEL_ARM.get(w))
         for el, (pt, nb, _) in geo["edges"].items():
-            external(sl["NE"] + int(el[1:]), pt, nb)
+            external(A, sl["NE"] + int(el[1:]), pt, nb)
         tr = act.traction
-        pt, t_dir = self._traction_frame(geo)
-        arm = None
-        if tr.on == "track" and tr.at in WHEEL_ARM:
-            arm = WHEEL_ARM[tr.at]
-        elif tr.on in arm_row:
-            arm = tr.on
-        external(sl["S"], pt, t_dir, arm)
+        if not self.mobilised:
+            pt, d = self._station_force_frame(geo)
+            external(A, sl["S"], pt, d, tr.on if tr.on in arm_row else None)
         row = 9
         for k, el in enumerate(self.loop):
             k_in = (k - 1) % n
@@ -707,19 +827,18 @@ class PaperSystem:
                 A[row, sl["T"] + k] += r1
                 row += 1
             elif el.startswith("E"):
-                _, nb, te = geo["edges"][el]
+                _, nb, _ = geo["edges"][el]
                 for c in (0, 1):
                     A[row + c, sl["T"] + k_in] -= path.direction[k_in, c]
                     A[row + c, sl["T"] + k] += path.direction[k, c]
                     A[row + c, sl["NE"] + int(el[1:])] += nb[c]
-                    if tr.on == "track" and tr.at == el:
-                        A[row + c, sl["S"]] += te[c]
                 row += 2
             else:
                 A[row, sl["T"] + k] += 1.0
                 A[row, sl["T"] + k_in] -= 1.0
-                if tr.on == "track" and tr.at == el:
-                    A[row, sl["S"]] -= 1.0
+                for i, (w, _) in enumerate(self.contacts):
+                    if w == el and self.frictional[i]:
+                        B[row, i] -= 1.0
                 row += 1
         for c in contact:
             b[row] = c[0]
@@ -740,45 +859,85 @@ class PaperSystem:
                 b[row] = L - (spring.max_length if state == "max" else spring.min_length)
             row += 1
         b[row] = P[act.station_point][0] - act.station_value
-        return A, b
+        row += 1
+        for a, _ in self.stops:
+            b[row] = geo["rotation"][self._arm_index[a]] - self._limits[a]
+            row += 1
+        return A, b, B
+
+    def _mu_N(self, x: np.ndarray) -> tuple[float, np.ndarray]:
+        s = self.slices
+        mu = float(x[s["S"].start - 9]) if self.mobilised else 0.0
+        return mu, x[s["N"].start - 9:s["N"].stop - 9]
+
+    def _force_jacobian(self, A: np.ndarray, B: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """d residuals / d x of ``A x + b + mu B x_N``."""
+        mu, xN = self._mu_N(x)
+        J = A.copy()
+        if self.mobilised and B.shape[1]:
+            s = self.slices
+            J[:, s["N"].start - 9:s["N"].stop - 9] += mu * B
+            J[:, s["S"].start - 9] += B @ xN
+        return J
 
     def fast_residuals(self, z: np.ndarray) -> np.ndarray:
         """:meth:`residuals` through :meth:`linear` (same values, a few times faster)."""
-        A, b = self.linear(z[:9])
-        return A @ z[9:] + b
+        A, b, B = self.linear(z[:9])
+        x = z[9:]
+        mu, xN = self._mu_N(x)
+        return A @ x + b + mu * (B @ xN)
 
     def jacobian(self, z: np.ndarray, h: float = 1e-7) -> np.ndarray:
         """Jacobian of the residuals: central differences in the DOFs, exact in the forces
-        (the equations are affine in them at fixed DOFs)."""
+        (the equations are affine in them at fixed DOFs and ``mu``, bilinear in ``mu`` and
+        the normal forces)."""
         J = np.empty((self.n, self.n))
         x = z[9:]
+        mu, xN = self._mu_N(x)
         for i in range(9):
             dq = np.zeros(9)
             dq[i] = h
-            Ap, bp = self.linear(z[:9] + dq)
-            Am, bm = self.linear(z[:9] - dq)
-            J[:, i] = ((Ap - Am) @ x + (bp - bm)) / (2 * h)
-        J[:, 9:] = self.linear(z[:9])[0]
+            Ap, bp, Bp = self.linear(z[:9] + dq)
+            Am, bm, Bm = self.linear(z[:9] - dq)
+            J[:, i] = ((Ap - Am) @ x + (bp - bm) + mu * ((Bp - Bm) @ xN)) / (2 * h)
+        A, _, B = self.linear(z[:9])
+        J[:, 9:] = self._force_jacobian(A, B, x)
         return J
 
-    def _force_matrix(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``A, b`` of :meth:`linear` obtained from :meth:`residuals` itself (unit forces)."""
+    def _force_matrix(self, q: np.ndarray, mu: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """``A + mu B``, ``b`` of :meth:`linear` obtained from :meth:`residuals` itself (unit
+        forces at a fixed ``mu``; the traction unknown's own column is left zero when it is
+        ``mu``)."""
         geo = self.geometry(q)
+        iS = self.slices["S"].start
         z0 = np.zeros(self.n)
         z0[:9] = q
+        if self.mobilised:
+            z0[iS] = mu
         b = self._residuals(self.unpack(z0), geo)
-        A = np.empty((self.n, self.n - 9))
+        A = np.zeros((self.n, self.n - 9))
         for j in range(9, self.n):
+            if j == iS and self.mobilised:
+                continue
             z1 = z0.copy()
-            z1[j] = 1.0
+            z1[j] += 1.0
             A[:, j - 9] = self._residuals(self.unpack(z1), geo) - b
         return A, b
 
-    def force_guess(self, q: np.ndarray) -> np.ndarray:
+    def force_guess(self, q: np.ndarray, max_iter: int = 30) -> np.ndarray:
         """Scaled unknowns with the given ``q`` and the forces that best satisfy the
-        equations at that ``q`` (least squares: they are affine in the forces)."""
-        A, b = self.linear(q)
+        equations at that ``q``: least squares (Gauss-Newton from ``mu = 0``; with a station
+        force the equations are affine in the forces and one step solves them)."""
+        A, b, B = self.linear(q)
         x, *_ = np.linalg.lstsq(A, -b, rcond=None)
+        if self.mobilised and B.shape[1]:
+            for _ in range(max_iter):
+                mu, xN = self._mu_N(x)
+                r = A @ x + b + mu * (B @ xN)
+                dx, *_ = np.linalg.lstsq(self._force_jacobian(A, B, x), -r, rcond=None)
+                x = x + dx
+                if np.max(np.abs(dx)) < 1e-15:
+                    break
         z = np.zeros(self.n)
         z[:9] = q
         z[9:] = x
@@ -825,30 +984,51 @@ class PaperSystem:
     # -- physical quantities ----------------------------------------------------------------
     def quantities(self, z: np.ndarray) -> dict[str, float]:
         """The solution in comparable physical terms: DOFs ``q0..q8``; span tensions
-        ``T0..`` (span 0 leaves W1); the torque ``C``; the terrain force on each ground wheel
-        ``W3_fx, W3_fz, ..`` (all contacts of the wheel plus the station force if it acts
-        there, zero when lifted); the force of each edge ``E0_fx, E0_fz`` (reaction plus
-        station force); the spring forces ``F_S1..F_S4``."""
+        ``T0..`` (span 0 leaves W1); the torque ``C``; the terrain force on each wheel
+        ``W3_fx, W3_fz, ..`` (normals plus tractions of all its contacts, zero when lifted)
+        and its moment about the axle ``W3_m``; the force of each edge ``E0_fx, E0_fz``; the
+        spring forces ``F_S1..F_S4``; each arm's hinge stop moment ``M_FSA..`` (0 when free);
+        the traction resultant ``traction_fx, traction_fz`` (tangential forces, or the station
+        force) and its moment about the world origin ``traction_m``; with ``on="contacts"``,
+        ``mu_W = |mu| W`` [N]."""
         u = self.unpack(z)
         geo = self.geometry(u.q)
+        P = geo["P"]
         out = {f"q{k}": float(v) for k, v in enumerate(u.q)}
         out.update({f"T{k}": float(t) for k, t in enumerate(u.tensions)})
         out["C"] = u.torque
-        pt, t_dir = self._traction_frame(geo)
-        tr = self.active.traction
+        mu = u.traction if self.mobilised else 0.0
         gf = {w: np.zeros(2) for w in WHEEL_NAMES}
+        gm = dict.fromkeys(WHEEL_NAMES, 0.0)
+        tf, tm = np.zeros(2), 0.0
         for i, (w, _) in enumerate(self.contacts):
-            gf[w] += u.normal[self.labels[i]] * geo["contact"][i][1]
-        if tr.on == "track" and tr.at in WHEEL_ARM:
-            gf[tr.at] += u.traction * t_dir
+            N = u.normal[self.labels[i]]
+            _, nrm, cp, t = geo["contact"][i]
+            ft = (mu * N if self.frictional[i] else 0.0) * t
+            f = N * nrm + ft
+            gf[w] += f
+            gm[w] += _cross(cp - P[w], f)
+            tf += ft
+            tm += _cross(cp, ft)
+        if not self.mobilised:
+            pt, d = self._station_force_frame(geo)
+            tf = u.traction * d
+            tm = _cross(pt, tf)
         for w in WHEEL_NAMES:
             out[f"{w}_fx"], out[f"{w}_fz"] = (float(v) for v in gf[w])
+            out[f"{w}_m"] = float(gm[w])
         for el, (_, nb, _) in geo["edges"].items():
             f = u.edge[int(el[1:])] * nb
-            if tr.on == "track" and tr.at == el:
-                f = f + u.traction * t_dir
             out[f"{el}_fx"], out[f"{el}_fz"] = (float(v) for v in f)
         out.update({f"F_{s}": float(v) for s, v in zip(SPRING_NAMES, u.springs, strict=True)})
+        hm = dict.fromkeys(ARM_NAMES, 0.0)
+        for j, (a, _) in enumerate(self.stops):
+            hm[a] = float(u.hinge[j])
+        out.update({f"M_{a}": v for a, v in hm.items()})
+        out["traction_fx"], out["traction_fz"] = float(tf[0]), float(tf[1])
+        out["traction_m"] = float(tm)
+        if self.mobilised:
+            out["mu_W"] = abs(mu) * self.W
         return out
 
 
@@ -886,6 +1066,9 @@ class PaperSolve:
 
 
 # ----------------------------------------------------------------------------- the check
+#: Perturbed starts tried by :func:`check_solution` (each with half the previous size).
+_START_TRIES = 4
+
 @dataclass
 class PaperCheck:
     """Agreement between a solution and the paper's square system solved from near it.
@@ -988,7 +1171,10 @@ def check_solution(
         None compares the DOFs only.
     perturbation
         Size of the random start perturbation of the DOFs [m, rad] (each uniform in
-        ``+-perturbation``); the start forces are the least-squares fit at the perturbed DOFs.
+        ``+-perturbation``); the start forces are the least-squares fit at the perturbed DOFs
+        (:meth:`PaperSystem.force_guess`). A start whose track has no geometry (a step edge
+        moved inside a neighbouring wheel: no outer tangent) is drawn again with half the
+        perturbation, up to three times.
     dof_tol, force_tol, residual_tol
         Agreement tolerances [m or rad], [N] (default ``1e-6 x W``), and on the residual of
         the paper equations at the solution (scaled: /W, /(W m), m).
@@ -997,14 +1183,23 @@ def check_solution(
     if force_tol is None:
         force_tol = 1e-6 * sys_.W
     q = np.asarray(q, float)
-    z_at = sys_.force_guess(q)
-    r_at = sys_.residuals(z_at)
-    rng = np.random.default_rng(seed)
-    q0 = q + perturbation * rng.uniform(-1.0, 1.0, 9)
     try:
-        out = sys_.solve(sys_.force_guess(q0))
-    except ValueError as exc:  # the perturbed geometry is invalid
-        out = PaperSolve(False, f"start invalid: {exc}", z_at, 0, math.inf, math.nan, sys_)
+        z_at = sys_.force_guess(q)
+        r_at = sys_.residuals(z_at)
+    except ValueError as exc:  # the solution's own track geometry is degenerate
+        return PaperCheck(False, f"the solution's geometry is invalid for the paper system: "
+                          f"{exc}", math.nan, math.nan, "", math.nan, {}, 0, math.nan,
+                          math.nan, {f"q{k}": float(v) for k, v in enumerate(q)}, {}, active)
+    rng = np.random.default_rng(seed)
+    out = None
+    for attempt in range(_START_TRIES):
+        q0 = q + perturbation * 0.5 ** attempt * rng.uniform(-1.0, 1.0, 9)
+        try:
+            out = sys_.solve(sys_.force_guess(q0))
+            break
+        except ValueError as exc:  # the perturbed track geometry is invalid: draw again
+            out = PaperSolve(False, f"start invalid: {exc}", z_at, 0, math.inf, math.nan,
+                             sys_)
     if out.success:  # judge the end point by the equations as written, not the fast path
         out.residual = float(np.max(np.abs(sys_.residuals(out.z))))
         out.success = out.residual <= 10 * 1e-12
@@ -1134,14 +1329,18 @@ def infer_active_set(
     contact_tol: float = 1e-6,
     spring_tol: float = 1e-7,
     length_tol: float = 1e-6,
+    hinge_tol: float = 1e-7,
     kinematics: Kinematics | None = None,
 ) -> ActiveSet:
     """The active set read off a configuration ``q`` (for solutions that carry none, e.g. the
     SLSQP reference): wheels within ``contact_tol`` of the terrain are in contact, springs
-    within ``spring_tol`` of a stop are on it, the track is taut within ``length_tol``, and
-    the corners that would cut a span are edges. The station force defaults to what the
-    station constraint of a plain energy minimisation gives: a horizontal force on SF at the
-    station point (the multiplier of ``x = s``)."""
+    within ``spring_tol`` of a stop are on it, arms within ``hinge_tol`` [rad] of an end of
+    their ``rotation_range`` (or beyond it: the stop's equation then reports the violation)
+    are on that hinge stop, the track is taut within ``length_tol``,
+    and the corners that would cut a span are edges. The traction defaults to what the station
+    constraint of a plain energy minimisation gives: a horizontal force on SF at the station
+    point (the multiplier of ``x = s``); pass ``Traction("contacts")`` for the core's
+    uniform mobilisation."""
     kin = kinematics if kinematics is not None else Kinematics(robot)
     poly = terrain_polyline(terrain)
     pts = kin.points(q)
@@ -1155,32 +1354,84 @@ def infer_active_set(
         sp = robot.spring(s)
         at_max, at_min = L - sp.max_length > -spring_tol, L - sp.min_length < spring_tol
         springs[s] = "max" if at_max else "min" if at_min else "free"
+    hinges = {}
+    for a, rot in zip(ARM_NAMES, arm_rotations(kin, q), strict=True):
+        rng = robot.body(a).rotation_range
+        if rng is not None:
+            hinges[a] = ("min" if rot - rng[0] < hinge_tol else
+                         "max" if rot - rng[1] > -hinge_tol else "free")
     taut = loop_length(loop, edges, centers, radii) > robot.track.nominal_length - length_tol
     if traction is None:
         traction = Traction("SF", point=station_point, direction=(1.0, 0.0))
     return ActiveSet(loop, edges, contacts, springs, taut, station_point, float(station_value),
-                     traction)
+                     traction, hinges)
 
 
 # ----------------------------------------------------------------------------- core results
 _SPRING_STATE = {"elastic": "free", "preload stop": "max", "bump stop": "min"}
+_HINGE_STATE = {"free": "free", "lower stop": "min", "upper stop": "max"}
+
+
+def _spans_from_w1(eq: Any) -> list[Any]:
+    spans = list(eq.track.spans)
+    starts = [sp.start_of for sp in spans]
+    if "W1" not in starts:
+        raise InputError("equilibrium.track.spans", "no span leaves the sprocket W1")
+    k1 = starts.index("W1")
+    return spans[k1:] + spans[:k1]
+
+
+def _loop_of_result(eq: Any, tol: float = 1e-9):
+    """The result's spans from W1 and its edges in the terms of the paper's loop.
+
+    Returns the spans (from W1) of the paper's loop, the indices into ``eq.edges`` of its
+    edges (``E0, E1, ..`` in that order), the renaming of the result's edge names in the loop
+    and the ``(edge, wheel)`` pairs of :attr:`ActiveSet.pinned`. An edge on the rim of a
+    wheel next to it in the loop (within ``tol``) has a span of zero length to that wheel: if
+    the edge carries no force it is that wheel's own nosing contact and is left out, with the
+    span leaving it (the tension is the same on both sides); if it does, the pair is pinned."""
+    wheels = {w.name: w for w in eq.wheels}
+    spans = _spans_from_w1(eq)
+    names = [sp.start_of for sp in spans]
+    points = [np.asarray(e.point, float) for e in eq.edges]
+    keep_spans, kept, rename, seen, rim_of = [], [], {}, set(), {}
+    for j, sp in enumerate(spans):
+        if not sp.start_of.startswith("E"):
+            keep_spans.append(sp)
+            continue
+        d = [math.hypot(*(np.asarray(sp.start, float) - p)) for p in points]
+        if not d or min(d) > tol:
+            raise InputError("equilibrium.track.spans",
+                             f"span from {sp.start_of} does not start at any edge")
+        k = int(np.argmin(d))
+        seen.add(k)
+        e = eq.edges[k]
+        near = [names[(j - 1) % len(names)], names[(j + 1) % len(names)]]
+        on_rim = [n for n in near if n in wheels and abs(
+            math.hypot(*(np.asarray(wheels[n].center, float) - points[k]))
+            - wheels[n].radius) < tol]
+        if on_rim and math.hypot(*e.force) <= 1e-9 * max(1.0, abs(sp.tension)):
+            continue
+        rename[sp.start_of] = f"E{len(kept)}"
+        if on_rim:
+            rim_of[rename[sp.start_of]] = on_rim[0]
+        kept.append(k)
+        keep_spans.append(sp)
+    missing = sorted(set(range(len(points))) - seen)
+    if missing:
+        raise InputError("equilibrium.edges", f"edges {missing} are not in the track's loop")
+    return keep_spans, kept, rename, tuple(rim_of.items())
 
 
 def active_set_from_equilibrium(eq: Any, terrain: Any, contact_tol: float = 1e-7) -> ActiveSet:
     """The active set of an :class:`~xxbot.statics.result.Equilibrium` (the core solver's
-    result), in the terms of the paper system. The loop, edges, spring states, track state
-    and traction contact are the result's; which terrain features each wheel in contact
-    touches is found here from its centre (within ``contact_tol`` of its rim)."""
+    result), in the terms of the paper system. The loop, edges, spring and hinge states and
+    track state are the result's, the traction model the core's (uniform mobilisation,
+    ``Traction("contacts")``); which terrain features each wheel in contact touches is found
+    here from its centre (within ``contact_tol`` of its rim)."""
     poly = terrain_polyline(terrain)
-    spans = list(eq.track.spans)
-    k1 = [sp.start_of for sp in spans].index("W1")
-    spans = spans[k1:] + spans[:k1]
-    points = [np.asarray(e.point, float) for e in eq.edges]
-    rename = {}
-    for sp in spans:  # an edge's span starts at the edge itself (zero radius)
-        if sp.start_of.startswith("E"):
-            d = [math.hypot(*(np.asarray(sp.start, float) - p)) for p in points]
-            rename[sp.start_of] = f"E{int(np.argmin(d))}"
+    spans, kept, rename, pinned = _loop_of_result(eq)
+    points = [np.asarray(eq.edges[k].point, float) for k in kept]
     loop = tuple(rename.get(sp.start_of, sp.start_of) for sp in spans)
     edges = tuple((float(p[0]), float(p[1])) for p in points)
     contacts = []
@@ -1191,57 +1442,66 @@ def active_set_from_equilibrium(eq: Any, terrain: Any, contact_tol: float = 1e-7
                 raise InputError(f"equilibrium.wheels.{w.name}",
                                  "reported in contact but not within tolerance of the terrain")
             contacts += [(w.name, f) for f in feats]
+    for e, w in pinned:  # a wheel on an edge touches that corner (eqs. 3-8), loaded or not
+        corner = np.asarray(edges[int(e[1:])], float)
+        k = int(np.argmin(np.hypot(*(poly - corner).T)))
+        if (w, TerrainFeature("vertex", k)) not in contacts:
+            contacts.append((w, TerrainFeature("vertex", k)))
     springs = {}
     for sp in eq.springs:
         if sp.state not in _SPRING_STATE:
             raise InputError(f"equilibrium.springs.{sp.name}.state", f"unknown {sp.state!r}")
         springs[sp.name] = _SPRING_STATE[sp.state]
-    at = rename.get(eq.traction.contact, eq.traction.contact)
-    feature = None
-    if not at.startswith("E"):  # the feature nearest the reported point of application
-        cand = [f for w, f in contacts if w == at]
-        wheel = next(w for w in eq.wheels if w.name == at)
-        c = np.asarray(wheel.center, float)
-        tp = np.asarray(eq.traction.point, float)
-
-        def miss(f):
-            _, n = feature_gap_and_normal(poly, f, c, wheel.radius)
-            return math.hypot(*(c - wheel.radius * n - tp))
-
-        feature = min(cand, key=miss) if cand else None
+    hinges = {}
+    for h in getattr(eq, "hinges", ()):
+        if h.state not in _HINGE_STATE:
+            raise InputError(f"equilibrium.hinges.{h.name}.state", f"unknown {h.state!r}")
+        hinges[h.name] = _HINGE_STATE[h.state]
     return ActiveSet(loop, edges, tuple(contacts), springs, bool(eq.track.taut), "A",
-                     float(eq.s), Traction("track", at, feature))
+                     float(eq.s), Traction("contacts"), hinges, pinned)
 
 
 def quantities_from_equilibrium(eq: Any) -> dict[str, float]:
     """A core result's positions and forces in the names of :meth:`PaperSystem.quantities`
-    (the result's edges in their own order, spans from W1)."""
+    (spans from W1 and edges in the order of the loop, as :func:`active_set_from_equilibrium`
+    has them): each wheel's moment about its axle
+    from its ``ground_force`` at its ``contact_point``, the traction resultant and its moment
+    from ``eq.traction`` (force at ``point``), ``mu_W`` from ``friction_required``."""
     out = {f"q{k}": float(v) for k, v in enumerate(eq.q)}
-    spans = list(eq.track.spans)
-    k1 = [sp.start_of for sp in spans].index("W1")
-    spans = spans[k1:] + spans[:k1]
+    spans, kept, _, _ = _loop_of_result(eq)
     out.update({f"T{k}": float(sp.tension) for k, sp in enumerate(spans)})
     out["C"] = float(eq.drive_torque)
     for w in eq.wheels:
-        out[f"{w.name}_fx"], out[f"{w.name}_fz"] = (float(v) for v in w.ground_force)
-    for k, e in enumerate(eq.edges):
-        out[f"E{k}_fx"], out[f"E{k}_fz"] = (float(v) for v in e.force)
+        f = np.asarray(w.ground_force, float)
+        out[f"{w.name}_fx"], out[f"{w.name}_fz"] = float(f[0]), float(f[1])
+        out[f"{w.name}_m"] = 0.0 if w.contact_point is None else \
+            _cross(np.asarray(w.contact_point, float) - np.asarray(w.center, float), f)
+    for k, i in enumerate(kept):
+        out[f"E{k}_fx"], out[f"E{k}_fz"] = (float(v) for v in eq.edges[i].force)
     for s in eq.springs:
         out[f"F_{s.name}"] = float(s.force)
+    for h in getattr(eq, "hinges", ()):
+        out[f"M_{h.name}"] = float(h.stop_moment)
+    tf = np.asarray(eq.traction.force, float)
+    out["traction_fx"], out["traction_fz"] = float(tf[0]), float(tf[1])
+    out["traction_m"] = _cross(np.asarray(eq.traction.point, float), tf)
+    W = float(sum(b.weight for b in eq.bodies))
+    out["mu_W"] = float(eq.friction_required) * W
     return out
 
 
 def check_equilibrium(eq: Any, robot: Robot, terrain: Any, **kwargs: Any) -> PaperCheck:
     """Check (a) of issue 3 on a core :class:`~xxbot.statics.result.Equilibrium`: the paper's
-    square system with the result's active set, solved by Newton from a perturbed
+    square system with the result's active set and the core's traction model (one ratio
+    ``mu`` at every wheel contact under the track), solved by Newton from a perturbed
     neighbourhood of the result, must land on the result's DOFs and forces. ``kwargs`` go to
     :func:`check_solution` (``perturbation``, ``dof_tol``, ``force_tol``, ...)."""
     try:
         active = active_set_from_equilibrium(eq, terrain)
+        q = quantities_from_equilibrium(eq)
     except InputError as exc:
         return PaperCheck(False, f"the result's active set is inconsistent: {exc}", math.nan,
                           math.nan, "", math.nan, {}, 0, math.nan, math.nan,
-                          quantities_from_equilibrium(eq), {}, None)
-    q = quantities_from_equilibrium(eq)
+                          {f"q{k}": float(v) for k, v in enumerate(eq.q)}, {}, None)
     forces = {k: v for k, v in q.items() if not k.startswith("q")}
     return check_solution(robot, terrain, active, np.asarray(eq.q, float), forces, **kwargs)
