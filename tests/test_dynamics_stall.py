@@ -42,8 +42,8 @@ def _scan(t, cog, travel):
 
 
 def _endpoint_rule(t, a_x, travel):
-    """The former rule: A's displacement between the ends of the window."""
-    n = int(round(STALL_WINDOW / DT))
+    """The former rule: A's displacement between the ends of a 6 s window."""
+    n = int(round(6.0 / DT))
     return [(a_x[i] - a_x[i - n]) < STALL_FRACTION * (travel[i] - travel[i - n])
             for i in range(n, len(t))]
 
@@ -84,12 +84,12 @@ def test_no_verdict_before_a_full_window_and_motor_blocked():
 
 @settings(max_examples=30, deadline=None)
 @given(advance=st.floats(0.35, 1.0), rock=st.floats(0.0, 0.015),
-       period=st.floats(0.5, 3.0), phase_end=st.floats(6.5, 19.9))
+       period=st.floats(0.5, 3.0), phase_end=st.floats(STALL_WINDOW + 0.5, 19.9))
 def test_any_steady_advance_is_not_a_stall(advance, rock, period, phase_end):
     """A centre of gravity rocking up to +-15 mm at any period from 0.5 to 3 s while it
-    advances at 35 % of the track speed or more is never stalled. Bound: the means 5 s apart
-    keep at most 2 x 0.83 x 15 = 25 mm of the rocking; 35 % of 5 s of track travel is 45 mm,
-    and 45 - 25 mm is above the 10 % (13 mm) threshold."""
+    advances at 35 % of the track speed or more is never stalled. Bound: the two means
+    (``STALL_WINDOW - 1`` s apart) keep at most 2 x 0.83 x 15 = 25 mm of the rocking; 35 % of
+    the track travel between them is far more than 25 mm plus the 10 % threshold."""
     t, cog, _, travel = _series(advance, 0.0, rock, period=period)
     n = int(phase_end / DT)
     sc = stall_check(t[:n], cog[:n], travel[:n])

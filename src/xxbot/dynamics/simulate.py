@@ -42,7 +42,11 @@ from xxbot.dynamics.model import ModelInfo, SimConfig, build_model
 from xxbot.errors import InputError
 
 TIP_PITCH = math.radians(75.0)
-STALL_WINDOW = 6.0
+#: Stall window [s]: the default climb pauses up to about 6 s at a riser (the track slipping)
+#: and then climbs on (measured: 6 s windows read it as stalled, 10 s windows kept at least
+#: 0.18 of the imposed travel in the climbs, and caught the real stall at the top riser 8 s
+#: after it began).
+STALL_WINDOW = 10.0
 STALL_FRACTION = 0.1
 STALL_SMOOTH = 1.0
 DERAIL_DISTANCE = 0.08
