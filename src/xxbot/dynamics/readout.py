@@ -210,12 +210,13 @@ class Reader:
         xm = d.xmat[b].reshape(3, 3)
         u = xm[:, 0]  # link direction (its local X) in the world
         if i in self.roots:
+            # MuJoCo puts the equality rows first (d.ne of them); every equality is a connect
+            # (3 rows), in the order of the model's equalities
             k = self.root_eq[i]
-            rows = np.nonzero((d.efc_type[: d.nefc] == self._mj.mjtConstraint.mjCNSTR_EQUALITY)
-                              & (d.efc_id[: d.nefc] == k))[0]
-            if len(rows) != 3:
+            ne = int(d.ne)
+            if ne != 3 * self.m.neq or int(d.efc_id[3 * k]) != k:
                 return math.nan
-            f = d.efc_force[rows]
+            f = d.efc_force[3 * k: 3 * k + 3]
             return float(f @ u)
         f = d.cfrc_int[b, 3:]
         return float(-(f @ u))
@@ -235,11 +236,11 @@ class Reader:
 
     def closure_error(self, d: Any) -> float:
         """Largest loop-closure (connect) violation [m]."""
-        rows = d.efc_type[: d.nefc] == self._mj.mjtConstraint.mjCNSTR_EQUALITY
-        if not rows.any():
+        ne = int(d.ne)  # the equality rows come first; all of them are connects (3 rows)
+        if ne == 0:
             return 0.0
-        pos = d.efc_pos[: d.nefc][rows]
-        return float(np.sqrt((pos.reshape(-1, 3) ** 2).sum(axis=1)).max())
+        pos = d.efc_pos[:ne].reshape(-1, 3)
+        return float(np.sqrt((pos * pos).sum(axis=1)).max())
 
     # ------------------------------------------------------------------ drive
     def drive(self, d: Any) -> dict[str, float]:
