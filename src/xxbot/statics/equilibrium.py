@@ -66,6 +66,8 @@ FORCE_TOL = 1e-10
 GEOM_TOL = 1e-12
 #: Feasibility tolerance of inactive constraints [m].
 FEAS_TOL = 1e-10
+#: Smoothing levels (x weight) of the Fischer-Burmeister continuation, the last one exact.
+SMOOTHING_LEVELS = (1e-1, 1e-2, 1e-3, 1e-5, 0.0)
 #: Smallest stability margin of a stable station [m]: a robot balanced on one support point
 #: (margin 0) is in unstable equilibrium.
 MIN_MARGIN = 1e-4
@@ -150,7 +152,8 @@ class StationSolver:
             j = (j + 1) % n
         return spans, pc
 
-    def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True) -> _Eval:
+    def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True,
+                 smoothing: float = 0.0) -> _Eval:
         m = self.model
         q = x[:N_DOF]
         fr = m.frame(q)
@@ -212,7 +215,7 @@ class StationSolver:
         r = -gE + gc.T @ lam + mu * G
         a = KAPPA * c
         b = lam
-        rr = np.hypot(a, b)
+        rr = np.hypot(np.hypot(a, b), math.sqrt(2.0) * smoothing)
         phi = a + b - rr
         safe = rr > 1e-300
         da = np.where(safe, 1 - a / np.where(safe, rr, 1.0), 1 - 1 / math.sqrt(2))
@@ -301,7 +304,20 @@ class StationSolver:
         if ok:
             return x, ev, ok, it_full
         x, ev, ok, it = self._newton_damped(x0, act, s, max_iter)
-        return x, ev, ok, it + it_full
+        if ok:
+            return x, ev, ok, it + it_full
+        # smoothing continuation: phi_eps(a, b) = a + b - sqrt(a^2 + b^2 + 2 eps^2) is smooth,
+        # its solution moves continuously to the complementarity one as eps -> 0
+        xs = x0.copy()
+        n_it = it + it_full
+        for eps in SMOOTHING_LEVELS:
+            xs, ev, ok_eps, k = self._newton_damped(xs, act, s, max_iter, eps * self.W)
+            n_it += k
+            if not ok_eps:
+                break
+        else:
+            return xs, ev, True, n_it
+        return x, self.evaluate(x, act, s), False, n_it
 
     def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
         x = x0.copy()
@@ -322,9 +338,10 @@ class StationSolver:
             pass
         return x0, None, False, max_iter
 
-    def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25):
+    def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
+                       smoothing: float = 0.0):
         x = x0.copy()
-        ev = self.evaluate(x, act, s)
+        ev = self.evaluate(x, act, s, smoothing=smoothing)
         phi = float(np.sum((ev.F / ev.scale) ** 2))
         for it in range(1, max_iter + 1):
             if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
@@ -341,7 +358,7 @@ class StationSolver:
             while True:
                 xn = x + alpha * dx
                 try:
-                    evn = self.evaluate(xn, act, s)
+                    evn = self.evaluate(xn, act, s, smoothing=smoothing)
                     phin = float(np.sum((evn.F / evn.scale) ** 2))
                 except (RuntimeError, FloatingPointError, ValueError):
                     phin = math.inf
@@ -376,7 +393,10 @@ class StationSolver:
         """Unknown vector from a pose, candidates and (partial) multipliers."""
         lam = lam or {}
         vals = [lam.get(("track",), 0.4 * self.W)]
-        vals += [lam.get(("contact", ws), 0.0) for ws in act.contacts]
+        # a contact without a multiplier starts carrying a share of the weight: with all of them
+        # at zero the traction's column of the Jacobian (sum of N_k G_k) would vanish
+        share = self.W / max(1, len(act.contacts))
+        vals += [lam.get(("contact", ws), share) for ws in act.contacts]
         vals += [lam.get(("stop", st), 0.0) for st in act.stops]
         vals += [lam.get(("hinge", hs), 0.0) for hs in act.hinges]
         vals.append(lam.get("Ft", 0.0))
