@@ -1,14 +1,16 @@
 """Real-time factor of the MuJoCo climb (simulated seconds per wall second, one core) for the
 default scenario and for other model/solver settings, with the accuracy each keeps or loses.
 
-Run: ``python benchmarks/bench_dynamics.py [--drive-s 20] [--quick]``. One core (BLAS threads 1
-before numpy, the process pinned to one CPU). Every setting runs the same scenario: the
-default robot spawned before the paper's staircase (140 x 250 mm x 4), 1 s of settling with
-the motor holding, then ``--drive-s`` seconds at 15 deg/s (the approach on flat ground and the
-first riser), through :func:`xxbot.dynamics.simulate.simulate` with its read-outs at 50 Hz --
-the production path of ``xxbot simulate``; the real-time factor is that call's simulated time
-over the wall time of its stepping loop (model compilation excluded). A second number,
-``step-only``, times bare ``mj_step`` over the same span (no read-outs; best of
+Run: ``python benchmarks/bench_dynamics.py [--drive-s 20] [--quick] [--rounds N] [--only A,B]``
+(``--rounds``: the settings run N times interleaved, each keeping its fastest round, since
+the load of a shared machine drifts between settings; ``--only``: a subset by name).
+One core (BLAS threads 1 before numpy, the process pinned to one CPU). Every setting runs the
+same scenario: the default robot spawned before the paper's staircase (140 x 250 mm x 4), 1 s of
+settling with the motor holding, then ``--drive-s`` seconds at 15 deg/s (the approach on flat
+ground and the first riser), through :func:`xxbot.dynamics.simulate.simulate` with its read-outs
+at 50 Hz -- the production path of ``xxbot simulate``; the real-time factor is that call's
+simulated time over the wall time of its stepping loop (model compilation excluded). A second
+number, ``step-only``, times bare ``mj_step`` over the same span (no read-outs; best of
 ``--repeats`` runs, since a shared machine's other load only ever slows a run down). Both are
 also given per CPU second of this process (``time.process_time``): on a shared, oversubscribed
 machine that is what an idle core would give; the goal is judged on wall time.
@@ -151,6 +153,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-creep", action="store_true", help="skip the slope creep runs")
     ap.add_argument("--repeats", type=int, default=2,
                     help="step-only timing: best of this many (shared machines)")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="run the selected settings this many times, interleaved, and keep "
+                         "each one's fastest round (a shared machine's load drifts)")
+    ap.add_argument("--only", default="",
+                    help="comma-separated substrings: only the settings whose name contains "
+                         "one (the default and the reference always run)")
     args = ap.parse_args(argv)
     pin = _pin_one_core()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
@@ -175,16 +183,30 @@ def main(argv: list[str] | None = None) -> int:
           f"noslip {base_cfg.noslip_iterations}, {base_cfg.jacobian} Jacobian, refsafe "
           f"{base_cfg.refsafe}, sprocket teeth {base_cfg.sprocket_teeth}")
     names = [n for n in SETTINGS if not args.quick or n in QUICK]
-    rows = {}
-    for name in names:
-        cfg = replace(base_cfg, **SETTINGS[name])
-        r = _run(robot, terrain, cfg, args.drive_s, args.repeats)
-        r["creep"] = math.nan if args.no_creep else _creep(robot, cfg)
-        rows[name] = r
-        print(f"  {name:58s} rtf {r['rtf']:6.2f} x wall, {r['cpu_rtf']:6.2f} x CPU  "
-              f"(step-only {r['step_rtf']:6.2f} x wall, {r['step_cpu_rtf']:6.2f} x CPU, "
-              f"{r['us_per_step']:5.0f} us/step, nv {r['nv']}) sim {r['sim']:.1f} s in "
-              f"{r['wall']:.1f} s", flush=True)
+    if args.only:
+        keys = [k.strip() for k in args.only.split(",") if k.strip()]
+        names = [n for n in names if n in ("default", "reference (dt 0.5 ms)")
+                 or any(k in n for k in keys)]
+    rows: dict[str, dict] = {}
+    for rnd in range(max(1, args.rounds)):
+        for name in names:
+            cfg = replace(base_cfg, **SETTINGS[name])
+            r = _run(robot, terrain, cfg, args.drive_s, args.repeats)
+            if name in rows:  # a later round: keep the fastest timings, the first accuracy
+                best = rows[name]
+                for k in ("rtf", "cpu_rtf", "step_rtf", "step_cpu_rtf"):
+                    best[k] = max(best[k], r[k])
+                best["us_per_step"] = min(best["us_per_step"], r["us_per_step"])
+                best["wall"] = min(best["wall"], r["wall"])
+            else:
+                r["creep"] = math.nan if args.no_creep else _creep(robot, cfg)
+                rows[name] = r
+            r = rows[name]
+            print(f"  {name:58s} rtf {r['rtf']:6.2f} x wall, {r['cpu_rtf']:6.2f} x CPU  "
+                  f"(step-only {r['step_rtf']:6.2f} x wall, {r['step_cpu_rtf']:6.2f} x CPU, "
+                  f"{r['us_per_step']:5.0f} us/step, nv {r['nv']}) sim {r['sim']:.1f} s in "
+                  f"{r['wall']:.1f} s" + (f"  [best of {rnd + 1} rounds]" if rnd else ""),
+                  flush=True)
     ref = rows.get("reference (dt 0.5 ms)")
     print("\naccuracy (flat ground while driving; staircase progress; 25 deg slope creep):")
     print(f"  {'setting':58s} {'v/v_teeth':>9s} {'Fz/W':>6s} {'F_el2':>6s} {'T_up':>6s} "

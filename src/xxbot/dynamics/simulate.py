@@ -241,6 +241,7 @@ def simulate(
     SimulationResult
     """
     import mujoco
+    import scipy.spatial  # noqa: F401  (used by the derailment check: imported before timing)
 
     cfg = config or SimConfig()
     if not math.isfinite(speed_deg_s) or abs(speed_deg_s) > 360:
