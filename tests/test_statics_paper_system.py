@@ -1,6 +1,7 @@
 """The paper's square system (check (a) of issue 3) against closed forms, virtual work, the
 SLSQP energy minimum and the core solver (uniform mobilisation of the traction: one ratio mu at
-every wheel contact under the track); and it must reject non-equilibria."""
+every wheel contact under the track and at every step edge); and it must reject
+non-equilibria."""
 
 from __future__ import annotations
 
@@ -200,7 +201,10 @@ def test_jacobian_is_the_derivative_of_the_equations():
 def test_traction_is_mu_times_each_normal_force_and_steps_the_tension():
     """Body by body: with only the normal forces, mu and the tensions set, the residual of
     each wheel's tension equation is ``T_out - T_in - mu sum N`` (W2..W8 under the track; W1
-    frictionless), and the global Fx balance sees ``sum N (n_x + mu t_x)``."""
+    frictionless), the track piece over a step edge is ``T_out d_out - T_in d_in + N_C (nb +
+    mu tb)`` (eqs. 19-20 with the edge's friction ``mu N_C`` along ``tb = -perp(nb)``, ``nb``
+    the bisector ``d_in - d_out``), and the global Fx balance sees ``sum N (n_x + mu t_x)``
+    over the wheel contacts and the edges."""
     q = _stairs_q()
     act = _stairs_active(Traction("contacts"))
     system = PaperSystem(HINGED, STAIRS, act)
@@ -209,20 +213,31 @@ def test_traction_is_mu_times_each_normal_force_and_steps_the_tension():
     z[:9] = q
     z[sl["T"]] = rng.uniform(0.1, 1.0, system.n_span)
     z[sl["N"]] = rng.uniform(0.1, 1.0, len(system.contacts))
+    z[sl["NE"]] = rng.uniform(0.1, 1.0, system.n_edge)
     mu = 0.37
     z[sl["S"]] = mu
     r = system.residuals(z)
     geo = system.geometry(q)
     T = z[sl["T"]]
+    d = geo["path"].direction
     for k, el in enumerate(act.loop):
-        if el == "W1" or el.startswith("E"):
+        if el.startswith("E"):
+            NE = z[sl["NE"]][int(el[1:])]
+            nb = (d[k - 1] - d[k]) / np.linalg.norm(d[k - 1] - d[k])
+            tb = np.array([nb[1], -nb[0]])
+            f = T[k] * d[k] - T[k - 1] * d[k - 1] + NE * (nb + mu * tb)
+            rx = system.equation_names.index(f"edge {el} x (eq. 20)")
+            assert [r[rx], r[rx + 1]] == pytest.approx(list(f), abs=1e-15)
+            continue
+        if el == "W1":
             continue
         N = sum(z[sl["N"]][i] for i, (w, _) in enumerate(system.contacts) if w == el)
         row = system.equation_names.index(f"{el} axle moment: tension step (eqs. 11-17)")
         assert r[row] == pytest.approx(T[k] - T[k - 1] - mu * N, abs=1e-15)
     fx = sum(z[sl["N"]][i] * (c[1][0] + mu * c[3][0])
              for i, c in enumerate(geo["contact"]))
-    fx += sum(z[sl["NE"]][int(el[1:])] * nb[0] for el, (_, nb, _) in geo["edges"].items())
+    fx += sum(z[sl["NE"]][int(el[1:])] * (nb[0] + mu * tb[0])
+              for el, (_, nb, tb) in geo["edges"].items())
     assert r[0] == pytest.approx(fx, abs=1e-14)
     # the forward tangent t = -perp(n): forward on a tread, upward against a riser/nosing
     for (_, f), c in zip(system.contacts, geo["contact"], strict=True):
@@ -349,21 +364,39 @@ def _assert_agrees(eq, terrain, robot=ROBOT):
     return ch
 
 
+def _capstan(mu, phi):
+    """Tension ratio across a sharp point deflecting a belt by phi with friction ratio mu."""
+    c, s = math.cos(phi / 2), math.sin(phi / 2)
+    return (c + mu * s) / (c - mu * s)
+
+
 def _assert_traction_physics(ch, eq):
-    """Uniform mobilisation in the paper system's own numbers: the tension rises by mu N
-    across every wheel under the track (T_down - T_up = sum f), C = r1 sum f (eq. 18), and the
-    traction resultant is the sum of the tangential forces (|mu| sum N along the tangents)."""
+    """Uniform mobilisation in the paper system's own numbers, going round the loop from W1:
+    the tension rises by mu N across every wheel under the track and is multiplied by the
+    capstan factor ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))`` across a step
+    edge deflecting it by phi; C = r1 (T_down - T_up) (eq. 18); the traction resultant is at most
+    the sum of the tangential forces (|mu| times all the normal forces, edges included)."""
     p = ch.paper
-    n = len(eq.track.spans)
+    loop = ch.active.loop
+    n = len(loop)
+    assert len(eq.track.spans) >= n  # the result may carry unloaded rim edges as well
     tf = np.array([p["traction_fx"], p["traction_fz"]])
     mu = p["mu_W"] / W
     assert p[f"T{n - 1}"] - p["T0"] >= -1e-9 * W  # tight side into the sprocket when climbing
-    sum_f = p[f"T{n - 1}"] - p["T0"]
-    assert p["C"] == pytest.approx(R1 * sum_f, abs=1e-9 * W)
-    loaded = [w for w in eq.wheels if w.contact_point is not None and w.touched
-              and w.name != "W1"]
-    assert sum_f == pytest.approx(mu * sum(w.normal_force for w in loaded), abs=1e-7 * W)
-    assert np.linalg.norm(tf) <= sum_f + 1e-7 * W  # tangents of different directions add up
+    assert p["C"] == pytest.approx(R1 * (p[f"T{n - 1}"] - p["T0"]), abs=1e-9 * W)
+    normal = {w.name: w.normal_force for w in eq.wheels if w.contact_point is not None}
+    d = PaperSystem(ROBOT, STAIRS, ch.active).geometry(eq.q)["path"].direction
+    for k, el in enumerate(loop[1:], start=1):
+        T_in, T_out = p[f"T{k - 1}"], p[f"T{k}"]
+        if el.startswith("E"):
+            phi = math.atan2(d[k - 1, 0] * d[k, 1] - d[k - 1, 1] * d[k, 0], d[k - 1] @ d[k])
+            assert phi > 0.0  # the track turns counter-clockwise over the edge
+            assert T_out == pytest.approx(T_in * _capstan(mu, phi), abs=1e-9 * W)
+        else:
+            assert T_out - T_in == pytest.approx(mu * normal.get(el, 0.0), abs=1e-9 * W)
+    sum_n = sum(normal.get(el, 0.0) for el in loop if el != "W1") + \
+        sum(p[f"{el}_N"] for el in loop if el.startswith("E"))
+    assert np.linalg.norm(tf) <= mu * sum_n + 1e-7 * W  # tangents of different directions
     assert eq.friction_required == pytest.approx(mu, abs=1e-9)
 
 
@@ -406,12 +439,39 @@ def test_core_chain_onto_the_first_nosing_agrees(nosing_chain):
         _assert_traction_physics(ch, eq)
     mus = [ch.paper["mu_W"] / W for _, ch in with_edge]
     assert mus[-1] > 0.1 and np.all(np.diff(mus) > 0)
-    for eq, ch in with_edge:  # the nosing pushes the track back and up
+    for _, ch in with_edge:  # the nosing pushes the track back and up
         assert ch.paper["E0_fx"] < 0 < ch.paper["E0_fz"]
-        # and the tension is the same on both sides of the frictionless edge
-        k = [sp.start_of for sp in eq.track.spans].index("E0")
-        assert eq.track.spans[k].tension == pytest.approx(eq.track.spans[k - 1].tension,
-                                                          abs=1e-9 * W)
+
+
+def test_core_step_edge_friction_is_mu_times_its_normal_force(nosing_chain):
+    """Where the nosing presses on the track with traction (mu > 0), the edge's reaction in
+    both models has a tangential part |mu| times its normal part (along the bisector of the
+    two spans), pointing forward and up (it holds the robot on the stairs), and the tension
+    rises across the edge (eqs. 19-20 with friction)."""
+    cases = [(eq, check_equilibrium(eq, ROBOT, STAIRS, **TIGHT)) for eq in nosing_chain
+             if eq.audit.success and eq.edges and eq.friction_required > 0.05]
+    cases = [(eq, ch) for eq, ch in cases if ch.paper.get("E0_N", 0.0) > 1e-3 * W]
+    assert len(cases) >= 5, "no verified stations with a loaded, frictional edge"
+    for eq, ch in cases:
+        assert ch.success, f"s = {eq.s}: {ch.message}"
+        mu = eq.friction_required
+        p = ch.paper
+        loop = ch.active.loop
+        k = loop.index("E0")
+        d = PaperSystem(ROBOT, STAIRS, ch.active).geometry(eq.q)["path"].direction
+        nb = (d[k - 1] - d[k]) / np.linalg.norm(d[k - 1] - d[k])
+        tb = np.array([nb[1], -nb[0]])
+        R = np.array([p["E0_fx"], p["E0_fz"]])
+        assert R @ nb == pytest.approx(p["E0_N"], rel=1e-12)
+        assert R @ tb == pytest.approx(mu * (R @ nb), rel=1e-7)  # the paper system
+        assert tb[0] > 0 and tb[1] > 0  # the edge's friction pushes the track forward and up
+        assert p[f"T{k}"] > p[f"T{k - 1}"]
+        # the core's edge: its reaction has the same tangential / normal ratio
+        edge = min(eq.edges, key=lambda e: math.dist(e.point, ch.active.edges[0]))
+        Rc = np.asarray(edge.force, float)
+        tang = math.sqrt(max(Rc @ Rc - edge.normal_force ** 2, 0.0))
+        assert tang / edge.normal_force == pytest.approx(mu, rel=1e-7)
+        assert Rc @ tb == pytest.approx(mu * edge.normal_force, rel=1e-7)
 
 
 def test_core_traction_station_perturbed_is_rejected(nosing_chain):

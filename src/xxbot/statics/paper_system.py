@@ -17,11 +17,14 @@ of it are available (:class:`Traction`):
   ``f_k = mu N_k`` along ``t_k = -perp(n_k) = (n_z, -n_x)`` (``n_k`` the unit contact normal
   from the terrain to the wheel centre: ``t`` points forward under a ground wheel, upward
   against a riser), with ONE unknown ratio ``mu`` for the whole station (it may be negative).
-  The force acts on the track at the contact point ``c - r n``. Contacts of the sprocket W1,
-  step edges and wheels the track does not wrap are frictionless.
+  The force acts on the track at the contact point ``c - r n``. Every step edge in the loop
+  has the same friction: its reaction on the track is ``N_Ci (nb + mu tb)``, ``nb`` the
+  bisector of the two spans (along ``d_in - d_out``), ``tb = -perp(nb)``, so that the tension
+  is multiplied across it by the capstan factor of a point (eqs. 19-20 below). Contacts of the
+  sprocket W1 and of wheels the track does not wrap are frictionless.
 * ``on=<body>`` (e.g. ``"SF"`` at point ``"A"``) -- a station force of unknown magnitude along a
   fixed direction: the multiplier of a plain ``x_A = s`` constraint (a plain energy
-  minimisation, the SLSQP reference). All contacts are then frictionless.
+  minimisation, the SLSQP reference). All contacts and edges are then frictionless.
 
 Unknowns (generalising Table 3)
 -------------------------------
@@ -33,7 +36,8 @@ Unknowns (generalising Table 3)
 * the drive torque C on the sprocket W1;
 * the normal force N_i of every wheel-terrain contact (eqs. 3-8; a lifted wheel has N = 0 and no
   equation; a wheel in the foot of a riser has two);
-* the reaction N_Ci of every step edge pressing on the track;
+* the normal reaction N_Ci (along the bisector) of every step edge pressing on the track
+  (its friction ``mu N_Ci`` follows from it and ``mu``);
 * the four spring forces F_el (compression positive);
 * the stop moment of every arm on a hinge stop (``Body.rotation_range``);
 * the traction unknown: ``mu`` (``on="contacts"``) or the station force's magnitude.
@@ -53,9 +57,16 @@ Equations
   wheel's moment balance about its free axle, divided by its radius: ``T_out - T_in = sum_k f_k
   = mu sum_k N_k`` over its contacts (eqs. 11-17 when it has none, or with ``on=<body>``);
   across the sprocket ``C = r1 (T_in - T_out)`` (eq. 18: ``T8 = T1 + C / r1``). Going round the
-  loop from W1 the tension steps up by each wheel's traction, so ``T_down = T_up + sum f``.
+  loop from W1 the tension steps up by each wheel's traction and is multiplied at each edge
+  (below), so ``C = r1 (T_down - T_up)`` is the moment of all the terrain's tangential forces
+  carried round the loop.
 * **Step edges** (eqs. 19-20): the little piece of track over an edge is in equilibrium under
-  the two span tensions and the edge reaction (frictionless: the same tension on both sides).
+  the two span tensions and the edge reaction, two component equations
+  ``T_in d_in - T_out d_out = N_Ci nb + mu N_Ci tb`` (``d`` the unit span directions in loop
+  order). With ``phi`` the counter-clockwise turn of the track over the edge, ``nb`` and
+  ``tb`` components give ``(T_in + T_out) sin(phi/2) = N_Ci`` and ``(T_in - T_out)
+  cos(phi/2) = -mu N_Ci``, i.e. ``T_out = T_in (cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) -
+  mu sin(phi/2))``, the core's capstan factor; frictionless (``on=<body>``) ``T_out = T_in``.
 * **Contacts** (eqs. 3-8): the centre of each wheel in contact is at its radius from the terrain
   feature it touches (tread, riser, or nosing corner).
 * **Track length** (eq. 9, A19) when taut; ``T1 = 0`` when the solution says it is slack.
@@ -75,10 +86,12 @@ Where the paper simplifies or has typos (what is generalised here)
   wheels' moment balances), C follows from eq. 18 (``C = r1 sum f``), and the horizontal
   balance is added.
 * The edge reaction N_Ci is "considered vertical" (Section 4) and eq. 20 then makes the two
-  tensions around an edge differ (a hidden friction). Frictionless, as the core has it, the
-  reaction lies along the bisector of the two spans and T_Ci = T_prev; eqs. 19-20 become the two
-  components of the track piece's balance with a reaction of magnitude N_Ci along that bisector.
-  It enters all three global balances (eq. 21-22 generalised), not only the vertical one.
+  tensions around an edge differ (a hidden friction, whatever the geometry). Here the
+  reaction has its normal part N_Ci along the bisector of the two spans and, with the core's
+  traction, the explicit friction ``mu N_Ci`` along the edge's tangent (so T_Ci differs from
+  T_prev by the capstan factor; with a station force the edge is frictionless and T_Ci =
+  T_prev); eqs. 19-20 become the two components of the track piece's balance. The reaction
+  enters all three global balances (eq. 21-22 generalised), not only the vertical one.
 * Wheel forces are taken vertical (eqs. 3-8: contact at the lowest point). Here each normal
   force acts along the terrain normal at the contact (vertical on a tread, horizontal on a
   riser, radial on a nosing), through the wheel centre, and the traction along the tangent at
@@ -108,7 +121,8 @@ Entry points
   values).
 
 Compared quantities are the DOFs, the span tensions, C, the terrain force vector on each wheel
-(normals plus tractions) and its moment about the axle, each edge's force, the spring forces,
+(normals plus tractions) and its moment about the axle, each edge's force (normal plus
+friction) and its normal part, the spring forces,
 the hinge stop moments, the traction resultant (force and moment about the origin) and
 ``|mu|`` (times the weight, so that one force tolerance applies).
 """
@@ -332,10 +346,12 @@ class Traction:
 
     ``on="contacts"`` (the core's model): uniform mobilisation -- every contact of a wheel
     W2..W8 that the track wraps supplies ``mu N`` along its forward tangent ``t = -perp(n)``,
-    one unknown ``mu`` per station; the tension steps by it across the wheel.
+    one unknown ``mu`` per station; the tension steps by it across the wheel. Each step edge
+    supplies ``mu N_Ci`` along its tangent ``tb = -perp(nb)`` (the capstan factor of a point).
     ``on=<body name>``: a station force of unknown magnitude at the named kinematic point
     ``point`` of that body (e.g. ``"A"`` on ``"SF"``) along the fixed unit vector
-    ``direction`` (the multiplier of a plain ``x_A = s``); the contacts are frictionless.
+    ``direction`` (the multiplier of a plain ``x_A = s``); the contacts and edges are
+    frictionless.
     """
 
     on: str = "contacts"
@@ -455,8 +471,9 @@ class PaperUnknowns:
 
     ``tensions`` has one entry per span of ``ActiveSet.loop`` (span k leaves element k);
     ``normal`` maps each contact label (:func:`contact_label`) to its N; ``edge`` has N_Ci per
-    edge; ``springs`` the four F_el (S1..S4); ``hinge`` the stop moment [N m] (counter-clockwise
-    on the arm) of each arm of :meth:`ActiveSet.arms_on_stop`; ``traction`` is ``mu``
+    edge (the normal part of its reaction, along the bisector of its spans); ``springs`` the
+    four F_el (S1..S4); ``hinge`` the stop moment [N m] (counter-clockwise on the arm) of
+    each arm of :meth:`ActiveSet.arms_on_stop`; ``traction`` is ``mu``
     (dimensionless, ``Traction.on == "contacts"``) or the station force's magnitude [N];
     ``torque`` C.
     """
@@ -522,6 +539,8 @@ class PaperSystem:
         # contacts that carry traction mu N: wheels W2..W8 the track wraps
         self.frictional = np.array([self.mobilised and w != "W1" and w in self.loop
                                     for w, _ in self.contacts], dtype=bool)
+        # and every step edge in the loop (the capstan factor of a point with friction mu)
+        self.frictional_edges = self.mobilised
         self.stops = active.arms_on_stop()
         self._arm_index = {a: i for i, a in enumerate(ARM_NAMES)}
         self._limits = {}
@@ -704,9 +723,13 @@ class PaperSystem:
             ext.append((cp, f))
             if w in WHEEL_ARM:  # W1, W2 are on the subframe: global balance only
                 arm_f[WHEEL_ARM[w]].append((cp, f))
-        # step edges: reaction along the bisector of the two spans (eqs. 19-22, frictionless)
-        for el, (pt, nb, _) in geo["edges"].items():
-            ext.append((pt, u.edge[int(el[1:])] * nb))
+        # step edges: reaction N_Ci along the bisector nb of the two spans and, with the
+        # core's traction, its friction mu N_Ci along tb = -perp(nb) (eqs. 19-22)
+        mu_e = mu if self.frictional_edges else 0.0
+        edge_force = {el: u.edge[int(el[1:])] * (nb + mu_e * tb)
+                      for el, (_, nb, tb) in geo["edges"].items()}
+        for el, (pt, _, _) in geo["edges"].items():
+            ext.append((pt, edge_force[el]))
         # station force of a plain x = s constraint
         if not self.mobilised:
             pt, d = self._station_force_frame(geo)
@@ -729,9 +752,9 @@ class PaperSystem:
                 r1 = self.robot.wheel("W1").radius
                 res.append((u.torque - r1 * (T[k_in] - T[k])) / W)
             elif el.startswith("E"):
-                _, nb, _ = geo["edges"][el]
+                # the piece of track over the edge: T_in d_in - T_out d_out = N (nb + mu tb)
                 f = -T[k_in] * path.direction[k_in] + T[k] * path.direction[k]
-                f = f + u.edge[int(el[1:])] * nb
+                f = f + edge_force[el]
                 res += [f[0] / W, f[1] / W]
             else:
                 # the wheel's moment about its axle / r: r T_out - r T_in - r sum f = 0
@@ -760,16 +783,18 @@ class PaperSystem:
     def linear(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The same equations as :meth:`residuals` at fixed ``q``, in the form
         ``residuals = A @ x + b + mu * (B @ x_N)``, with ``x`` the scaled forces (``z[9:]``),
-        ``x_N`` its normal forces and ``mu`` the traction ratio (``B`` is zero unless
-        ``Traction.on == "contacts"``; column k of ``B`` is a unit tangential force at contact
-        k). Built directly, row by row from the geometry (the fast path of the Newton solve;
+        ``x_N`` its normal forces (the wheel contacts', then the edges') and ``mu`` the
+        traction ratio (``B`` is zero unless ``Traction.on == "contacts"``; column k of ``B``
+        is a unit tangential force at contact k, column ``n_contacts + k`` one along ``tb`` at
+        edge k). Built directly, row by row from the geometry (the fast path of the Newton solve;
         the tests check it against :meth:`residuals`)."""
         geo = self.geometry(q)
         P, path, contact, spr = geo["P"], geo["path"], geo["contact"], geo["springs"]
         act, W, n = self.active, self.W, self.n_span
         sl = {k: v.start - 9 for k, v in self.slices.items()}
         A = np.zeros((self.n, self.n - 9))
-        B = np.zeros((self.n, len(self.contacts)))
+        nc = len(self.contacts)
+        B = np.zeros((self.n, nc + self.n_edge))
         b = np.zeros(self.n)
         o = P["W3"]
         arm_row = {arm: 3 + i for i, (arm, _, _, _) in enumerate(ARM_EQUATIONS)}
@@ -811,8 +836,10 @@ class PaperSystem:
             external(A, sl["N"] + i, cp, nrm, WHEEL_ARM.get(w))
             if self.frictional[i]:
                 external(B, i, cp, t, WHEEL_ARM.get(w))
-        for el, (pt, nb, _) in geo["edges"].items():
+        for el, (pt, nb, tb) in geo["edges"].items():
             external(A, sl["NE"] + int(el[1:]), pt, nb)
+            if self.frictional_edges:
+                external(B, nc + int(el[1:]), pt, tb)
         tr = act.traction
         if not self.mobilised:
             pt, d = self._station_force_frame(geo)
@@ -827,11 +854,13 @@ class PaperSystem:
                 A[row, sl["T"] + k] += r1
                 row += 1
             elif el.startswith("E"):
-                _, nb, _ = geo["edges"][el]
+                _, nb, tb = geo["edges"][el]
                 for c in (0, 1):
                     A[row + c, sl["T"] + k_in] -= path.direction[k_in, c]
                     A[row + c, sl["T"] + k] += path.direction[k, c]
                     A[row + c, sl["NE"] + int(el[1:])] += nb[c]
+                    if self.frictional_edges:
+                        B[row + c, nc + int(el[1:])] += tb[c]
                 row += 2
             else:
                 A[row, sl["T"] + k] += 1.0
@@ -865,10 +894,16 @@ class PaperSystem:
             row += 1
         return A, b, B
 
+    def _normal_range(self) -> slice:
+        """The normal forces in ``x = z[9:]``: the wheel contacts' N, then the edges' N_Ci
+        (adjacent slices)."""
+        s = self.slices
+        return slice(s["N"].start - 9, s["NE"].stop - 9)
+
     def _mu_N(self, x: np.ndarray) -> tuple[float, np.ndarray]:
         s = self.slices
         mu = float(x[s["S"].start - 9]) if self.mobilised else 0.0
-        return mu, x[s["N"].start - 9:s["N"].stop - 9]
+        return mu, x[self._normal_range()]
 
     def _force_jacobian(self, A: np.ndarray, B: np.ndarray, x: np.ndarray) -> np.ndarray:
         """d residuals / d x of ``A x + b + mu B x_N``."""
@@ -876,7 +911,7 @@ class PaperSystem:
         J = A.copy()
         if self.mobilised and B.shape[1]:
             s = self.slices
-            J[:, s["N"].start - 9:s["N"].stop - 9] += mu * B
+            J[:, self._normal_range()] += mu * B
             J[:, s["S"].start - 9] += B @ xN
         return J
 
@@ -986,11 +1021,12 @@ class PaperSystem:
         """The solution in comparable physical terms: DOFs ``q0..q8``; span tensions
         ``T0..`` (span 0 leaves W1); the torque ``C``; the terrain force on each wheel
         ``W3_fx, W3_fz, ..`` (normals plus tractions of all its contacts, zero when lifted)
-        and its moment about the axle ``W3_m``; the force of each edge ``E0_fx, E0_fz``; the
-        spring forces ``F_S1..F_S4``; each arm's hinge stop moment ``M_FSA..`` (0 when free);
-        the traction resultant ``traction_fx, traction_fz`` (tangential forces, or the station
-        force) and its moment about the world origin ``traction_m``; with ``on="contacts"``,
-        ``mu_W = |mu| W`` [N]."""
+        and its moment about the axle ``W3_m``; the force of each edge on the track ``E0_fx,
+        E0_fz`` (``N_Ci (nb + mu tb)``) and its normal part ``E0_N``; the spring forces
+        ``F_S1..F_S4``; each arm's hinge stop moment ``M_FSA..`` (0 when free); the traction
+        resultant ``traction_fx, traction_fz`` (the tangential forces of the wheel contacts
+        and the edges, or the station force) and its moment about the world origin
+        ``traction_m``; with ``on="contacts"``, ``mu_W = |mu| W`` [N]."""
         u = self.unpack(z)
         geo = self.geometry(u.q)
         P = geo["P"]
@@ -1017,9 +1053,15 @@ class PaperSystem:
         for w in WHEEL_NAMES:
             out[f"{w}_fx"], out[f"{w}_fz"] = (float(v) for v in gf[w])
             out[f"{w}_m"] = float(gm[w])
-        for el, (_, nb, _) in geo["edges"].items():
-            f = u.edge[int(el[1:])] * nb
+        mu_e = mu if self.frictional_edges else 0.0
+        for el, (pt, nb, tb) in geo["edges"].items():
+            N = u.edge[int(el[1:])]
+            f = N * (nb + mu_e * tb)
             out[f"{el}_fx"], out[f"{el}_fz"] = (float(v) for v in f)
+            out[f"{el}_N"] = float(N)
+            if self.mobilised:
+                tf += mu_e * N * tb
+                tm += _cross(pt, mu_e * N * tb)
         out.update({f"F_{s}": float(v) for s, v in zip(SPRING_NAMES, u.springs, strict=True)})
         hm = dict.fromkeys(ARM_NAMES, 0.0)
         for j, (a, _) in enumerate(self.stops):
@@ -1465,7 +1507,8 @@ def quantities_from_equilibrium(eq: Any) -> dict[str, float]:
     """A core result's positions and forces in the names of :meth:`PaperSystem.quantities`
     (spans from W1 and edges in the order of the loop, as :func:`active_set_from_equilibrium`
     has them): each wheel's moment about its axle
-    from its ``ground_force`` at its ``contact_point``, the traction resultant and its moment
+    from its ``ground_force`` at its ``contact_point``, each edge's ``force`` (its reaction on
+    the track, friction included) and ``normal_force``, the traction resultant and its moment
     from ``eq.traction`` (force at ``point``), ``mu_W`` from ``friction_required``."""
     out = {f"q{k}": float(v) for k, v in enumerate(eq.q)}
     spans, kept, _, _ = _loop_of_result(eq)
@@ -1478,6 +1521,7 @@ def quantities_from_equilibrium(eq: Any) -> dict[str, float]:
             _cross(np.asarray(w.contact_point, float) - np.asarray(w.center, float), f)
     for k, i in enumerate(kept):
         out[f"E{k}_fx"], out[f"E{k}_fz"] = (float(v) for v in eq.edges[i].force)
+        out[f"E{k}_N"] = float(eq.edges[i].normal_force)
     for s in eq.springs:
         out[f"F_{s.name}"] = float(s.force)
     for h in getattr(eq, "hinges", ()):
@@ -1493,9 +1537,10 @@ def quantities_from_equilibrium(eq: Any) -> dict[str, float]:
 def check_equilibrium(eq: Any, robot: Robot, terrain: Any, **kwargs: Any) -> PaperCheck:
     """Check (a) of issue 3 on a core :class:`~xxbot.statics.result.Equilibrium`: the paper's
     square system with the result's active set and the core's traction model (one ratio
-    ``mu`` at every wheel contact under the track), solved by Newton from a perturbed
-    neighbourhood of the result, must land on the result's DOFs and forces. ``kwargs`` go to
-    :func:`check_solution` (``perturbation``, ``dof_tol``, ``force_tol``, ...)."""
+    ``mu`` at every wheel contact under the track and every step edge), solved by Newton
+    from a perturbed neighbourhood of the result, must land on the result's DOFs and
+    forces. ``kwargs`` go to :func:`check_solution` (``perturbation``, ``dof_tol``,
+    ``force_tol``, ...)."""
     try:
         active = active_set_from_equilibrium(eq, terrain)
         q = quantities_from_equilibrium(eq)
