@@ -68,7 +68,11 @@ def test_export_mjcf_loads(tmp_path):
     out = tmp_path / "xxbot.xml"
     assert main(["export-mjcf", "--out", str(out)]) == 0
     m = mujoco.MjModel.from_xml_path(str(out))
-    assert m.ntendon == 4 and m.nu == 1
+    # the four spring-dampers, plus one stop tendon per arm hinged on another arm
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_TENDON, i) for i in range(m.ntendon)}
+    assert {"S1", "S2", "S3", "S4"} <= names
+    assert all(n.startswith("stop_") for n in names - {"S1", "S2", "S3", "S4"})
+    assert m.nu == 1
     assert m.body_mass.sum() == pytest.approx(default_robot().mass, rel=1e-9)
 
 
