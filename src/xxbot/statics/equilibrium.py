@@ -169,11 +169,9 @@ class StationSolver:
         gc = np.zeros((nc, N_DOF))
         Jq = -HE.copy() if hessian else None
         hess_tol = 1e-14 * self.W
-        Q, dQ = m.span_terms(fr, lp, range(len(lp.kind)), hessian)
+        qs, dqs = m.span_pulls(fr, lp, hessian)
         c[0] = m.L_nom - lp.length
-        gc[0] = Q
-        if hessian:
-            Jq += lam[0] * dQ
+        gc[0] = qs.sum(axis=0)
         gaps = m.chain_gaps(fr)
         gap, normal, closest, interior = gaps
         k = 1
@@ -203,16 +201,13 @@ class StationSolver:
                 c[k] = sign * (rot[arm] - (m.rot_hi[arm] if side == "max" else m.rot_lo[arm]))
                 gc[k] = sign * m.rot_grad[arm]
                 k += 1
-        # traction shared by the wheel contacts in proportion to their normal forces (mu N_k),
-        # each stepping the tension of the spans behind it up to the sprocket (eq. 18)
+        # the track: span tensions stepped by the traction mu N_k at each wheel contact and
+        # multiplied by the capstan factor at each step edge (eqs. 11-20 with friction)
         mu = Ft
-        Gc, dGc = self.contact_traction_terms(fr, lp, act, gaps, hessian)
-        lam_c = lam[1:1 + len(act.contacts)]
-        G = lam_c @ Gc if len(act.contacts) else np.zeros(N_DOF)
-        dG = np.einsum("k,kij->ij", lam_c, dGc) if hessian and len(act.contacts) else \
-            np.zeros((N_DOF, N_DOF))
+        tf = self.track_forces(fr, lp, act, lam, mu, gaps, qs, dqs, hessian)
+        G = tf["dmu"]
         tight = []
-        r = -gE + gc.T @ lam + mu * G
+        r = -gE + gc[1:].T @ lam[1:] + tf["r"]
         a = KAPPA * c
         b = lam
         rr = np.hypot(np.hypot(a, b), math.sqrt(2.0) * smoothing)
@@ -223,17 +218,122 @@ class StationSolver:
         n_unk = N_DOF + nc + 1
         J = np.zeros((n_unk, n_unk))
         if hessian:
-            J[:N_DOF, :N_DOF] = Jq + mu * dG
+            J[:N_DOF, :N_DOF] = Jq + tf["dq"]
             J[:N_DOF, N_DOF:N_DOF + nc] = gc.T
+            J[:N_DOF, N_DOF] = tf["dtau"]
             if len(act.contacts):
-                J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += mu * Gc.T
-            J[:N_DOF, N_DOF + nc] = G
+                J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += tf["dlam"].T
+            J[:N_DOF, N_DOF + nc] = tf["dmu"]
             J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
             J[N_DOF:N_DOF + nc, N_DOF:N_DOF + nc] = np.diag(db)
             J[N_DOF + nc, 0] = KAPPA
         F = np.concatenate([r, phi, [KAPPA * (q[0] - s)]])
         scale = np.full(n_unk, self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, tight, gaps)
+
+    def track_forces(self, fr: Frame, lp: Loop, act: ActiveSet, lam: np.ndarray, mu: float,
+                     gaps, qs: np.ndarray, dqs: np.ndarray, hessian: bool = True) -> dict:
+        """Generalised force of the track and the traction on the robot, and its derivatives.
+
+        Going round the loop from the sprocket, the span leaving W1 carries ``T_up = tau`` (the
+        track's multiplier); across a wheel with terrain contacts the tension steps up by the
+        traction ``mu N_k`` there (the wheel turns freely, eq. 18 generalised); across a step
+        edge that deflects the track by ``phi`` it is multiplied by the capstan factor of a point
+        with friction ``mu``, ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``, so
+        that the edge's tangential reaction is ``mu`` times its normal one (eqs. 19-20 with
+        friction). The last span, into W1, carries ``T_down``; the motor holds
+        ``C = r1 (T_down - T_up)`` and puts ``-C`` on SF (through the couple of the two spans on
+        the sprocket). Returns ``r`` (9,), ``dq`` (9, 9), ``dtau`` (9,), ``dmu`` (9,),
+        ``dlam`` (K, 9) (contacts) and the span tensions ``T`` (n,) in loop order."""
+        m = self.model
+        n = len(lp.kind)
+        K = len(act.contacts)
+        tau = float(lam[0])
+        lam_c = np.asarray(lam[1:1 + K], dtype=float)
+        p1 = lp.element_position("W", 0)
+        if p1 < 0:
+            raise RuntimeError("the track does not wrap the sprocket")
+        gap, normal, _, interior = gaps
+        at_pos: dict[int, list[int]] = {}
+        r = np.zeros(N_DOF)
+        dq = np.zeros((N_DOF, N_DOF))
+        dmu = np.zeros(N_DOF)
+        dlam = np.zeros((K, N_DOF))
+        # the traction at each contact loads its wheel at the axle (the wheel turns freely)
+        for k, (w, ch) in enumerate(act.contacts):
+            pos = lp.element_position("W", w)
+            if w == 0 or pos < 0:
+                continue
+            at_pos.setdefault(pos, []).append(k)
+            nrm = normal[w, ch]
+            t = -perp(nrm)
+            J = fr.jac[m.i_wheel[w]]
+            gt = J.T @ t
+            r += mu * lam_c[k] * gt
+            dmu += lam_c[k] * gt
+            dlam[k] += mu * gt
+            if hessian and mu * lam_c[k] != 0.0:
+                cw = fr.pos[m.i_wheel[w]]
+                dgt = m.geometric(fr, t, cw, np.array([WHEEL_BODY_INDEX[w]]))
+                if not interior[w, ch]:
+                    dist = gap[w, ch] + m.radii[w]
+                    dn = (np.eye(2) - np.outer(nrm, nrm)) / dist
+                    dgt += J.T @ (-(_ROT @ dn)) @ J
+                dq += mu * lam_c[k] * dgt
+        T = tau
+        dT_tau, dT_mu = 1.0, 0.0
+        dT_lam = np.zeros(K)
+        dT_q = np.zeros(N_DOF)
+        tensions = np.zeros(n)
+        dtau = np.zeros(N_DOF)
+        r1e = np.zeros(N_DOF)
+        r1e[2] = m.radii[0]
+        for i in range(n):
+            j = (p1 + i) % n
+            if i > 0:
+                if lp.kind[j] == "W":
+                    for k in at_pos.get(j, ()):
+                        T += mu * lam_c[k]
+                        dT_mu += lam_c[k]
+                        dT_lam[k] += mu
+                else:
+                    phi = max(-float(lp.wrap[j]), 0.0)
+                    u = math.tan(0.5 * phi)
+                    den = max(1.0 - mu * u, 1e-3)
+                    kap = capstan(mu, phi)
+                    dk_dmu = 2.0 * u / den ** 2
+                    dk_dphi = mu / den ** 2 * (1.0 + u * u)
+                    # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
+                    jin, jout = (j - 1) % n, j
+                    dphi = np.zeros(N_DOF)
+                    a_el = jin
+                    if lp.kind[a_el] == "W":
+                        dphi += perp(lp.d[jin]) @ fr.jac[m.i_wheel[lp.index[a_el]]] / lp.ell[jin]
+                    b_el = (j + 1) % n
+                    if lp.kind[b_el] == "W":
+                        dphi += perp(lp.d[jout]) @ fr.jac[m.i_wheel[lp.index[b_el]]] \
+                            / lp.ell[jout]
+                    Tp = T
+                    T = kap * Tp
+                    dT_tau *= kap
+                    dT_mu = kap * dT_mu + Tp * dk_dmu
+                    dT_lam = kap * dT_lam
+                    dT_q = kap * dT_q + Tp * dk_dphi * dphi
+            tensions[j] = T
+            r += T * qs[j]
+            dmu += dT_mu * qs[j]
+            dlam += np.outer(dT_lam, qs[j])
+            if hessian:
+                dq += T * dqs[j] + np.outer(qs[j], dT_q)
+            dtau += qs[j] * dT_tau
+        # motor couple on SF: r1 (T_down - T_up)
+        r += (T - tau) * r1e
+        dtau += (dT_tau - 1.0) * r1e
+        dmu += dT_mu * r1e
+        dlam += np.outer(dT_lam, r1e)
+        if hessian:
+            dq += np.outer(r1e, dT_q)
+        return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "T": tensions}
 
     def contact_traction_terms(self, fr: Frame, lp: Loop, act: ActiveSet, gaps,
                                hessian: bool = True):
@@ -720,6 +820,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     traction_vec = np.zeros(2)
     traction_moment = 0.0
     cp_sum = np.zeros(2)
+    n_edge_sum = 0.0
     used: list[str] = []
     for ws in act.contacts:
         w, sg = ws
@@ -745,7 +846,10 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     for i in range(n):
         j = (p1 + i) % n
         if i > 0:
-            T += step[j]
+            if lp.kind[j] == "E":
+                T *= capstan(mu, max(-float(lp.wrap[j]), 0.0))
+            else:
+                T += step[j]
         tension[j] = T
     spans = tuple(
         Span(elem_names[j], elem_names[(j + 1) % n], tuple(lp.start[j]), tuple(lp.end[j]),
@@ -779,16 +883,6 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             if best is None or score > best[0]:
                 best = (score, u)
         cpoint[w] = tuple(centers_all[w] - m.radii[w] * best[1])
-    if used and float(np.linalg.norm(traction_vec)) > 0:
-        Fh = traction_vec
-        c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in set(used)), 1e-300)
-        nh = perp(Fh) / np.linalg.norm(Fh)
-        beta = (float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment) / np.linalg.norm(Fh)
-        traction_pt = c0 + beta * nh
-        contact_name = "+".join(dict.fromkeys(used))
-    else:
-        traction_pt = fr.A.copy()
-        contact_name = "none"
     wheels = []
     touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
     centers = fr.pos[m.i_wheel]
@@ -810,6 +904,26 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         edges.append(EdgeState(point=tuple(lp.centers[j]), force=tuple(R),
                                normal_force=float(R @ nb),
                                corner=int(m.corner_vertex[lp.index[j]])))
+        # the edge's friction (its tangential reaction) is part of the traction
+        ft = R - (R @ nb) * nb
+        if float(np.linalg.norm(ft)) > thr:
+            traction_vec = traction_vec + ft
+            pe = lp.centers[j]
+            traction_moment += float(pe[0] * ft[1] - pe[1] * ft[0])
+            cp_sum = cp_sum + float(R @ nb) * pe
+            n_edge_sum += float(R @ nb)
+            used.append(edge_names[lp.index[j]])
+    if used and float(np.linalg.norm(traction_vec)) > 0:
+        Fh = traction_vec
+        c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in set(used)
+                              if u in WHEEL_NAMES) + n_edge_sum, 1e-300)
+        nh = perp(Fh) / np.linalg.norm(Fh)
+        beta = (float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment) / np.linalg.norm(Fh)
+        traction_pt = c0 + beta * nh
+        contact_name = "+".join(dict.fromkeys(used))
+    else:
+        traction_pt = fr.A.copy()
+        contact_name = "none"
     L, _, _ = m.springs(fr, hessian=False)
     stop_force = np.zeros(4)
     state = ["elastic"] * 4
@@ -881,6 +995,14 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
 
     return dataclasses.replace(eq, audit=au if au is not None else _no_audit(), stability=stab,
                                outcome=outcome, message=message, success=success)
+
+
+def capstan(mu: float, phi: float) -> float:
+    """Tension ratio across a sharp step edge that deflects the track by ``phi`` [rad] with
+    the edge's tangential reaction ``mu`` times its normal one (eqs. 19-20 with friction):
+    ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``."""
+    u = math.tan(0.5 * phi)
+    return (1.0 + mu * u) / max(1.0 - mu * u, 1e-3)
 
 
 def _names(act: ActiveSet, lam: dict) -> tuple[str, ...]:
