@@ -90,10 +90,13 @@ class ActiveSet:
     stops: list[tuple[int, str]] = field(default_factory=list)
     traction: tuple[str, int] = ("W", 7)
     hinges: list[tuple[int, str]] = field(default_factory=list)
+    #: The track's loop (a :attr:`~xxbot.statics.model.Loop.signature`) held fixed during a
+    #: Newton solve, None for the taut path of each configuration.
+    topology: tuple[tuple[str, int], ...] | None = None
 
     def copy(self) -> ActiveSet:
         return ActiveSet(list(self.contacts), list(self.stops), self.traction,
-                         list(self.hinges))
+                         list(self.hinges), self.topology)
 
     @property
     def n(self) -> int:
@@ -161,8 +164,11 @@ class StationSolver:
         lam = x[N_DOF:N_DOF + nc]
         # loaded wheels touch the track's line: keep them in the loop (no flicker of the
         # tension steps between equivalent topologies)
-        lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:], strict=False)
-                                       if v > 0))
+        if act.topology is not None:
+            lp = m.loop(fr, topology=act.topology)
+        else:
+            lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:],
+                                                                  strict=False) if v > 0))
         E, gE, HE = m.energy(fr, hessian)
         Ft = x[N_DOF + nc]
         c = np.zeros(nc)
@@ -570,12 +576,30 @@ class StationSolver:
         consistent. Returns (x, act, ev, ok, iterations, message)."""
         x = self.pack(q0, act, lam0)
         total = 0
+        m = self.model
+        tried: set = set()
         for _ in range(max_rounds):
+            # the track's topology is held fixed in each Newton solve, then checked
+            act = act.copy()
+            act.topology = None
+            ev0 = self.evaluate(x, act, s, hessian=False)
+            act.topology = ev0.loop.signature
             x, ev, ok, it = self.newton(x, act, s)
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
             lam = self.multipliers(x, act)
+            defects = m.topology_defects(ev.fr, ev.loop)
+            if defects:
+                free = act.copy()
+                free.topology = None
+                sig = self.evaluate(x, free, s, hessian=False).loop.signature
+                if sig in tried or sig == act.topology:
+                    return x, act, ev, False, total, ("no consistent track path ("
+                                                      + ", ".join(defects) + ")")
+                tried.add(act.topology)
+                x = self.pack(x[:N_DOF], act, lam)
+                continue
             viol = self.violations(ev, act)
             if viol:
                 act = act.copy()
@@ -796,7 +820,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         if key != "Ft" and lam[key] < thr:
             lam[key] = 0.0
     loaded = frozenset(w for w, c in act.contacts if x[N_DOF + 1 + act.contacts.index((w, c))] > 0)
-    lp = m.loop(fr, keep=loaded)
+    lp = m.loop(fr, topology=act.topology) if act.topology is not None else m.loop(fr,
+                                                                                   keep=loaded)
     T_up = float(lam[("track",)])
     mu = float(lam["Ft"])
     n = len(lp.kind)

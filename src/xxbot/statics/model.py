@@ -237,6 +237,22 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     return Loop(kind, index, c, rho, d, ell, start, end, wrap, length)
 
 
+def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
+               topology: tuple[tuple[str, int], ...]) -> Loop:
+    """The belt round exactly the elements of ``topology`` (in that order), whatever their wrap:
+    a smooth path in the configuration, used inside one Newton solve (the taut path switches
+    topology where its second derivative jumps, which makes Newton cycle)."""
+    kind = [k for k, _ in topology]
+    index = [i for _, i in topology]
+    c = np.array([wheel_centers[i] if k == "W" else corners[i]
+                  for k, i in zip(kind, index, strict=True)])
+    rho = np.array([wheel_radii[i] if k == "W" else 0.0 for k, i in zip(kind, index,
+                                                                         strict=True)])
+    d, ell, start, end, wrap = _spans(c, rho)
+    length = float(ell.sum() + (rho * wrap).sum())
+    return Loop(kind, index, c, rho, d, ell, start, end, wrap, length)
+
+
 class StaticsModel:
     """Energy and constraints of one robot on one terrain (compiled once, evaluated often).
 
@@ -401,9 +417,30 @@ class StaticsModel:
         return L, gL, H
 
     # ------------------------------------------------------------------ track
-    def loop(self, fr: Frame, keep: frozenset[int] = frozenset()) -> Loop:
-        """The track path at this configuration (``keep``: see :func:`belt_loop`)."""
+    def loop(self, fr: Frame, keep: frozenset[int] = frozenset(),
+             topology: tuple[tuple[str, int], ...] | None = None) -> Loop:
+        """The track path at this configuration (``keep``: see :func:`belt_loop`); with a
+        ``topology`` (a :attr:`Loop.signature`) the path goes round exactly those elements."""
+        if topology is not None:
+            return fixed_loop(fr.pos[self.i_wheel], self.radii, self.corners, topology)
         return belt_loop(fr.pos[self.i_wheel], self.radii, self.corners, keep)
+
+    def topology_defects(self, fr: Frame, lp: Loop, tol: float = KEEP_TOL) -> list[str]:
+        """Why a given loop is not the track's taut path at ``fr`` (empty when it is, within
+        ``tol`` of wrap): a wheel wrapped the wrong way, an edge the track no longer presses,
+        a terrain corner inside the loop, a wheel outside it."""
+        out = []
+        for k, (kind, i) in enumerate(zip(lp.kind, lp.index, strict=True)):
+            if kind == "W" and i != 0 and lp.wrap[k] < -tol:
+                out.append(f"W{i + 1} wrapped the wrong way")
+            if kind == "E" and lp.wrap[k] > tol:
+                out.append(f"edge {i} released")
+        free = self.loop(fr)
+        present = set(lp.signature)
+        for kind, i in free.signature:
+            if (kind, i) not in present:
+                out.append(f"{kind}{i} missing")
+        return out
 
     def span_terms(self, fr: Frame, lp: Loop, spans, hessian: bool = True):
         """Sum over ``spans`` (indices) of ``-(J_b - J_a)^T d`` and its derivative.
