@@ -104,16 +104,27 @@ def _describe(before: Equilibrium, after: Equilibrium) -> tuple[str, tuple[float
 
 
 def _land(solver: StationSolver, warm: WarmStart, s: float) -> Equilibrium:
-    """The branch the robot falls to at ``s`` from the last pose of the ended branch."""
+    """The branch the robot falls to at ``s`` from the last pose of the ended branch.
+
+    Candidates: Newton from the last pose with its multipliers (the nearest equilibrium), and
+    Newton from the energy minimum that SLSQP reaches from that pose. The first successful
+    (verified and stable) one is taken; a minimum where the robot balances on one support
+    (it rolled over) is not a landing."""
     q0 = warm.q.copy()
     q0[0] = s
+    near = solver_solve(solver, s, WarmStart(q0, warm.active, dict(warm.lam)),
+                        allow_fallback=False)
+    if near.success:
+        return near
     qf = solver.fallback(q0, s)
     if qf is not None:
         act = solver.start_set(qf)
         x, act2, ev, ok, it, msg = _safe_solve(solver, qf, act, s, None)
         if ok:
-            return build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
-    return solver_solve(solver, s, q0, allow_fallback=False)
+            low = build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
+            if low.success or not near.audit.success:
+                return low
+    return near
 
 
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
