@@ -68,6 +68,9 @@ GEOM_TOL = 1e-12
 FEAS_TOL = 1e-10
 #: Smoothing levels (x weight) of the Fischer-Burmeister continuation, the last one exact.
 SMOOTHING_LEVELS = (1e-1, 1e-2, 1e-3, 1e-5, 0.0)
+#: Residual (x weight) below which a stalled full Newton step is taken with the mean of the
+#: last two Jacobians (a solution on a kink).
+KINK_RES = 1e-2
 #: Smallest stability margin of a stable station [m]: a robot balanced on one support point
 #: (margin 0) is in unstable equilibrium.
 MIN_MARGIN = 1e-4
@@ -429,10 +432,19 @@ class StationSolver:
         x = x0.copy()
         try:
             ev = self.evaluate(x, act, s)
+            res_prev = math.inf
+            J_prev = None
             for it in range(1, max_iter + 1):
-                if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
+                res = float(np.abs(ev.F / ev.scale).max())
+                if res < FORCE_TOL:
                     return x, ev, True, it - 1
-                dx = np.linalg.solve(ev.J, -ev.F)
+                # close to a solution on a kink of the problem (a wheel on the edge of a
+                # nosing, where the gap's curvature jumps) Newton alternates between the two
+                # sides: the mean of their Jacobians then points at the kink
+                kink = J_prev is not None and res < KINK_RES and res > 0.5 * res_prev
+                J = 0.5 * (ev.J + J_prev) if kink else ev.J
+                J_prev, res_prev = ev.J, res
+                dx = np.linalg.solve(J, -ev.F)
                 if not np.isfinite(dx).all():
                     break
                 big = max(np.abs(dx[2:N_DOF]).max() / 0.3, np.abs(dx[:2]).max() / 0.1, 1.0)
