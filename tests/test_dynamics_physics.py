@@ -97,9 +97,8 @@ def test_agrees_with_statics_in_the_thin_belt_limit():
     against :func:`solve_station` at the same x_A: pitch within 1 deg, spring forces within
     0.15 W (a spring on a stop: its length within 2 mm), wheel loads within 0.06 W, tensions
     within 0.1 W (measured: docs/dynamics.md)."""
-    from xxbot.report.paper_compare import station_quantities
     from xxbot.statics.equilibrium import solve_station
-    from xxbot.statics.output import terrain_corners
+    from xxbot.statics.output import station_quantities, terrain_corners
 
     robot = ROBOT.with_values(**{"track.grouser_height": 0.0})
     # stiff loop closures (2 sub-chains, solimp 0.999): the soft connects otherwise stretch the

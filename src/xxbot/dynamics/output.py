@@ -62,9 +62,8 @@ def statics_at_snapshots(result: SimulationResult) -> dict[str, dict[str, float 
     """The quasi-static solution at each snapshot's station (``x_A`` of the snapshot), in the
     quantities of Tables 5-8: ``{event: {quantity: value}}``; an event whose station did not
     solve maps to ``{"_message": ...}``."""
-    from xxbot.report.paper_compare import station_quantities
     from xxbot.statics.equilibrium import solve_station
-    from xxbot.statics.output import terrain_corners
+    from xxbot.statics.output import station_quantities, terrain_corners
 
     robot, terrain = result.info.robot, result.info.terrain
     corners = terrain_corners(terrain.polyline)

@@ -3,31 +3,38 @@
 Formulation (see :mod:`xxbot.statics.model`): the stationarity of the potential energy ``E(q)``
 (gravity of every body + preloaded springs, eq. 10) under the active constraints ``c_i(q) = 0``
 (track length, wheel-terrain gaps, spring stops, arm hinge stops; ``c_i >= 0`` when inactive)
-and the station ``x_A = s``, with the traction of the terrain included as an applied force::
+and the station ``x_A = s``, with the forces of the track and of the terrain's friction::
 
-    -grad E(q) + sum_i lambda_i grad c_i(q) + F_t G(q) = 0      (9 equations, one per DOF)
+    -grad E(q) + sum_i lambda_i grad c_i(q) + Q_track(q, T_up, N, mu) = 0   (9 equations)
     c_i(q) = 0  (i active),   x_A - s = 0
 
 Unknowns: ``q`` (9), the multipliers ``lambda_i`` (track tension T_up, normal forces N, stop
-forces, hinge-stop moments) and the traction ``F_t``; a square system solved by Newton with the
-exact Jacobian.
+forces, hinge-stop moments) and the mobilised friction ratio ``mu``; a square system, with the
+complementarity of every candidate constraint written with the Fischer-Burmeister function and
+solved by semi-smooth Newton with the exact Jacobian.
 
-**Traction and the tension split (eq. 18).** The contacts are frictionless; what holds the
-robot at its station is a tangential force ``F_t`` of the terrain. The rule used here: it acts on
-the track at the *loaded contact nearest the sprocket along the tight side*, i.e. the first
-contact met going backwards along the loop from W1 (W8, then the step edges between W7 and W8,
-then W7, ...). The track tension is ``T_up`` from W1 round the front down to that contact and
-``T_down = T_up + F_t`` from the contact back to the sprocket (the tight side when driving up,
-the paper's T_down), so the sprocket carries ``C = r1 (T_down - T_up) = r1 F_t``. ``G(q)`` is the
-generalised force of a unit ``F_t``: the ground's tangential push at the contact wheel plus the
-extra unit tension on the tight spans, which ends on the sprocket as the couple ``r1``. Every
-body then balances with the reported forces (:mod:`xxbot.statics.audit`).
+**Traction and the tension steps (eqs. 11-20 with friction).** The normal forces are those of
+frictionless contacts, as in the paper. What holds the robot at its station is the tangential
+force of the terrain, the traction; it is statically indeterminate between the contacts, and the
+rule here is *uniform mobilisation*: every loaded contact of a wheel W2..W8 the track wraps
+supplies ``mu N_k`` along the terrain tangent, and every step edge the track wraps has a
+tangential reaction ``mu`` times its normal one; ``mu`` is the smallest friction coefficient with
+which every contact holds. Going round the loop from the sprocket, ``T_up`` on the span leaving
+W1 steps up by ``mu N_k`` across each wheel with friction (the wheel turns freely: the moment of
+its traction about the axle is the tension step times its radius, eq. 18 generalised) and is
+multiplied by the capstan factor of a point across each step edge
+(:func:`capstan`); the span into W1 carries ``T_down`` and the motor holds
+``C = r1 (T_down - T_up)``. Every body then balances with the reported forces
+(:mod:`xxbot.statics.audit`), and :mod:`xxbot.statics.paper_system` checks the same equations
+written body by body.
 
-**Active set.** Predicted from the previous station (warm start); after each Newton solve the
-most negative multiplier is dropped or the most violated inactive constraint added, and the
-traction contact re-chosen by the rule, until the solution is consistent. When Newton fails, a
-fallback minimises the energy with SLSQP (station force at A) from the same start and restarts
-Newton from there with the active set it found.
+**Solving.** Predicted from the previous station (warm start: pose, candidates, multipliers);
+the track's loop (which wheels and step edges it wraps) is held fixed within each Newton solve
+and checked afterwards; violated constraints are added and the solve repeated until consistent.
+Full Newton steps first; if they fail, a damped Newton on ``|F|^2``; if that fails, a smoothing
+continuation of the Fischer-Burmeister function (:data:`SMOOTHING_LEVELS`). Where all of that
+fails a fallback minimises the energy with SLSQP (station force at A) from the same start and
+restarts Newton from there.
 """
 
 from __future__ import annotations
@@ -81,25 +88,24 @@ SIGN_TOL = 1e-9
 
 @dataclass
 class ActiveSet:
-    """The candidate constraints of a solve and the traction contact.
+    """The candidate constraints of a solve.
 
     The track is always a candidate. ``contacts`` are (wheel 0..7, terrain chain) pairs,
     ``stops`` (spring 0..3, "max"/"min"), ``hinges`` (arm 0..5 in ARM_NAMES order, "max"/"min":
     the upper / lower end of its rotation range); each is active or not according to its multiplier
-    (complementarity is solved, not guessed). ``traction`` is ("W", wheel) or ("E", corner).
+    (complementarity is solved, not guessed).
     """
 
     contacts: list[tuple[int, int]] = field(default_factory=list)
     stops: list[tuple[int, str]] = field(default_factory=list)
-    traction: tuple[str, int] = ("W", 7)
     hinges: list[tuple[int, str]] = field(default_factory=list)
     #: The track's loop (a :attr:`~xxbot.statics.model.Loop.signature`) held fixed during a
     #: Newton solve, None for the taut path of each configuration.
     topology: tuple[tuple[str, int], ...] | None = None
 
     def copy(self) -> ActiveSet:
-        return ActiveSet(list(self.contacts), list(self.stops), self.traction,
-                         list(self.hinges), self.topology)
+        return ActiveSet(list(self.contacts), list(self.stops), list(self.hinges),
+                         self.topology)
 
     @property
     def n(self) -> int:
@@ -116,7 +122,6 @@ class _Eval:
     energy: float
     c: np.ndarray
     G: np.ndarray
-    tight: list[int]
     gaps: tuple
 
 
@@ -143,21 +148,6 @@ class StationSolver:
         self.W = self.model.weight
 
     # ------------------------------------------------------------------ residual
-    def _tight_spans(self, lp: Loop, traction: tuple[str, int]) -> tuple[list[int], int]:
-        n = len(lp.kind)
-        p1 = lp.element_position("W", 0)
-        if p1 < 0:
-            raise RuntimeError("the track does not wrap the sprocket")
-        pc = lp.element_position(*traction)
-        if pc < 0:
-            pc = (p1 - 1) % n
-        spans = []
-        j = pc
-        while j != p1:
-            spans.append(j)
-            j = (j + 1) % n
-        return spans, pc
-
     def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True,
                  smoothing: float = 0.0) -> _Eval:
         m = self.model
@@ -215,9 +205,8 @@ class StationSolver:
         mu = Ft
         tf = self.track_forces(fr, lp, act, lam, mu, gaps, qs, dqs, hessian)
         G = tf["dmu"]
-        tight = []
         r = -gE + gc[1:].T @ lam[1:] + tf["r"]
-        a = KAPPA * c
+        a = KAPPA * np.minimum(c, 1.0)  # a gap beyond 1 m is as open as an infinite one
         b = lam
         rr = np.hypot(np.hypot(a, b), math.sqrt(2.0) * smoothing)
         phi = a + b - rr
@@ -238,7 +227,7 @@ class StationSolver:
             J[N_DOF + nc, 0] = KAPPA
         F = np.concatenate([r, phi, [KAPPA * (q[0] - s)]])
         scale = np.full(n_unk, self.W)
-        return _Eval(F, J, scale, fr, lp, E, c, G, tight, gaps)
+        return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
 
     def track_forces(self, fr: Frame, lp: Loop, act: ActiveSet, lam: np.ndarray, mu: float,
                      gaps, qs: np.ndarray, dqs: np.ndarray, hessian: bool = True) -> dict:
@@ -343,63 +332,6 @@ class StationSolver:
         if hessian:
             dq += np.outer(r1e, dT_q)
         return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "T": tensions}
-
-    def contact_traction_terms(self, fr: Frame, lp: Loop, act: ActiveSet, gaps,
-                               hessian: bool = True):
-        """Generalised force ``G_k`` (K, 9) of a unit traction at each candidate contact ``k``
-        and its derivative (K, 9, 9).
-
-        A unit tangential force of the terrain on the track at wheel ``w`` (along ``t = -perp(n)``,
-        forwards under a ground wheel) loads the wheel at its axle (the wheel turns freely, so the
-        moment ``r t`` is taken by the tension step across it) and raises the tension of every span
-        from ``w`` back to the sprocket by one (eq. 18): their extra pull, plus the couple ``r1``
-        those spans put on the sprocket, i.e. on SF through the motor. Contacts of the sprocket
-        itself and of wheels the track does not wrap are frictionless (zero rows)."""
-        m = self.model
-        K = len(act.contacts)
-        Gc = np.zeros((K, N_DOF))
-        dGc = np.zeros((K, N_DOF, N_DOF))
-        if not K:
-            return Gc, dGc
-        n = len(lp.kind)
-        p1 = lp.element_position("W", 0)
-        if p1 < 0:
-            raise RuntimeError("the track does not wrap the sprocket")
-        qs, dqs = m.span_pulls(fr, lp, hessian)
-        order = [(p1 + i) % n for i in range(n)]
-        suf = np.zeros((n + 1, N_DOF))
-        dsuf = np.zeros((n + 1, N_DOF, N_DOF))
-        for i in range(n - 1, -1, -1):
-            suf[i] = suf[i + 1] + qs[order[i]]
-            dsuf[i] = dsuf[i + 1] + dqs[order[i]]
-        gap, normal, _, interior = gaps
-        for k, (w, ch) in enumerate(act.contacts):
-            if w == 0:
-                continue
-            pos = lp.element_position("W", w)
-            nrm = normal[w, ch]
-            t = -perp(nrm)
-            J = fr.jac[m.i_wheel[w]]
-            cw = fr.pos[m.i_wheel[w]]
-            if pos >= 0:
-                i = (pos - p1) % n
-                Gc[k] = suf[i]
-                if hessian:
-                    dGc[k] = dsuf[i]
-            else:
-                # a wheel inside the track's loop touches the terrain through a sagging
-                # track: frictionless (as in the reported solution)
-                continue
-            Gc[k] += J.T @ t
-            Gc[k, 2] += m.radii[0]
-            if hessian:
-                dG = dGc[k] + m.geometric(fr, t, cw, np.array([WHEEL_BODY_INDEX[w]]))
-                if not interior[w, ch]:
-                    dist = gap[w, ch] + m.radii[w]
-                    dn = (np.eye(2) - np.outer(nrm, nrm)) / dist
-                    dG += J.T @ (-(_ROT @ dn)) @ J
-                dGc[k] = dG
-        return Gc, dGc
 
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25):
@@ -533,8 +465,7 @@ class StationSolver:
         stops = [(k, side) for k in range(4) for side in ("max", "min")]
         # likewise every hinge stop of an arm with a rotation range
         hinges = [(a, side) for a in m.hinge_arms for side in ("max", "min")]
-        traction = act.traction if act is not None else ("W", 7)
-        return ActiveSet(contacts, stops, traction, hinges)
+        return ActiveSet(contacts, stops, hinges)
 
     def violations(self, ev: _Eval, act: ActiveSet) -> list:
         """Constraints violated at the solution that are not candidates."""
@@ -561,31 +492,10 @@ class StationSolver:
                 out.append(("hinge", (a, "min")))
         return out
 
-    def traction_contact(self, x: np.ndarray, act: ActiveSet, ev: _Eval) -> tuple[str, int]:
-        """The loaded contact nearest the sprocket along the tight side: the first met going
-        backwards round the loop from W1 (W8, the edges between W7 and W8, W7, ...)."""
-        lam = self.multipliers(x, act)
-        lp = ev.loop
-        n = len(lp.kind)
-        p1 = lp.element_position("W", 0)
-        loaded = {}
-        for ws in act.contacts:
-            loaded[ws[0]] = loaded.get(ws[0], 0.0) + lam[("contact", ws)]
-        tol = 1e-7 * self.W
-        j = (p1 - 1) % n
-        for _ in range(n - 1):
-            kind, i = lp.kind[j], lp.index[j]
-            if kind == "W" and loaded.get(i, 0.0) > tol:
-                return ("W", i)
-            if kind == "E":
-                return ("E", i)
-            j = (j - 1) % n
-        return act.traction
-
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
               max_rounds: int = 8):
-        """Newton, then add violated constraints / re-choose the traction contact until
-        consistent. Returns (x, act, ev, ok, iterations, message)."""
+        """Newton with the track's loop held fixed, then check the loop and add violated
+        constraints, until consistent. Returns (x, act, ev, ok, iterations, message)."""
         x = self.pack(q0, act, lam0)
         total = 0
         m = self.model
@@ -637,22 +547,8 @@ class StationSolver:
         return q
 
     def start_set(self, q: np.ndarray, act: ActiveSet | None = None) -> ActiveSet:
-        """Candidates at ``q`` with the traction at the contact nearest W1 backwards."""
-        m = self.model
-        fr = m.frame(q)
-        new = self.candidates(fr, act)
-        if act is None:
-            lp = m.loop(fr)
-            gap = m.chain_gaps(fr)[0]
-            n = len(lp.kind)
-            p1 = lp.element_position("W", 0)
-            j = (p1 - 1) % n
-            for _ in range(n - 1):
-                if (lp.kind[j] == "W" and gap[lp.index[j]].min() < 1e-3) or lp.kind[j] == "E":
-                    new.traction = (lp.kind[j], lp.index[j])
-                    break
-                j = (j - 1) % n
-        return new
+        """Candidates at ``q`` (plus those of ``act`` still near)."""
+        return self.candidates(self.model.frame(q), act)
 
     def fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
         """Minimum energy by SLSQP with ``x_A = s`` (a pose to restart Newton from)."""

@@ -344,3 +344,35 @@ def rows_to_csv(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None
 def write_climb_csv(result: Any, path: str | Path) -> Path:
     """Write ``climb.csv``: one row a station, the columns of the module docstring, atomically."""
     return atomic_write_text(path, rows_to_csv(climb_rows(climb_dict(result))))
+
+
+def station_quantities(
+    station: Mapping[str, Any],
+    polyline: Sequence[Sequence[float]],
+    nosing_radius: float = 0.0,
+) -> dict[str, float | None]:
+    """The quantities of Tables 5-8 at one station [N].
+
+    ``F_el1..4``: spring forces S1..S4 (compression positive, eq. 10); ``N3..N8``: vertical
+    component of the terrain force on each ground wheel; ``N_C1..3``: vertical component of the
+    reaction of the nosing of step 1..3 (``None`` when that nosing does not touch the track);
+    ``T_up``, ``T_down``: belt tension upstream / downstream of the sprocket.
+    """
+    q: dict[str, float | None] = {}
+    springs = {s["name"]: s for s in station["springs"]}
+    for i in range(1, 5):
+        q[f"F_el{i}"] = float(springs[f"S{i}"]["force_N"])
+    wheels = {w["name"]: w for w in station["wheels"]}
+    for i in range(3, 9):
+        q[f"N{i}"] = float(wheels[f"W{i}"]["ground_force_N"][1])
+    names = edge_names(station.get("edges", []), polyline, nosing_radius)
+    for i in range(1, 4):
+        q[f"N_C{i}"] = None
+    for e, n in zip(station.get("edges", []), names, strict=True):
+        if n is None or n not in ("C1", "C2", "C3"):
+            continue
+        key = f"N_C{n[1:]}"
+        q[key] = (q[key] or 0.0) + float(e["force_N"][1])
+    q["T_up"] = float(station["track"]["tension_up_N"])
+    q["T_down"] = float(station["track"]["tension_down_N"])
+    return q
