@@ -54,7 +54,15 @@ from xxbot.description.robot import (
     Robot,
 )
 from xxbot.errors import InputError
-from xxbot.statics.model import N_DOF, WHEEL_BODY_INDEX, Frame, Loop, StaticsModel, perp
+from xxbot.statics.model import (
+    N_DOF,
+    SPAN_CURVATURE_MIN,
+    WHEEL_BODY_INDEX,
+    Frame,
+    Loop,
+    StaticsModel,
+    perp,
+)
 from xxbot.statics.result import (
     BodyState,
     EdgeState,
@@ -306,11 +314,12 @@ class StationSolver:
                     dphi = np.zeros(N_DOF)
                     a_el = jin
                     if lp.kind[a_el] == "W":
-                        dphi += perp(lp.d[jin]) @ fr.jac[m.i_wheel[lp.index[a_el]]] / lp.ell[jin]
+                        dphi += perp(lp.d[jin]) @ fr.jac[m.i_wheel[lp.index[a_el]]] / max(
+                            lp.ell[jin], SPAN_CURVATURE_MIN)
                     b_el = (j + 1) % n
                     if lp.kind[b_el] == "W":
                         dphi += perp(lp.d[jout]) @ fr.jac[m.i_wheel[lp.index[b_el]]] \
-                            / lp.ell[jout]
+                            / max(lp.ell[jout], SPAN_CURVATURE_MIN)
                     Tp = T
                     T = kap * Tp
                     dT_tau *= kap

@@ -66,6 +66,11 @@ WRAP_TOL = 1e-6
 #: Wrong-sign wrap a loaded wheel may have and stay in the reported loop [rad] (its length error
 #: is O(l KEEP_TOL^2)).
 KEEP_TOL = 1e-5
+#: Shortest span length used in the derivative of a span's direction [m]. A wheel pressing a
+#: nosing that the track bends round pinches the track: the span between them has zero length
+#: and its direction's derivative (``m m^T / l``) is unbounded there; Newton then takes the
+#: derivative of a span of this length (the residual stays exact).
+SPAN_CURVATURE_MIN = 2e-3
 #: A corner is a wrap point only if it is farther than this from every wheel rim [m].
 CORNER_RIM_TOL = 1e-9
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
@@ -464,7 +469,7 @@ class StaticsModel:
             Q -= Delta.T @ d
             if hessian:
                 m = perp(d)
-                P = np.outer(m, m) / lp.ell[j]
+                P = np.outer(m, m) / max(lp.ell[j], SPAN_CURVATURE_MIN)
                 dQ -= Delta.T @ P @ Delta
                 fs, ps, bs = [], [], []
                 if Ja is not None:
