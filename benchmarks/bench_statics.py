@@ -22,8 +22,9 @@ it). Measures, in this one run:
    its results pass check (a) at SLSQP's accuracy;
 4. **check (a)**: every k-th verified station re-solved by the paper's square system
    (:func:`xxbot.statics.paper_system.check_equilibrium`, with the core's traction model: one
-   mobilised ratio mu at every wheel contact under the track, the tension stepping by mu N
-   across each wheel): largest DOF and force differences (not timed against the goal).
+   mobilised ratio mu at every wheel contact under the track and at every step edge it wraps,
+   the tension stepping by mu N across each wheel and by the capstan factor across each edge):
+   largest DOF and force differences (not timed against the goal).
 
 Every number printed is measured in this run; nothing is read from files.
 """
