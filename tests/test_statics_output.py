@@ -159,7 +159,9 @@ def test_verified_stations_balance_the_weight(climb_data: dict) -> None:
 # first nosing (docs/climb.md, "Status"), so the second and third step are never reached by a
 # verified station. Not strict: the test passes as soon as the climb verifies.
 _CLIMB_NOT_VERIFIED = pytest.mark.xfail(
-    reason="issue 3: default ascent not verified beyond the first nosing", strict=False)
+    reason=("issue 3: the default ascent is not verified at every station yet (208/403 at 5 mm: "
+            "body strike at the first step, bogie springs bottoming out on the top landing, "
+            "Newton failures where a wheel pinches the track on a nosing)"), strict=False)
 
 
 @_CLIMB_NOT_VERIFIED
