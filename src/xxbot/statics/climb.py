@@ -103,6 +103,17 @@ def _describe(before: Equilibrium, after: Equilibrium) -> tuple[str, tuple[float
     return text, point
 
 
+def _energy_released(before: Equilibrium | None, end: Equilibrium, after: Equilibrium) -> float:
+    """Potential energy released by a snap-through, compared at the same station: the old
+    branch's energy extrapolated from its last station ``end`` to ``after.s`` along the branch
+    (its slope dE/ds from ``before`` and ``end``: the drive's work per unit advance), minus the
+    new branch's energy at ``after.s`` [J]. Without ``before`` the slope is taken as zero."""
+    slope = 0.0
+    if before is not None and before.audit.success and before.s != end.s:
+        slope = (end.energy - before.energy) / (end.s - before.s)
+    return float(end.energy + slope * (after.s - end.s) - after.energy)
+
+
 def _land(solver: StationSolver, warm: WarmStart, s: float) -> Equilibrium:
     """The branch the robot falls to at ``s`` from the last pose of the ended branch.
 
@@ -128,12 +139,13 @@ def _land(solver: StationSolver, warm: WarmStart, s: float) -> Equilibrium:
 
 
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
-             n_failed: int = 0):
+             n_failed: int = 0, before: Equilibrium | None = None):
     """Solve at ``s`` following the branch of ``prev``; returns (eq, jump or None).
 
     ``n_failed`` consecutive stations before this one failed: then there is no branch to
     follow; the energy-minimisation restart is tried on every 10th such station only, to
-    bound the cost of a long failed stretch."""
+    bound the cost of a long failed stretch. ``before``: the branch's station before ``prev``
+    (for the energy released by a snap-through), if any."""
     warm = prev.extras["warm"]
     eq = solver_solve(solver, s, warm, allow_fallback=False)
     if eq.audit.success and _continuous(prev, eq, s - prev.s):
@@ -143,7 +155,7 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
             eq = solver_solve(solver, s, warm, allow_fallback=True)
         return eq, None
     # follow the branch with smaller steps
-    a_eq = prev
+    a_eq, b_eq = prev, before
     h = (s - prev.s) / 2
     while True:
         t = a_eq.s + h
@@ -153,7 +165,7 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
         if e.audit.success and _continuous(a_eq, e, t - a_eq.s):
             if t == s:
                 return e, None
-            a_eq = e
+            a_eq, b_eq = e, a_eq
             h *= 2
             continue
         h /= 2
@@ -165,7 +177,7 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
         return new, None
     where, point = _describe(a_eq, new)
     jump = Jump(s_before=a_eq.s, s_after=s, pitch_change=new.pitch - a_eq.pitch,
-                energy_released=a_eq.energy - new.energy, where=where, point=point)
+                energy_released=_energy_released(b_eq, a_eq, new), where=where, point=point)
     return new, jump
 
 
@@ -234,7 +246,9 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
             eq = solver_solve(solver, s, None)
             jump = None
         else:
-            eq, jump = _advance(solver, prev, s, step, n_failed)
+            before = (out[-2] if len(out) >= 2 and out[-1] is prev and prev.jump is None
+                      else None)
+            eq, jump = _advance(solver, prev, s, step, n_failed, before)
         if jump is not None:
             import dataclasses
 

@@ -298,7 +298,10 @@ class Jump:
     pitch_change
         ``theta1(after) - theta1(before)`` [rad].
     energy_released
-        Potential energy (gravity + springs) before minus after [J].
+        Potential energy (gravity + springs) released, at the same station: the old branch's
+        energy extrapolated to ``s_after`` along it (the drive's work), minus the new one's [J]. A
+        negative value means the new branch is not lower: the sweep landed on a neighbouring
+        equilibrium, not on one the robot falls to.
     where
         What ended the branch, in words (e.g. "W3 stopped by the riser at x = 1.250 m").
     point
