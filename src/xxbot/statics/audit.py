@@ -38,8 +38,23 @@ LENGTH_TOL = 1e-9
 #: Hinge rotation tolerance [rad].
 ANGLE_TOL = 1e-9
 PENETRATION_TOL = 1e-7
+#: A span shorter than this is a pinch (wheel pressing an edge through the track) [m]: its
+#: direction is the wheel's tangent, not the difference of its end points.
+PINCH_LENGTH = 1e-9
 #: A wheel the track passes tangentially may show a wrap of this order of the wrong sign [rad].
 WRAP_TOL = 1e-5
+
+
+def _pinched_direction(sp, wheel: dict) -> np.ndarray:
+    """Direction of a span of (almost) zero length: a wheel pressing a step edge through the
+    track, which leaves the wheel at the edge. It is the wheel's clockwise tangent there."""
+    for name, p in ((sp.start_of, sp.start), (sp.end_of, sp.end)):
+        if name in wheel:
+            r = np.asarray(p, float) - np.asarray(wheel[name].center, float)
+            n = float(np.linalg.norm(r))
+            if n > 0:
+                return np.array([r[1], -r[0]]) / n
+    return np.zeros(2)
 
 
 def _cross(a, b) -> float:
@@ -73,7 +88,7 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
         a, b = np.asarray(sp.start, float), np.asarray(sp.end, float)
         v = b - a
         ln = float(np.linalg.norm(v))
-        d = v / ln if ln > 0 else np.zeros(2)
+        d = v / ln if ln > PINCH_LENGTH else _pinched_direction(sp, wheel)
         span_dirs.append((d, ln))
         tens = sp.tension
         if tens < -ftol:
