@@ -13,8 +13,8 @@ a nosing, a wheel dropping off a tread), the sweep records a snap-through on the
 after it (``jump``: where it happened, the pitch change and the potential energy released) and
 continues on the branch the robot falls to (found by minimising the energy from the last pose
 of the old branch). Nothing is skipped: every station is reported, with its outcome. After a
-failed station the sweep continues from the last verified one (warm start), trying the
-energy-minimisation restart on every 10th consecutive failure.
+failed station the sweep follows the branch again from the last verified one (a bounded
+continuation, :data:`RETRY_FAILED`), trying the energy-minimisation restart now and then.
 """
 
 from __future__ import annotations
@@ -39,6 +39,12 @@ from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
 
 #: Smallest sub-step used to follow a branch to its end [m] (and at least step / 16).
 MIN_SUBSTEP = 1e-4
+#: After a failed station the branch is followed again from the last verified one (a bounded
+#: continuation) for this many failed stations, then on every RETRY_EVERY-th only, with the
+#: energy-minimisation restart on every (2 RETRY_EVERY)-th: a long failed stretch (stairs too
+#: steep) stays cheap.
+RETRY_FAILED = 3
+RETRY_EVERY = 6
 #: Margin before the first / after the last terrain feature [m].
 END_MARGIN = 0.05
 
@@ -142,22 +148,27 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
              n_failed: int = 0, before: Equilibrium | None = None):
     """Solve at ``s`` following the branch of ``prev``; returns (eq, jump or None).
 
-    ``n_failed`` consecutive stations before this one failed: then there is no branch to
-    follow; the energy-minimisation restart is tried on every 10th such station only, to
-    bound the cost of a long failed stretch. ``before``: the branch's station before ``prev``
-    (for the energy released by a snap-through), if any."""
+    ``n_failed`` consecutive stations before this one failed: the branch is followed again
+    from the last verified station with a bounded number of solves (see :data:`RETRY_FAILED`);
+    where it gets part of the way, the next station starts from there (``extras["anchor"]``).
+    ``before``: the branch's station before ``prev`` (for the energy released by a
+    snap-through), if any."""
     warm = prev.extras["warm"]
     eq = solver_solve(solver, s, warm, allow_fallback=False)
     if eq.audit.success and _continuous(prev, eq, s - prev.s):
         return eq, None
-    if n_failed > 0:
-        if n_failed % 10 == 0:
-            eq = solver_solve(solver, s, warm, allow_fallback=True)
-        return eq, None
-    # follow the branch with smaller steps
+    # follow the branch with smaller steps (after failed stations: from the last verified one,
+    # with a bounded number of solves)
+    if n_failed == 0:
+        budget = 10**6
+    elif n_failed <= RETRY_FAILED or n_failed % RETRY_EVERY == 0:
+        budget = 6
+    else:
+        budget = 0
     a_eq, b_eq = prev, before
     h = (s - prev.s) / 2
-    while True:
+    while budget > 0:
+        budget -= 1
         t = a_eq.s + h
         if (h > 0 and t >= s) or (h < 0 and t <= s):
             t = s
@@ -171,6 +182,13 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
         h /= 2
         if abs(h) < max(MIN_SUBSTEP, step / 16):
             break
+    if n_failed > 0:
+        if n_failed % (2 * RETRY_EVERY) == 0:
+            eq = solver_solve(solver, s, warm, allow_fallback=True)
+        if not eq.audit.success and a_eq is not prev:
+            # the branch went on part of the way: the next station starts from there
+            eq.extras["anchor"] = a_eq
+        return eq, None
     # the branch ends at a_eq.s: land on the new one at s
     new = _land(solver, a_eq.extras["warm"], s)
     if _continuous(a_eq, new, s - a_eq.s):
@@ -259,6 +277,9 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
             n_failed = 0
         else:
             n_failed += 1
+            anchor = eq.extras.pop("anchor", None)
+            if anchor is not None:
+                prev = anchor
         if progress is not None:
             progress(k, n, eq)
     wall = time.perf_counter() - t0
