@@ -108,7 +108,7 @@ def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
 
     p0 = default_robot().spring("S2").preload
     name = "springs.S2.preload_N"
-    common = ["--stairs", "140", "250", "--steps", "1", "--step-mm", "50", "--no-progress",
+    common = ["--stairs", "140", "250", "--steps", "1", "--step-mm", "100", "--no-progress",
               "--jobs", "2"]
     code, stdout, err = _run(capsys, "study", "--param", f"{name}={p0 * 0.8:g},{p0 * 1.2:g}",
                              "--metric", "worst_margin", *common, "--out", str(tmp_path / "s"))

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -43,8 +44,9 @@ def test_bad_robot_file_is_a_one_line_error(tmp_path, capsys):
     f = tmp_path / "bad.toml"
     main(["robot", "--save", str(f)])
     capsys.readouterr()
-    f.write_text(f.read_text().replace("stiffness_N_per_mm = 8.0", "stiffness_N_per_mm = -8.0",
-                                       1))
+    # the first spring in the file is S1: make its stiffness negative, whatever it is
+    f.write_text(re.sub(r"stiffness_N_per_mm = [0-9.eE+-]+", "stiffness_N_per_mm = -8.0",
+                        f.read_text(), count=1))
     assert main(["robot", "--robot", str(f)]) == 2
     err = capsys.readouterr().err.strip()
     assert err == "Error: springs.S1.stiffness_N_per_mm: must be > 0, got -8"

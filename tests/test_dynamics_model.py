@@ -101,7 +101,8 @@ def test_spring_tendons_follow_eq10(flat_model):
         assert float(m.tendon_damping[tid]) == pytest.approx(s.damping)
         for L in np.linspace(s.min_length, s.max_length, 5):
             mj_force = k * (L0 - L)  # MuJoCo: -k (L - springlength), tension negative
-            assert mj_force == pytest.approx(s.force(L), rel=1e-9, abs=1e-6)
+            # the spring length is written to the MJCF text with finite digits: 1e-4 N
+            assert mj_force == pytest.approx(s.force(L), rel=1e-9, abs=1e-4)
 
 
 @pytest.mark.parametrize("spring", SPRING_NAMES)
