@@ -155,13 +155,13 @@ def test_verified_stations_balance_the_weight(climb_data: dict) -> None:
     assert n_checked >= 1
 
 
-# Known gap, issue 3 stays open: the solver does not yet verify the default ascent beyond the
-# first nosing (docs/climb.md, "Status"), so the second and third step are never reached by a
-# verified station. Not strict: the test passes as soon as the climb verifies.
+# Known gap, issue 3 stays open: the solver does not yet verify every station of the default
+# ascent (docs/climb.md, "Status of the default ascent"). Not strict: the tests pass as soon as
+# the climb verifies.
 _CLIMB_NOT_VERIFIED = pytest.mark.xfail(
-    reason=("issue 3: the default ascent is not verified at every station yet (208/403 at 5 mm: "
-            "body strike at the first step, bogie springs bottoming out on the top landing, "
-            "Newton failures where a wheel pinches the track on a nosing)"), strict=False)
+    reason=("issue 3: the default ascent is not verified at every station yet (162/202 ok at "
+            "10 mm: Newton fails where a bogie wheel pinches the track on a nosing)"),
+    strict=False)
 
 
 @_CLIMB_NOT_VERIFIED
