@@ -87,7 +87,10 @@ def spring_rotations(robot: Robot, spring_name: str, length: float) -> dict[str,
     if nu * nv == 0.0:
         raise InputError(f"springs.{s.name}", "an anchor lies on the pivot: the spring "
                          "cannot turn the arm")
-    phi0 = math.atan2(v[0] * u[1] - v[1] * u[0], float(v @ u))
+    if not (math.isfinite(nu) and math.isfinite(nv) and math.isfinite(nu * nu + nv * nv)):
+        raise InputError(f"springs.{s.name}", "the anchors are too far from the pivot")
+    un, vn = u / nu, v / nv
+    phi0 = math.atan2(vn[0] * un[1] - vn[1] * un[0], float(vn @ un))
     c = (nu * nu + nv * nv - length * length) / (2.0 * nu * nv)
     if c > 1.0 + 1e-12 or c < -1.0 - 1e-12:
         raise InputError(f"springs.{s.name}", f"the anchors cannot be {length * 1e3:.3f} mm "
