@@ -233,13 +233,7 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                         changed = True
         if not changed:
             break
-    c = np.array([wheel_centers[i] if k == "W" else corners[i]
-                  for k, i in zip(kind, index, strict=True)])
-    rho = np.array([wheel_radii[i] if k == "W" else 0.0 for k, i in zip(kind, index,
-                                                                         strict=True)])
-    d, ell, start, end, wrap = _spans(c, rho)
-    length = float(ell.sum() + (rho * wrap).sum())
-    return Loop(kind, index, c, rho, d, ell, start, end, wrap, length)
+    return fixed_loop(wheel_centers, wheel_radii, corners, tuple(zip(kind, index, strict=True)))
 
 
 def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
