@@ -867,15 +867,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         traction_pt = fr.A.copy()
         contact_name = "none"
     L, _, _ = m.springs(fr, hessian=False)
-    stop_force = np.zeros(4)
-    state = ["elastic"] * 4
-    for st in act.stops:
-        sp, side = st
-        v = float(lam[("stop", st)])
-        if v == 0.0:
-            continue
-        stop_force[sp] += -v if side == "max" else v
-        state[sp] = "preload stop" if side == "max" else "bump stop"
+    stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
+                                        ("preload stop", "bump stop"))
     springs = []
     for k, name in enumerate(SPRING_NAMES):
         spr = robot.spring(name)
@@ -887,15 +880,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                                    stop_force=float(stop_force[k])))
     # hinge stops: moment on the arm (counter-clockwise positive), -moment on SF
     rot = m.arm_rotations(q)
-    h_moment = np.zeros(len(ARM_NAMES))
-    h_state = ["free"] * len(ARM_NAMES)
-    for hs in act.hinges:
-        a, side = hs
-        v = float(lam[("hinge", hs)])
-        if v == 0.0:
-            continue
-        h_moment[a] += -v if side == "max" else v
-        h_state[a] = "upper stop" if side == "max" else "lower stop"
+    h_moment, h_state = _stop_reactions(lam, "hinge", act.hinges, len(ARM_NAMES), "free",
+                                        ("upper stop", "lower stop"))
     hinges = tuple(
         HingeState(name=name, rotation=float(rot[a]),
                    rotation_range=robot.body(name).rotation_range, state=h_state[a],
@@ -937,6 +923,23 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
 
     return dataclasses.replace(eq, audit=au if au is not None else _no_audit(), stability=stab,
                                outcome=outcome, message=message, success=success)
+
+
+def _stop_reactions(lam: dict, kind: str, keys, n: int, free: str,
+                    labels: tuple[str, str]) -> tuple[np.ndarray, list[str]]:
+    """Signed reaction of each of ``n`` stops (springs or hinges) from the multipliers of its
+    ``(index, "max"/"min")`` candidates: ``-lambda`` on the upper end, ``+lambda`` on the lower,
+    and its state (``free`` or ``labels[0]`` / ``labels[1]`` for the upper / lower end)."""
+    value = np.zeros(n)
+    state = [free] * n
+    for key in keys:
+        i, side = key
+        v = float(lam[(kind, key)])
+        if v == 0.0:
+            continue
+        value[i] += -v if side == "max" else v
+        state[i] = labels[0] if side == "max" else labels[1]
+    return value, state
 
 
 def capstan(mu: float, phi: float) -> float:
