@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -58,29 +58,65 @@ def write_summary(result: SimulationResult, path: str | Path,
     return atomic_write_text(Path(path), json.dumps(_clean(d), indent=1) + "\n")
 
 
-def statics_at_snapshots(result: SimulationResult) -> dict[str, dict[str, float | None]]:
+def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0.0,)
+                         ) -> dict[str, dict[str, float | None]]:
     """The quasi-static solution at each snapshot's station (``x_A`` of the snapshot), in the
-    quantities of Tables 5-8: ``{event: {quantity: value}}``; an event whose station did not
-    solve maps to ``{"_message": ...}``."""
+    quantities of Tables 5-8: ``{event: {quantity: value}}`` (``station_quantities``), plus
+    ``_success`` (the equilibrium verified), ``_message``, ``_pitch_deg``, the spring lengths
+    ``_L1_m..`` and stop reactions ``_stop_force1_N..`` (0 off the stops), the vertical terrain
+    force on the ground wheels ``_N_wheels_N``, at every step edge ``_N_edges_N`` (the top
+    nosing too) and in all ``_Fz_N``.
+
+    Each station is solved from the statics' own start (the design pose lowered onto the
+    terrain, then its energy minimum): started from the dynamic pose (a thicker chain with
+    grousers) Newton lands on other equilibria (measured at the first step: the track slack,
+    W3 on the tread).
+
+    Parameters
+    ----------
+    result
+        The dynamic run.
+    offsets
+        Stations tried in turn, relative to the snapshot's ``x_A`` [m]: the first that verifies
+        is used (``_x_m`` says which; the statics fails at isolated stations, e.g. at
+        x_A = 0.532 m on the paper's staircase where 0.527 and 0.537 m verify). Default: the
+        snapshot's station only.
+    """
     from xxbot.statics.equilibrium import solve_station
-    from xxbot.statics.output import station_quantities, terrain_corners
+    from xxbot.statics.output import station_quantities
 
     robot, terrain = result.info.robot, result.info.terrain
-    corners = terrain_corners(terrain.polyline)
     out: dict[str, dict[str, Any]] = {}
     for ev in EVENTS:
         snap = result.snapshots.get(ev)
         if snap is None:
             continue
-        eq = solve_station(robot, terrain, snap["x_m"])
+        for dx in offsets:
+            x = float(snap["x_m"]) + float(dx)
+            eq = solve_station(robot, terrain, x)
+            if eq.success or (eq.audit.success and eq.outcome == "spring_bottomed_out"):
+                break
         st = eq.to_dict()
-        vals = station_quantities(st, corners)
+        vals: dict[str, Any] = dict(station_quantities(st, terrain.polyline,
+                                                       terrain.nosing_radius))
         # the equilibrium itself verified (a spring on its bump stop is a design verdict, not
         # a wrong equilibrium: its forces are still comparable)
         vals["_success"] = bool(eq.success or (eq.audit.success and eq.outcome
                                                == "spring_bottomed_out"))
         vals["_message"] = str(eq.message)
         vals["_pitch_deg"] = math.degrees(float(eq.q[2]))
+        vals["_x_m"] = x
+        springs = {sp["name"]: sp for sp in st["springs"]}
+        for i in range(1, 5):
+            sp = springs[f"S{i}"]
+            vals[f"_L{i}_m"] = float(sp["length_m"])
+            vals[f"_stop_force{i}_N"] = float(sp.get("stop_force_N") or 0.0)
+        wheels = sum(float(w["ground_force_N"][1]) for w in st["wheels"]
+                     if w["name"] in [f"W{i}" for i in range(3, 9)])
+        edges = sum(float(e["force_N"][1]) for e in st.get("edges", []))
+        vals["_N_wheels_N"] = wheels
+        vals["_N_edges_N"] = edges
+        vals["_Fz_N"] = wheels + edges
         out[ev] = vals
     return out
 

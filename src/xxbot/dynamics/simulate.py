@@ -8,7 +8,8 @@ Outcomes (``SimulationResult.outcome``, the ``simulate.schema.json`` enum):
 * ``tipped_over``: ``|pitch| > TIP_PITCH``;
 * ``stalled``: the robot's centre of gravity advanced (in X, the direction of the drive) less
   than ``STALL_FRACTION``
-  of the track travel the sprocket imposed over the last ``STALL_WINDOW`` seconds, both taken
+  of the track travel the sprocket imposed over the last ``STALL_WINDOW`` seconds (longer below
+  ``STALL_REFERENCE_SPEED``: the same imposed travel), both taken
   as the difference of their means over the first and the last ``STALL_SMOOTH`` seconds of
   the window (:func:`stall_check`): a robot rocking on a bogie moves A back and forth by
   centimetres, its centre of gravity much less, and the means average the rocking out;
@@ -47,6 +48,11 @@ TIP_PITCH = math.radians(75.0)
 #: 0.18 of the imposed travel in the climbs, and caught the real stall at the top riser 8 s
 #: after it began).
 STALL_WINDOW = 10.0
+#: Sprocket speed [deg/s] at which ``STALL_WINDOW`` was measured; slower drives judge a window
+#: of the same imposed track travel (``STALL_WINDOW * STALL_REFERENCE_SPEED / speed``): the
+#: pause at a riser is a length of track slipping, not a time (at 3 deg/s a 10 s window read
+#: the pause at the second riser as a stall).
+STALL_REFERENCE_SPEED = 15.0
 STALL_FRACTION = 0.1
 STALL_SMOOTH = 1.0
 DERAIL_DISTANCE = 0.08
@@ -211,6 +217,8 @@ def simulate(
     stop_when_climbed: float = 1.0,
     x_front: float | None = None,
     progress: Callable[[float, float], None] | None = None,
+    stop_after: str | None = None,
+    snapshot_window: float = SNAPSHOT_WINDOW,
 ) -> SimulationResult:
     """Settle the robot on the terrain, then drive until it climbs or fails.
 
@@ -235,6 +243,15 @@ def simulate(
         X of the robot's front at spawn [m] (default: 0.15 m before the first step edge).
     progress
         Called as ``progress(t, duration)`` at every sample.
+    stop_after
+        One of the step configurations (``"first_step"``, ``"second_step"``,
+        ``"third_step"``): end the run (outcome ``timeout``) once the front wheel W3's centre
+        has passed the middle of that tread and half a snapshot window more has been
+        simulated, so that the snapshot there is complete (the statics comparison needs the
+        climb only up to it).
+    snapshot_window
+        Time [s] each snapshot averages over (default ``SNAPSHOT_WINDOW``; a slow run compared
+        with the statics takes one link-passing period, ``2 pi / (n_teeth omega)``).
 
     Returns
     -------
@@ -252,6 +269,10 @@ def simulate(
             raise InputError(name, f"must be >= 0, got {v!r}")
     if sample_dt < cfg.timestep:
         raise InputError("sample_dt", "must be at least one time step")
+    if not (math.isfinite(snapshot_window) and snapshot_window >= 0):
+        raise InputError("snapshot_window", f"must be >= 0, got {snapshot_window!r}")
+    if stop_after is not None and stop_after not in EVENTS[1:]:
+        raise InputError("stop_after", f"must be one of {EVENTS[1:]}, got {stop_after!r}")
     q0 = None
     if x_front is not None:
         from xxbot.dynamics.model import spawn_dofs
@@ -283,6 +304,16 @@ def simulate(
     rows: list[list[float]] = []
     frames: list[dict[str, Any]] = []
     x_first = float(edges[0][0]) if n_edges else math.inf
+    x_stop = math.inf
+    if stop_after is not None:
+        mids = tread_middles(terrain.polyline)
+        k_stop = EVENTS.index(stop_after) - 1
+        if k_stop < len(mids):
+            x_stop = float(mids[k_stop])
+    passed_at: float | None = None
+    stall_window = STALL_WINDOW
+    if speed_deg_s != 0:
+        stall_window *= max(1.0, STALL_REFERENCE_SPEED / abs(speed_deg_s))
     outcome, message = "timeout", ""
     climbed_at: float | None = None
     hist_t: list[float] = []
@@ -357,15 +388,16 @@ def simulate(
                 message = (f"the track came off the wheels at t = {data.time:.2f} s (a hinge "
                            f"{worst * 1e3:.0f} mm outside the wheels)")
                 break
-        if k % 25 == 0 and hist_t[-1] - hist_t[0] > STALL_WINDOW:
-            n_w = int(STALL_WINDOW / (nstep * cfg.timestep)) + 2
+        if k % 25 == 0 and hist_t[-1] - hist_t[0] > stall_window:
+            n_w = int(stall_window / (nstep * cfg.timestep)) + 2
             sc = stall_check(np.asarray(hist_t[-n_w:]), np.asarray(hist_cog[-n_w:]),
-                             np.asarray(hist_s[-n_w:]), direction=1.0 if omega >= 0 else -1.0)
+                             np.asarray(hist_s[-n_w:]), direction=1.0 if omega >= 0 else -1.0,
+                             window=stall_window)
             if sc is not None and sc.stalled and sc.imposed > 1e-3:
                 outcome = "stalled"
                 message = (f"stalled at t = {data.time:.2f} s: the centre of gravity moved "
                            f"{sc.moved * 1e3:.0f} mm while the sprocket drove "
-                           f"{sc.imposed * 1e3:.0f} mm of track in the last {STALL_WINDOW:g} s")
+                           f"{sc.imposed * 1e3:.0f} mm of track in the last {stall_window:g} s")
                 break
             if sc is not None and sc.stalled and omega != 0:
                 outcome = "stalled"
@@ -378,6 +410,11 @@ def simulate(
                 climbed_at = float(data.time)
         if climbed_at is not None and data.time >= climbed_at + stop_when_climbed:
             break
+        if passed_at is None and centers[2, 0] >= x_stop:
+            passed_at = float(data.time)
+        if passed_at is not None and data.time >= passed_at + 0.5 * snapshot_window + sample_dt:
+            message = f"stopped after the {stop_after.replace('_', ' ')} configuration"
+            break
     wall = time.perf_counter() - t_wall0
     sim_time = float(data.time)
     cols = {n: np.array([r[i] for r in rows]) for i, n in enumerate(col_names)}
@@ -385,13 +422,15 @@ def simulate(
         outcome = "climbed"
         message = (f"climbed {n_edges} steps: all ground wheels on the top landing at "
                    f"t = {climbed_at:.2f} s")
+    elif outcome == "timeout" and passed_at is not None:
+        pass
     elif outcome == "timeout":
         dist = float(cols["x_m"][-1] - cols["x_m"][0]) if rows else 0.0
         message = (f"duration {duration:g} s reached; A travelled {dist:.3f} m in X"
                    + ("" if n_edges == 0 else " without reaching the top landing"))
     success = outcome == "climbed" or (outcome == "timeout" and n_edges == 0)
     events = _find_events(cols, terrain, settle_time, x_first, floor_z)
-    snapshots = _snapshots(cols, events, n_edges)
+    snapshots = _snapshots(cols, events, n_edges, snapshot_window)
     after = cols["t_s"] >= settle_time if rows else np.zeros(0, bool)
     w = robot.weight
     resid = {
@@ -467,20 +506,21 @@ def _find_events(cols: dict[str, np.ndarray], terrain: Terrain, settle: float,
 
 
 def _snapshots(cols: dict[str, np.ndarray], events: dict[str, float | None],
-               n_edges: int) -> dict[str, dict[str, float]]:
+               n_edges: int, window: float = SNAPSHOT_WINDOW) -> dict[str, dict[str, float]]:
     keys = [f"F_el{i}_N" for i in range(1, 5)] + [f"N{i}_N" for i in range(3, 9)]
     keys += [f"N_C{i}_N" for i in range(1, n_edges + 1)]
     keys += ["N_span_N", "T_up_N", "T_down_N", "Fz_total_N", "motor_torque_Nm", "pitch_deg",
-             "x_m", "z_m"] + [f"theta{i + 2}_{a}_deg" for i, a in enumerate(ARM_COLUMNS)]
+             "x_m", "z_m"] + [f"L{i}_m" for i in range(1, 5)]
+    keys += [f"theta{i + 2}_{a}_deg" for i, a in enumerate(ARM_COLUMNS)]
     out = {}
     t = cols["t_s"]
     for name, te in events.items():
         if te is None:
             continue
         if name == "flat_ground":  # before the first touch: a window ending at the event
-            sel = (t <= te + 1e-9) & (t >= te - SNAPSHOT_WINDOW - 1e-9)
+            sel = (t <= te + 1e-9) & (t >= te - window - 1e-9)
         else:
-            sel = np.abs(t - te) <= 0.5 * SNAPSHOT_WINDOW + 1e-9
+            sel = np.abs(t - te) <= 0.5 * window + 1e-9
         snap = {"t_s": float(te)}
         for kk in keys:
             snap[kk] = float(np.mean(cols[kk][sel]))
