@@ -14,7 +14,8 @@ forces, spring anchors and forces, body weights and centres of gravity), the rob
   the traction there, eq. 18) and each step edge's piece of track (eqs. 19-20);
 * the track length (spans plus arcs, A13-A19) against the nominal length (eq. 9), the tangency
   of the spans, tensions >= 0;
-* penetration of the wheels and of the track into the terrain; contact forces only where the
+* penetration of the wheels and of the track into the terrain, and of the wheels through the
+  track (a wheel the track does not wrap must lie inside its loop); contact forces only where the
   wheel touches, pointing out of the terrain; spring forces obeying eq. 10 within the stops;
 * the hinge stops: each arm's rotation (from the DOFs and its design angle) within its
   ``rotation_range``, a stop moment only on a stop and pushing the arm back into the range; the
@@ -257,6 +258,13 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
             pen = max(pen, depth)
     if pen > PENETRATION_TOL:
         failures.append(f"penetration {pen:.3g} m")
+    # no wheel cuts through the track (a wheel the track does not wrap lies inside the loop)
+    for w in eq.wheels:
+        c = np.asarray(w.center, float)
+        cut = w.radius - min(_seg_dist(c, np.asarray(sp.start, float), np.asarray(sp.end, float))
+                             for sp in spans)
+        if cut > PENETRATION_TOL:
+            failures.append(f"{w.name} cuts through the track by {cut:.3g} m")
     for w in eq.wheels:
         dist = float(_terrain_distance(terrain, np.asarray(w.center, float)[None])[0])
         if w.normal_force > ftol and abs(dist - w.radius) > PENETRATION_TOL:

@@ -56,7 +56,6 @@ from xxbot.description.robot import (
 from xxbot.errors import InputError
 from xxbot.statics.model import (
     N_DOF,
-    SPAN_CURVATURE_MIN,
     WHEEL_BODY_INDEX,
     Frame,
     Loop,
@@ -107,9 +106,9 @@ class ActiveSet:
     contacts: list[tuple[int, int]] = field(default_factory=list)
     stops: list[tuple[int, str]] = field(default_factory=list)
     hinges: list[tuple[int, str]] = field(default_factory=list)
-    #: The track's loop (a :attr:`~xxbot.statics.model.Loop.signature`) held fixed during a
-    #: Newton solve, None for the taut path of each configuration.
-    topology: tuple[tuple[str, int], ...] | None = None
+    #: The track's loop (a :attr:`~xxbot.statics.model.Loop.topology`: elements and pinches)
+    #: held fixed during a Newton solve, None for the taut path of each configuration.
+    topology: tuple | None = None
 
     def copy(self) -> ActiveSet:
         return ActiveSet(list(self.contacts), list(self.stops), list(self.hinges),
@@ -118,6 +117,12 @@ class ActiveSet:
     @property
     def n(self) -> int:
         return 1 + len(self.contacts) + len(self.stops) + len(self.hinges)
+
+    @property
+    def pinches(self) -> list[tuple[int, int]]:
+        """The (wheel, corner) pinches of the held topology, in the order of their lift
+        unknowns."""
+        return sorted(self.topology[1]) if self.topology is not None else []
 
 
 @dataclass
@@ -163,10 +168,13 @@ class StationSolver:
         fr = m.frame(q)
         nc = act.n
         lam = x[N_DOF:N_DOF + nc]
+        pinches = act.pinches
+        n_pin = len(pinches)
+        ys = x[N_DOF + nc + 1:N_DOF + nc + 1 + n_pin]
         # loaded wheels touch the track's line: keep them in the loop (no flicker of the
         # tension steps between equivalent topologies)
         if act.topology is not None:
-            lp = m.loop(fr, topology=act.topology)
+            lp = m.loop(fr, topology=act.topology, lift=dict(zip(pinches, ys, strict=True)))
         else:
             lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:],
                                                                   strict=False) if v > 0))
@@ -179,6 +187,30 @@ class StationSolver:
         qs, dqs = m.span_pulls(fr, lp, hessian)
         c[0] = m.L_nom - lp.length
         gc[0] = qs.sum(axis=0)
+        # pinches: the length's gradient at fixed lift, its derivative in the lift, the
+        # derivative of the span's pull in the lift, and the identity |D| = r sec y
+        dc0_dy = np.zeros(n_pin)
+        pull_dy: list[tuple[int, np.ndarray]] = []
+        ident = np.zeros(n_pin)
+        ident_q = np.zeros((n_pin, N_DOF))
+        ident_y = np.zeros(n_pin)
+        pin_contact: dict[int, int] = {}
+        span_of = {pair: j for j, pair in lp.pinch_spans().items()} if n_pin else {}
+        for i, pair in enumerate(pinches):
+            j = span_of[pair]
+            q_len, dL_dy, dpull = m.pinch_terms(fr, lp, j)
+            gc[0] += q_len - qs[j]
+            dc0_dy[i] = -dL_dy
+            pull_dy.append((j, dpull))
+            w, e = pair
+            v = fr.pos[m.i_wheel[w]] - m.corners[e]
+            dist = float(np.linalg.norm(v))
+            r_w = m.radii[w]
+            y = float(ys[i])
+            ident[i] = dist - r_w / math.cos(y)
+            ident_q[i] = fr.jac[m.i_wheel[w]].T @ (v / dist)
+            ident_y[i] = -r_w * math.tan(y) / math.cos(y)
+            pin_contact[act.contacts.index((w, m.corner_chain(e)))] = i
         gaps = m.chain_gaps(fr)
         gap, normal, closest, interior = gaps
         k = 1
@@ -211,18 +243,23 @@ class StationSolver:
         # the track: span tensions stepped by the traction mu N_k at each wheel contact and
         # multiplied by the capstan factor at each step edge (eqs. 11-20 with friction)
         mu = Ft
-        tf = self.track_forces(fr, lp, act, lam, mu, gaps, qs, dqs, hessian)
+        tf = self.track_forces(fr, lp, act, lam, mu, gaps, qs, dqs, hessian, pull_dy)
         G = tf["dmu"]
         r = -gE + gc[1:].T @ lam[1:] + tf["r"]
-        a = KAPPA * np.minimum(c, 1.0)  # a gap beyond 1 m is as open as an infinite one
+        cfb = c.copy()
+        for kc, i in pin_contact.items():
+            # a pinch's contact is complementary to its lift (y >= 0 is the gap >= 0)
+            cfb[1 + kc] = m.radii[pinches[i][0]] * ys[i]
+        a = KAPPA * np.minimum(cfb, 1.0)  # a gap beyond 1 m is as open as an infinite one
         b = lam
         rr = np.hypot(np.hypot(a, b), math.sqrt(2.0) * smoothing)
         phi = a + b - rr
         safe = rr > 1e-300
         da = np.where(safe, 1 - a / np.where(safe, rr, 1.0), 1 - 1 / math.sqrt(2))
         db = np.where(safe, 1 - b / np.where(safe, rr, 1.0), 1 - 1 / math.sqrt(2))
-        n_unk = N_DOF + nc + 1
+        n_unk = N_DOF + nc + 1 + n_pin
         J = np.zeros((n_unk, n_unk))
+        y0 = N_DOF + nc + 1
         if hessian:
             J[:N_DOF, :N_DOF] = Jq + tf["dq"]
             J[:N_DOF, N_DOF:N_DOF + nc] = gc.T
@@ -233,12 +270,22 @@ class StationSolver:
             J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
             J[N_DOF:N_DOF + nc, N_DOF:N_DOF + nc] = np.diag(db)
             J[N_DOF + nc, 0] = KAPPA
-        F = np.concatenate([r, phi, [KAPPA * (q[0] - s)]])
+            if n_pin:
+                J[:N_DOF, y0:] = tf["dy"]
+                J[N_DOF, y0:] = da[0] * KAPPA * dc0_dy
+                for kc, i in pin_contact.items():
+                    row = N_DOF + 1 + kc
+                    J[row, :N_DOF] = 0.0
+                    J[row, y0 + i] = da[1 + kc] * KAPPA * m.radii[pinches[i][0]]
+                J[y0:, :N_DOF] = KAPPA * ident_q
+                J[y0:, y0:] = np.diag(KAPPA * ident_y)
+        F = np.concatenate([r, phi, [KAPPA * (q[0] - s)], KAPPA * ident])
         scale = np.full(n_unk, self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
 
     def track_forces(self, fr: Frame, lp: Loop, act: ActiveSet, lam: np.ndarray, mu: float,
-                     gaps, qs: np.ndarray, dqs: np.ndarray, hessian: bool = True) -> dict:
+                     gaps, qs: np.ndarray, dqs: np.ndarray, hessian: bool = True,
+                     pull_dy: list | None = None) -> dict:
         """Generalised force of the track and the traction on the robot, and its derivatives.
 
         Going round the loop from the sprocket, the span leaving W1 carries ``T_up = tau`` (the
@@ -250,7 +297,9 @@ class StationSolver:
         friction). The last span, into W1, carries ``T_down``; the motor holds
         ``C = r1 (T_down - T_up)`` and puts ``-C`` on SF (through the couple of the two spans on
         the sprocket). Returns ``r`` (9,), ``dq`` (9, 9), ``dtau`` (9,), ``dmu`` (9,),
-        ``dlam`` (K, 9) (contacts) and the span tensions ``T`` (n,) in loop order."""
+        ``dlam`` (K, 9) (contacts), ``dy`` (9, P) (the lifts of the pinches, ``pull_dy``:
+        their span and the derivative of its pull) and the span tensions ``T`` (n,) in loop
+        order."""
         m = self.model
         n = len(lp.kind)
         K = len(act.contacts)
@@ -286,6 +335,11 @@ class StationSolver:
                     dn = (np.eye(2) - np.outer(nrm, nrm)) / dist
                     dgt += J.T @ (-(_ROT @ dn)) @ J
                 dq += mu * lam_c[k] * dgt
+        pull_dy = pull_dy or []
+        n_pin = len(pull_dy)
+        pin_at = {j: i for i, (j, _) in enumerate(pull_dy)}
+        dy = np.zeros((N_DOF, n_pin))
+        dT_y = np.zeros(n_pin)
         T = tau
         dT_tau, dT_mu = 1.0, 0.0
         dT_lam = np.zeros(K)
@@ -314,19 +368,26 @@ class StationSolver:
                     dphi = np.zeros(N_DOF)
                     a_el = jin
                     if lp.kind[a_el] == "W":
-                        dphi += perp(lp.d[jin]) @ fr.jac[m.i_wheel[lp.index[a_el]]] / max(
-                            lp.ell[jin], SPAN_CURVATURE_MIN)
+                        dphi += m.heading_gradient(lp, jin) @ fr.jac[m.i_wheel[lp.index[a_el]]]
                     b_el = (j + 1) % n
                     if lp.kind[b_el] == "W":
-                        dphi += perp(lp.d[jout]) @ fr.jac[m.i_wheel[lp.index[b_el]]] \
-                            / max(lp.ell[jout], SPAN_CURVATURE_MIN)
+                        dphi += m.heading_gradient(lp, jout) @ fr.jac[m.i_wheel[lp.index[b_el]]]
                     Tp = T
                     T = kap * Tp
                     dT_tau *= kap
                     dT_mu = kap * dT_mu + Tp * dk_dmu
                     dT_lam = kap * dT_lam
                     dT_q = kap * dT_q + Tp * dk_dphi * dphi
+                    dT_y = kap * dT_y
+                    # a pinch next to the edge turns the track y less round it
+                    for jj in (jin, jout):
+                        if jj in pin_at:
+                            dT_y[pin_at[jj]] -= Tp * dk_dphi
             tensions[j] = T
+            if n_pin:
+                dy += np.outer(qs[j], dT_y)
+                if j in pin_at:
+                    dy[:, pin_at[j]] += T * pull_dy[pin_at[j]][1]
             r += T * qs[j]
             dmu += dT_mu * qs[j]
             dlam += np.outer(dT_lam, qs[j])
@@ -338,9 +399,12 @@ class StationSolver:
         dtau += (dT_tau - 1.0) * r1e
         dmu += dT_mu * r1e
         dlam += np.outer(dT_lam, r1e)
+        if n_pin:
+            dy += np.outer(r1e, dT_y)
         if hessian:
             dq += np.outer(r1e, dT_q)
-        return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "T": tensions}
+        return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "dy": dy,
+                "T": tensions}
 
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25):
@@ -388,7 +452,8 @@ class StationSolver:
                 dx = np.linalg.solve(J, -ev.F)
                 if not np.isfinite(dx).all():
                     break
-                big = max(np.abs(dx[2:N_DOF]).max() / 0.3, np.abs(dx[:2]).max() / 0.1, 1.0)
+                big = max(np.abs(dx[2:N_DOF]).max() / 0.3, np.abs(dx[:2]).max() / 0.1,
+                          _lift_step(dx, act) / 0.2, 1.0)
                 x = x + dx / big
                 ev = self.evaluate(x, act, s)
                 if not np.isfinite(ev.F).all():
@@ -411,7 +476,8 @@ class StationSolver:
                 dx = np.linalg.lstsq(ev.J, -ev.F, rcond=None)[0]
             if not np.isfinite(dx).all():
                 return x, ev, False, it
-            big = max(np.abs(dx[2:N_DOF]).max() / 0.1, np.abs(dx[:2]).max() / 0.03, 1.0)
+            big = max(np.abs(dx[2:N_DOF]).max() / 0.1, np.abs(dx[:2]).max() / 0.03,
+                      _lift_step(dx, act) / 0.05, 1.0)
             dx /= big
             alpha = 1.0
             while True:
@@ -446,6 +512,8 @@ class StationSolver:
             out[("hinge", hs)] = lam[k]
             k += 1
         out["Ft"] = x[N_DOF + act.n]
+        for i, pair in enumerate(act.pinches):
+            out[("lift", pair)] = x[N_DOF + act.n + 1 + i]
         return out
 
     def pack(self, q: np.ndarray, act: ActiveSet, lam: dict | None = None) -> np.ndarray:
@@ -459,6 +527,7 @@ class StationSolver:
         vals += [lam.get(("stop", st), 0.0) for st in act.stops]
         vals += [lam.get(("hinge", hs), 0.0) for hs in act.hinges]
         vals.append(lam.get("Ft", 0.0))
+        vals += [lam.get(("lift", p), 0.0) for p in act.pinches]
         return np.concatenate([q, vals])
 
     def candidates(self, fr: Frame, act: ActiveSet | None, window: float = WINDOW) -> ActiveSet:
@@ -504,32 +573,57 @@ class StationSolver:
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
               max_rounds: int = 8):
         """Newton with the track's loop held fixed, then check the loop and add violated
-        constraints, until consistent. Returns (x, act, ev, ok, iterations, message)."""
-        x = self.pack(q0, act, lam0)
+        constraints, until consistent. Returns (x, act, ev, ok, iterations, message).
+
+        A wheel and a step edge next to each other in the loop, the wheel within
+        :data:`~xxbot.statics.model.PINCH_GAP` of the corner and the corner its nearest point of
+        that terrain chain, are solved as a pinch (:func:`~xxbot.statics.model.fixed_loop`):
+        the lift angle is an unknown, complementary to the wheel's contact force there."""
         total = 0
         m = self.model
         tried: set = set()
+        dropped: set = set()  # pinches that left their corner: not tried again
+        q = np.asarray(q0, dtype=float).copy()
+        lam = dict(lam0 or {})
+
+        def free_topology(aa):
+            free = aa.copy()
+            free.topology = None
+            ev0 = self.evaluate(self.pack(q, free, lam), free, s, hessian=False)
+            sig, pinch = ev0.loop.topology
+            gap = ev0.gaps[0]
+            c = ev0.fr.pos[m.i_wheel]
+            keep = set()
+            for w, e in pinch - dropped:
+                ch = m.corner_chain(e)
+                g_corner = float(np.linalg.norm(m.corners[e] - c[w]) - m.radii[w])
+                if (w, ch) in aa.contacts and gap[w, ch] >= g_corner - 1e-9:
+                    keep.add((w, e))
+                    if ("lift", (w, e)) not in lam:
+                        lam[("lift", (w, e))] = math.acos(m.radii[w] / (m.radii[w]
+                                                                         + max(g_corner, 0.0)))
+            return sig, frozenset(keep)
+
+        ev = None
         for _ in range(max_rounds):
             # the track's topology is held fixed in each Newton solve, then checked
             act = act.copy()
-            act.topology = None
-            ev0 = self.evaluate(x, act, s, hessian=False)
-            act.topology = ev0.loop.signature
+            act.topology = free_topology(act)
+            x = self.pack(q, act, lam)
             x, ev, ok, it = self.newton(x, act, s)
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
             lam = self.multipliers(x, act)
+            q = x[:N_DOF].copy()
             defects = m.topology_defects(ev.fr, ev.loop)
             if defects:
-                free = act.copy()
-                free.topology = None
-                sig = self.evaluate(x, free, s, hessian=False).loop.signature
-                if sig in tried or sig == act.topology:
+                dropped |= set(m.pinches_off_corner(ev.fr, ev.loop))
+                top = free_topology(act)
+                if top in tried or top == act.topology:
                     return x, act, ev, False, total, ("no consistent track path ("
                                                       + ", ".join(defects) + ")")
                 tried.add(act.topology)
-                x = self.pack(x[:N_DOF], act, lam)
                 continue
             viol = self.violations(ev, act)
             if viol:
@@ -538,7 +632,6 @@ class StationSolver:
                     {"contact": act.contacts, "stop": act.stops,
                      "hinge": act.hinges}[kind].append(key)
                     lam[(kind, key)] = 0.0
-                x = self.pack(x[:N_DOF], act, lam)
                 continue
             return x, act, ev, True, total, "ok"
         return x, act, ev, False, total, "no consistent contact set"
@@ -734,11 +827,12 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     lam = solver.multipliers(x, act)
     thr = 1e-9 * solver.W
     for key in list(lam):
-        if key != "Ft" and lam[key] < thr:
+        if key != "Ft" and key[0] != "lift" and lam[key] < thr:
             lam[key] = 0.0
     loaded = frozenset(w for w, c in act.contacts if x[N_DOF + 1 + act.contacts.index((w, c))] > 0)
-    lp = m.loop(fr, topology=act.topology) if act.topology is not None else m.loop(fr,
-                                                                                   keep=loaded)
+    lift = {p: lam[("lift", p)] for p in act.pinches}
+    lp = (m.loop(fr, topology=act.topology, lift=lift) if act.topology is not None
+          else m.loop(fr, keep=loaded))
     T_up = float(lam[("track",)])
     mu = float(lam["Ft"])
     n = len(lp.kind)
@@ -948,6 +1042,12 @@ def capstan(mu: float, phi: float) -> float:
     ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``."""
     u = math.tan(0.5 * phi)
     return (1.0 + mu * u) / max(1.0 - mu * u, 1e-3)
+
+
+def _lift_step(dx: np.ndarray, act: ActiveSet) -> float:
+    """Largest change of a pinch's lift angle in a Newton step [rad]."""
+    tail = dx[N_DOF + act.n + 1:]
+    return float(np.abs(tail).max()) if len(tail) else 0.0
 
 
 def _names(act: ActiveSet, lam: dict) -> tuple[str, ...]:

@@ -36,6 +36,7 @@ d_out`` and ``dd/dD = m m^T / l``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,6 +74,11 @@ KEEP_TOL = 1e-5
 SPAN_CURVATURE_MIN = 2e-3
 #: A corner is a wrap point only if it is farther than this from every wheel rim [m].
 CORNER_RIM_TOL = 1e-9
+#: A wheel outside the loop whose rim crosses a span by more than this goes into the loop [m].
+CROSS_TOL = 1e-9
+#: A wheel and a step edge next to each other in the loop, closer than this, start a solve as a
+#: pinch (:func:`fixed_loop`) [m].
+PINCH_GAP = 2e-3
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
 
 BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
@@ -118,6 +124,35 @@ class Loop:
     end: np.ndarray  # (n, 2) tangent point on element i+1
     wrap: np.ndarray  # (n,) clockwise wrap angle at element i
     length: float
+    #: (n,) span ``i`` is a pinch: a wheel and a step edge next to each other, parametrised by
+    #: the lift angle ``y`` (:func:`fixed_loop`).
+    pinch: np.ndarray | None = None
+    #: (n,) ``|c_{i+1} - c_i|`` of each span.
+    dist: np.ndarray | None = None
+    #: (n,) lift angle ``y`` of each pinch [rad] (0 elsewhere).
+    lift: np.ndarray | None = None
+
+    def pinch_spans(self) -> dict[int, tuple[int, int]]:
+        """Span index -> its (wheel 0..7, corner) pinch."""
+        if self.pinch is None:
+            return {}
+        n = len(self.kind)
+        out = {}
+        for j in np.nonzero(self.pinch)[0]:
+            a, b = int(j), (int(j) + 1) % n
+            w, e = (a, b) if self.kind[a] == "W" else (b, a)
+            out[int(j)] = (self.index[w], self.index[e])
+        return out
+
+    @property
+    def pinched(self) -> frozenset[tuple[int, int]]:
+        """The pinches as (wheel 0..7, corner) pairs."""
+        return frozenset(self.pinch_spans().values())
+
+    @property
+    def topology(self) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]]]:
+        """Hashable topology with its pinches: what :func:`fixed_loop` takes."""
+        return self.signature, self.pinched
 
     @property
     def names(self) -> list[str]:
@@ -138,7 +173,8 @@ class Loop:
         return -1
 
 
-def _spans(c: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, ...]:
+def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
+           lift: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     nxt = np.roll(np.arange(len(c)), -1)
     D = c[nxt] - c
     dr = rho[nxt] - rho
@@ -149,11 +185,23 @@ def _spans(c: np.ndarray, rho: np.ndarray) -> tuple[np.ndarray, ...]:
     m = perp(d)
     start = c + rho[:, None] * m
     end = c[nxt] + rho[nxt][:, None] * m
+    if pinch is not None and pinch.any():
+        # a pinch (wheel -> edge or edge -> wheel): the span leaves the wheel at the angle y
+        # (the lift) short of the edge's direction u = D / |D|: d = cos y t + sin y u, t the
+        # wheel's tangent towards the edge (sign(drho) R u), length r tan y
+        y = lift[pinch] if lift is not None else np.zeros(int(pinch.sum()))
+        u = D[pinch] / np.sqrt(D2[pinch])[:, None]
+        t = np.sign(dr[pinch])[:, None] * perp(u)
+        d[pinch] = np.cos(y)[:, None] * t + np.sin(y)[:, None] * u
+        ell[pinch] = np.abs(dr[pinch]) * np.tan(y)
+        m = perp(d)
+        start = c + rho[:, None] * m
+        end = c[nxt] + rho[nxt][:, None] * m
     h = np.arctan2(d[:, 1], d[:, 0])
     # clockwise turn at each element, in (-pi, pi]: a wheel wrapped by the belt turns it
     # clockwise (> 0); a step edge pushing the belt inwards turns it counter-clockwise (< 0)
     wrap = np.pi - np.mod(np.pi - (np.roll(h, 1) - h), 2 * np.pi)
-    return d, ell, start, end, wrap
+    return d, ell, start, end, wrap, np.sqrt(D2)
 
 
 def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
@@ -187,7 +235,7 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                           for k, i in zip(kind, index, strict=True)])
             rho = np.array([wheel_radii[i] if k == "W" else 0.0
                             for k, i in zip(kind, index, strict=True)])
-            d, ell, start, end, wrap = _spans(c, rho)
+            d, ell, start, end, wrap, _ = _spans(c, rho)
             is_w = np.array([k == "W" for k in kind])
             kept = np.array([k == "W" and i in keep for k, i in zip(kind, index, strict=True)])
             bad_w = is_w & (wrap < np.where(kept, -KEEP_TOL, -WRAP_TOL))
@@ -232,24 +280,104 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                         index.insert(span + 1, cj)
                         changed = True
         if not changed:
-            break
-    return fixed_loop(wheel_centers, wheel_radii, corners, tuple(zip(kind, index, strict=True)))
+            # a wheel dropped earlier may cross the path that the corners made: it goes back
+            # in, into the span it crosses most
+            lp = fixed_loop(wheel_centers, wheel_radii, corners,
+                            tuple(zip(kind, index, strict=True)))
+            crossing = wheel_crossings(lp, wheel_centers, wheel_radii)
+            if not crossing:
+                break
+            w, span, _ = max(crossing, key=lambda c: c[2])
+            kind.insert(span + 1, "W")
+            index.insert(span + 1, w)
+    sig = tuple(zip(kind, index, strict=True))
+    return fixed_loop(wheel_centers, wheel_radii, corners, sig,
+                      near_pinches(sig, wheel_centers, wheel_radii, corners))
+
+
+def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarray,
+                 wheel_radii: np.ndarray, corners: np.ndarray,
+                 gap: float = None) -> frozenset[tuple[int, int]]:
+    """(wheel, corner) pairs next to each other in the loop with the corner within ``gap``
+    (default :data:`PINCH_GAP`) of the wheel's rim: the pinches a solve starts with."""
+    gap = PINCH_GAP if gap is None else gap
+    n = len(signature)
+    out = set()
+    for j in range(n):
+        (ka, ia), (kb, ib) = signature[j], signature[(j + 1) % n]
+        if {ka, kb} != {"W", "E"}:
+            continue
+        w, e = (ia, ib) if ka == "W" else (ib, ia)
+        if w == 0:
+            continue
+        if np.linalg.norm(corners[e] - wheel_centers[w]) - wheel_radii[w] < gap:
+            out.add((w, e))
+    return frozenset(out)
+
+
+def wheel_crossings(lp: Loop, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
+                    tol: float = CROSS_TOL) -> list[tuple[int, int, float]]:
+    """Wheels outside the loop whose rim crosses one of its spans by more than ``tol``.
+
+    A wheel the track does not wrap must lie inside the loop (the track passes round it); one
+    that pokes through a span would stretch the track. Returns ``(wheel, span, depth)`` for each
+    such wheel (its deepest crossing; depth in m)."""
+    present = {i for k, i in zip(lp.kind, lp.index, strict=True) if k == "W"}
+    out = []
+    for w in range(len(wheel_centers)):
+        if w in present:
+            continue
+        rel = wheel_centers[w][None, :] - lp.start
+        t = np.einsum("ij,ij->i", rel, lp.d)
+        inward = -np.einsum("ij,ij->i", rel, perp(lp.d))
+        depth = np.where((t > 0) & (t < lp.ell), wheel_radii[w] - inward, -np.inf)
+        j = int(np.argmax(depth))
+        if depth[j] > tol:
+            out.append((w, j, float(depth[j])))
+    return out
 
 
 def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
-               topology: tuple[tuple[str, int], ...]) -> Loop:
+               topology: tuple[tuple[str, int], ...],
+               pinch: frozenset[tuple[int, int]] = frozenset(),
+               lift: dict | None = None) -> Loop:
     """The belt round exactly the elements of ``topology`` (in that order), whatever their wrap:
     a smooth path in the configuration, used inside one Newton solve (the taut path switches
-    topology where its second derivative jumps, which makes Newton cycle)."""
+    topology where its second derivative jumps, which makes Newton cycle).
+
+    ``pinch``: (wheel, corner) pairs, next to each other in ``topology``, that are
+    parametrised by a lift angle ``y`` (``lift[(wheel, corner)]``, default 0): the span leaves
+    the wheel ``y`` short of the corner's direction, so its length is ``r tan y`` and the wheel's
+    wrap ``y`` less than up to the corner. With the identity ``|D| = r sec y`` (a row of the
+    station solver) this is the taut span exactly; as an unknown, ``y`` keeps the equations
+    smooth where the wheel touches the edge (the taut span's length ``sqrt(|D|^2 - r^2)`` has
+    an unbounded curvature there, on which Newton stalls: a wheel pressing a nosing that the
+    track wraps). ``y = 0`` is the wheel pressing the edge through the track.
+    """
     kind = [k for k, _ in topology]
     index = [i for _, i in topology]
     c = np.array([wheel_centers[i] if k == "W" else corners[i]
                   for k, i in zip(kind, index, strict=True)])
     rho = np.array([wheel_radii[i] if k == "W" else 0.0 for k, i in zip(kind, index,
                                                                          strict=True)])
-    d, ell, start, end, wrap = _spans(c, rho)
+    n = len(kind)
+    pin = np.zeros(n, dtype=bool)
+    if pinch:
+        for j in range(n):
+            a, b = j, (j + 1) % n
+            if kind[a] == "W" and kind[b] == "E":
+                pin[j] = (index[a], index[b]) in pinch
+            elif kind[a] == "E" and kind[b] == "W":
+                pin[j] = (index[b], index[a]) in pinch
+    y = np.zeros(n)
+    if lift:
+        for j in np.nonzero(pin)[0]:
+            a, b = int(j), (int(j) + 1) % n
+            pair = (index[a], index[b]) if kind[a] == "W" else (index[b], index[a])
+            y[j] = float(lift.get(pair, 0.0))
+    d, ell, start, end, wrap, dist = _spans(c, rho, pin, y)
     length = float(ell.sum() + (rho * wrap).sum())
-    return Loop(kind, index, c, rho, d, ell, start, end, wrap, length)
+    return Loop(kind, index, c, rho, d, ell, start, end, wrap, length, pin, dist, y)
 
 
 class StaticsModel:
@@ -416,12 +544,14 @@ class StaticsModel:
         return L, gL, H
 
     # ------------------------------------------------------------------ track
-    def loop(self, fr: Frame, keep: frozenset[int] = frozenset(),
-             topology: tuple[tuple[str, int], ...] | None = None) -> Loop:
+    def loop(self, fr: Frame, keep: frozenset[int] = frozenset(), topology=None,
+             lift: dict | None = None) -> Loop:
         """The track path at this configuration (``keep``: see :func:`belt_loop`); with a
-        ``topology`` (a :attr:`Loop.signature`) the path goes round exactly those elements."""
+        ``topology`` (a :attr:`Loop.topology`: signature and pinches) the path goes round
+        exactly those elements, the pinches at their ``lift`` angles."""
         if topology is not None:
-            return fixed_loop(fr.pos[self.i_wheel], self.radii, self.corners, topology)
+            sig, pinch = topology
+            return fixed_loop(fr.pos[self.i_wheel], self.radii, self.corners, sig, pinch, lift)
         return belt_loop(fr.pos[self.i_wheel], self.radii, self.corners, keep)
 
     def topology_defects(self, fr: Frame, lp: Loop, tol: float = KEEP_TOL) -> list[str]:
@@ -434,12 +564,62 @@ class StaticsModel:
                 out.append(f"W{i + 1} wrapped the wrong way")
             if kind == "E" and lp.wrap[k] > tol:
                 out.append(f"edge {i} released")
+        for w, _, depth in wheel_crossings(lp, fr.pos[self.i_wheel], self.radii):
+            out.append(f"W{w + 1} crosses the track by {depth:.3g} m")
+        for w, e in self.pinches_off_corner(fr, lp):
+            out.append(f"pinch W{w + 1}-E{e} off its corner")
         free = self.loop(fr)
         present = set(lp.signature)
         for kind, i in free.signature:
             if (kind, i) not in present:
                 out.append(f"{kind}{i} missing")
         return out
+
+    def corner_chain(self, e: int) -> int:
+        """The terrain chain that convex corner ``e`` belongs to."""
+        hit = np.nonzero(np.linalg.norm(self.seg_b - self.corners[e], axis=1) < 1e-12)[0]
+        return int(self.seg_chain[hit[0]])
+
+    def pinches_off_corner(self, fr: Frame, lp: Loop, tol: float = 1e-9) -> list[tuple[int, int]]:
+        """Pinches whose wheel is nearer another point of the corner's chain than the corner
+        (the wheel moved onto a tread or riser: the lift no longer measures its gap)."""
+        gap = self.chain_gaps(fr)[0]
+        c = fr.pos[self.i_wheel]
+        out = []
+        for w, e in sorted(lp.pinched):
+            g_corner = np.linalg.norm(self.corners[e] - c[w]) - self.radii[w]
+            if gap[w, self.corner_chain(e)] < g_corner - tol:
+                out.append((w, e))
+        return out
+
+    def heading_gradient(self, lp: Loop, j: int) -> np.ndarray:
+        """``g`` with ``d(heading of span j) = g . (dc_b - dc_a)`` (2,) at fixed lift: ``m / l``
+        (``l`` at least :data:`SPAN_CURVATURE_MIN`); for a pinch ``R u / |D|``."""
+        if lp.pinch is not None and lp.pinch[j]:
+            u = (lp.centers[(j + 1) % len(lp.kind)] - lp.centers[j]) / lp.dist[j]
+            return perp(u) / lp.dist[j]
+        return perp(lp.d[j]) / max(lp.ell[j], SPAN_CURVATURE_MIN)
+
+    def pinch_terms(self, fr: Frame, lp: Loop, j: int):
+        """For the pinch on span ``j``: ``-grad_q`` of the loop length at fixed lift (9,), its
+        derivative in the lift ``dL/dy`` (scalar), and the derivative of the span's pull
+        ``-(J_b - J_a)^T d`` in the lift (9,)."""
+        n = len(lp.kind)
+        a, b = j, (j + 1) % n
+        Delta = np.zeros((2, N_DOF))
+        if lp.kind[b] == "W":
+            Delta += fr.jac[self.i_wheel[lp.index[b]]]
+        if lp.kind[a] == "W":
+            Delta -= fr.jac[self.i_wheel[lp.index[a]]]
+        dr = lp.rho[b] - lp.rho[a]
+        u = (lp.centers[b] - lp.centers[a]) / lp.dist[j]
+        t = np.sign(dr) * perp(u)
+        y = lp.lift[j]
+        # length term drho * heading: gradient |drho| / |D| t; r (tan y - y) in the lift
+        q_len = -Delta.T @ (abs(dr) / lp.dist[j] * t)
+        dL_dy = abs(dr) * math.tan(y) ** 2
+        dd_dy = -math.sin(y) * t + math.cos(y) * u
+        return q_len, dL_dy, -Delta.T @ dd_dy
 
     def span_terms(self, fr: Frame, lp: Loop, spans, hessian: bool = True):
         """Sum over ``spans`` (indices) of ``-(J_b - J_a)^T d`` and its derivative.
@@ -454,6 +634,7 @@ class StaticsModel:
             a, b = j, (j + 1) % n
             Ja = fr.jac[self.i_wheel[lp.index[a]]] if lp.kind[a] == "W" else None
             Jb = fr.jac[self.i_wheel[lp.index[b]]] if lp.kind[b] == "W" else None
+            pinched = lp.pinch is not None and lp.pinch[j]
             d = lp.d[j]
             Delta = np.zeros((2, N_DOF))
             if Jb is not None:
@@ -462,8 +643,16 @@ class StaticsModel:
                 Delta -= Ja
             Q -= Delta.T @ d
             if hessian:
-                m = perp(d)
-                P = np.outer(m, m) / max(lp.ell[j], SPAN_CURVATURE_MIN)
+                if pinched:
+                    # d = cos y t + sin y u at fixed lift, t = sign(drho) R u, u = D / |D|
+                    u = (lp.centers[b] - lp.centers[a]) / lp.dist[j]
+                    Pu = (np.eye(2) - np.outer(u, u)) / lp.dist[j]
+                    y = lp.lift[j]
+                    sg = np.sign(lp.rho[b] - lp.rho[a])
+                    P = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
+                else:
+                    m = perp(d)
+                    P = np.outer(m, m) / max(lp.ell[j], SPAN_CURVATURE_MIN)
                 dQ -= Delta.T @ P @ Delta
                 fs, ps, bs = [], [], []
                 if Ja is not None:
