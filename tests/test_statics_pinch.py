@@ -119,3 +119,22 @@ def test_audit_catches_a_wheel_cutting_through_the_track():
     au = audit(ROBOT, Terrain.flat(4.0, x_start=-1.0), bad)
     assert not au.success
     assert any("cuts through the track" in f for f in au.failures)
+
+
+def test_a_wheel_pressing_the_track_onto_a_wrapped_edge_agrees_with_the_paper_system():
+    """On the second nosing of the paper's staircase the front bogie's rear wheel W5 sits on
+    the nosing from inside the loop (the track is not wrapped round it, it bends at the edge):
+    its friction steps the tension there. The paper's square system (check (a), its own
+    formulation of that rule) agrees with the solution, which also passes the audit."""
+    from xxbot.statics.climb import climb, default_staircase
+    from xxbot.statics.paper_system import check_equilibrium
+
+    terrain = default_staircase()
+    res = climb(ROBOT, terrain, "ascend", 0.01, s_range=(1.12, 1.175))
+    pressed = [e for e in res.stations if e.audit.success
+               and any(w.normal_force > 0 and not w.touched and w.name != "W1"
+                       for w in e.wheels)]
+    assert pressed, [(e.s, e.outcome) for e in res.stations]
+    for e in pressed:
+        chk = check_equilibrium(e, ROBOT, terrain)
+        assert chk.success, (e.s, chk.message)

@@ -60,6 +60,8 @@ from xxbot.statics.model import (
     Frame,
     Loop,
     StaticsModel,
+    belt_loop,
+    near_pinches,
     perp,
 )
 from xxbot.statics.result import (
@@ -314,10 +316,17 @@ class StationSolver:
         dq = np.zeros((N_DOF, N_DOF))
         dmu = np.zeros(N_DOF)
         dlam = np.zeros((K, N_DOF))
-        # the traction at each contact loads its wheel at the axle (the wheel turns freely)
+        # the traction at each contact loads its wheel at the axle (the wheel turns freely);
+        # a wheel outside the loop presses the track onto a wrapped edge: the friction of
+        # that extra normal force steps the tension there, the wheel gets none
         for k, (w, ch) in enumerate(act.contacts):
+            if w == 0:
+                continue
             pos = lp.element_position("W", w)
-            if w == 0 or pos < 0:
+            if pos < 0:
+                pe = m.edge_under(lp, w, ch, fr.pos[m.i_wheel[w]])
+                if pe >= 0:
+                    at_pos.setdefault(pe, []).append(k)
                 continue
             at_pos.setdefault(pos, []).append(k)
             nrm = normal[w, ch]
@@ -383,6 +392,10 @@ class StationSolver:
                     for jj in (jin, jout):
                         if jj in pin_at:
                             dT_y[pin_at[jj]] -= Tp * dk_dphi
+                    for k in at_pos.get(j, ()):
+                        T += mu * lam_c[k]
+                        dT_mu += lam_c[k]
+                        dT_lam[k] += mu
             tensions[j] = T
             if n_pin:
                 dy += np.outer(qs[j], dT_y)
@@ -571,14 +584,16 @@ class StationSolver:
         return out
 
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
-              max_rounds: int = 8):
+              max_rounds: int = 8, signature0: tuple | None = None):
         """Newton with the track's loop held fixed, then check the loop and add violated
         constraints, until consistent. Returns (x, act, ev, ok, iterations, message).
 
         A wheel and a step edge next to each other in the loop, the wheel within
         :data:`~xxbot.statics.model.PINCH_GAP` of the corner and the corner its nearest point of
         that terrain chain, are solved as a pinch (:func:`~xxbot.statics.model.fixed_loop`):
-        the lift angle is an unknown, complementary to the wheel's contact force there."""
+        the lift angle is an unknown, complementary to the wheel's contact force there.
+        ``signature0``: the loop (a :attr:`~xxbot.statics.model.Loop.signature`) of the first
+        Newton solve instead of the taut path at ``q0``."""
         total = 0
         m = self.model
         tried: set = set()
@@ -586,13 +601,16 @@ class StationSolver:
         q = np.asarray(q0, dtype=float).copy()
         lam = dict(lam0 or {})
 
-        def free_topology(aa):
+        def free_topology(aa, signature=None):
             free = aa.copy()
             free.topology = None
             ev0 = self.evaluate(self.pack(q, free, lam), free, s, hessian=False)
             sig, pinch = ev0.loop.topology
-            gap = ev0.gaps[0]
             c = ev0.fr.pos[m.i_wheel]
+            if signature is not None:
+                sig = signature
+                pinch = near_pinches(sig, c, m.radii, m.corners)
+            gap = ev0.gaps[0]
             keep = set()
             for w, e in pinch - dropped:
                 ch = m.corner_chain(e)
@@ -605,10 +623,10 @@ class StationSolver:
             return sig, frozenset(keep)
 
         ev = None
-        for _ in range(max_rounds):
+        for rnd in range(max_rounds):
             # the track's topology is held fixed in each Newton solve, then checked
             act = act.copy()
-            act.topology = free_topology(act)
+            act.topology = free_topology(act, signature0 if rnd == 0 else None)
             x = self.pack(q, act, lam)
             x, ev, ok, it = self.newton(x, act, s)
             total += it
@@ -635,6 +653,41 @@ class StationSolver:
                 continue
             return x, act, ev, True, total, "ok"
         return x, act, ev, False, total, "no consistent contact set"
+
+    def solve_alternatives(self, q0: np.ndarray, act: ActiveSet, s: float,
+                           lam0: dict | None = None, max_tries: int = 24):
+        """:meth:`solve` from other track paths: where a branch has ended, the robot lands
+        with a different set of wheels on the track (a wheel that pressed the track onto a
+        nosing from inside the loop comes onto it, one that was on it lifts). The wheels
+        within :data:`WINDOW` of the terrain are put in or out of the loop, fewest changes
+        first, up to ``max_tries`` solves. Returns the first consistent solution as
+        :meth:`solve` does, or None."""
+        from itertools import combinations
+
+        m = self.model
+        fr = m.frame(q0)
+        c = fr.pos[m.i_wheel]
+        base = m.loop(fr)
+        inside = {i for k, i in base.signature if k == "W"}
+        gap = m.chain_gaps(fr)[0]
+        near = [w for w in range(1, 8) if float(np.min(gap[w])) < WINDOW]
+        seen = {base.signature}
+        tries = 0
+        for n_flip in range(1, len(near) + 1):
+            for flip in combinations(near, n_flip):
+                want_in = (inside ^ set(flip)) & set(near)
+                lp = belt_loop(c, m.radii, m.corners, force=frozenset(want_in),
+                               exclude=frozenset(set(near) - want_in))
+                if lp.signature in seen:
+                    continue
+                seen.add(lp.signature)
+                tries += 1
+                out = self.solve(q0, act, s, lam0, signature0=lp.signature)
+                if out[3]:
+                    return out
+                if tries >= max_tries:
+                    return None
+        return None
 
     # ------------------------------------------------------------------ start & fallback
     def initial_guess(self, s: float) -> np.ndarray:
@@ -791,6 +844,25 @@ def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback:
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
 
+def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
+                      max_tries: int = 24) -> Equilibrium | None:
+    """A verified equilibrium at ``s`` on another track path than the warm start's
+    (:meth:`StationSolver.solve_alternatives`): for landing where a branch has ended. None when
+    no other path gives one."""
+    q0 = warm.q.copy()
+    q0[0] = s
+    act = solver.start_set(q0, warm.active)
+    try:
+        out = solver.solve_alternatives(q0, act, s, dict(warm.lam), max_tries)
+    except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
+        return None
+    if out is None or not _sane(solver, out[0], q0):
+        return None
+    x, act2, ev, ok, it, msg = out
+    eq = build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "other track path")
+    return eq if eq.audit.success else None
+
+
 def _sane(solver: StationSolver, x: np.ndarray, q0: np.ndarray) -> bool:
     q = x[:N_DOF]
     return bool(np.isfinite(x).all() and np.abs(q[:2] - q0[:2]).max() < 2.0
@@ -865,6 +937,11 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             continue
         nrm = normal[w, sg]
         pos = lp.element_position("W", w)
+        if w != 0 and pos < 0:
+            # pressing the track onto a wrapped edge: the friction steps the tension there
+            pe = m.edge_under(lp, w, sg, fr.pos[m.i_wheel[w]])
+            if pe >= 0:
+                step[pe] += mu * N
         f_t = mu * N if (w != 0 and pos >= 0) else 0.0
         t = -perp(nrm)
         ground[w] += N * nrm + f_t * t
@@ -884,8 +961,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         if i > 0:
             if lp.kind[j] == "E":
                 T *= capstan(mu, max(-float(lp.wrap[j]), 0.0))
-            else:
-                T += step[j]
+            T += step[j]
         tension[j] = T
     spans = tuple(
         Span(elem_names[j], elem_names[(j + 1) % n], tuple(lp.start[j]), tuple(lp.end[j]),

@@ -216,17 +216,19 @@ def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
-              corners: np.ndarray, keep: frozenset[int] = frozenset()) -> Loop:
+              corners: np.ndarray, keep: frozenset[int] = frozenset(),
+              force: frozenset[int] = frozenset(), exclude: frozenset[int] = frozenset()) -> Loop:
     """The taut track around the wheels (clockwise, W1..W8) and the step edges it must wrap.
 
     Wheels the belt does not reach (a negative wrap: the wheel lies inside the loop) are
     skipped; a convex terrain corner that lies inside the loop, outside every wheel, becomes a
     zero-radius wrap point of the span it cuts (deepest first, repeated until none is inside).
     Wheels in ``keep`` (loaded ground wheels of a solution, which touch the track's line) stay in
-    the loop unless their wrap is below ``-KEEP_TOL``.
+    the loop unless their wrap is below ``-KEEP_TOL``; wheels in ``force`` stay whatever their
+    wrap, wheels in ``exclude`` are left out (candidate topologies for a solve that failed).
     """
-    kind = ["W"] * 8
-    index = list(range(8))
+    index = [i for i in range(8) if i == 0 or i not in exclude]
+    kind = ["W"] * len(index)
     for _ in range(12):
         changed = False
         # drop untouched wheels (negative wrap), worst first
@@ -240,6 +242,9 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
             kept = np.array([k == "W" and i in keep for k, i in zip(kind, index, strict=True)])
             bad_w = is_w & (wrap < np.where(kept, -KEEP_TOL, -WRAP_TOL))
             bad_w[0] = False  # the sprocket stays in the loop (a pose far from any solution)
+            if force:
+                bad_w &= ~np.array([k == "W" and i in force
+                                    for k, i in zip(kind, index, strict=True)])
             # an edge the belt turns clockwise around no longer presses on it
             bad_e = (~is_w) & (wrap > WRAP_TOL)
             bad = bad_w | bad_e
@@ -284,7 +289,8 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
             # in, into the span it crosses most
             lp = fixed_loop(wheel_centers, wheel_radii, corners,
                             tuple(zip(kind, index, strict=True)))
-            crossing = wheel_crossings(lp, wheel_centers, wheel_radii)
+            crossing = [cr for cr in wheel_crossings(lp, wheel_centers, wheel_radii)
+                        if cr[0] not in exclude]
             if not crossing:
                 break
             w, span, _ = max(crossing, key=lambda c: c[2])
@@ -431,6 +437,9 @@ class StaticsModel:
             idx = np.zeros(0, dtype=int)
         self.corner_vertex = idx  # vertex index of each convex corner
         self.corners = verts[idx] if len(idx) else np.zeros((0, 2))
+        self.corner_chains = np.array(
+            [int(self.seg_chain[np.nonzero(np.linalg.norm(self.seg_b - c, axis=1) < 1e-12)[0][0]])
+             for c in self.corners], dtype=int)
 
         self.kin = Kinematics(robot)
         k = self.kin
@@ -577,8 +586,21 @@ class StaticsModel:
 
     def corner_chain(self, e: int) -> int:
         """The terrain chain that convex corner ``e`` belongs to."""
-        hit = np.nonzero(np.linalg.norm(self.seg_b - self.corners[e], axis=1) < 1e-12)[0]
-        return int(self.seg_chain[hit[0]])
+        return int(self.corner_chains[e])
+
+    def edge_under(self, lp: Loop, w: int, chain: int, center: np.ndarray) -> int:
+        """Loop position of the step edge through which wheel ``w``, outside the loop, presses
+        terrain chain ``chain`` (the nearest wrapped corner of that chain), -1 if none.
+
+        A wheel the track does not wrap can touch the terrain only where the track does, at a
+        wrapped corner: it presses the track onto the edge there."""
+        best, best_d = -1, np.inf
+        for j, (k, i) in enumerate(zip(lp.kind, lp.index, strict=True)):
+            if k == "E" and self.corner_chains[i] == chain:
+                dist = float(np.linalg.norm(self.corners[i] - center))
+                if dist < best_d:
+                    best, best_d = j, dist
+        return best
 
     def pinches_off_corner(self, fr: Frame, lp: Loop, tol: float = 1e-9) -> list[tuple[int, int]]:
         """Pinches whose wheel is nearer another point of the corner's chain than the corner

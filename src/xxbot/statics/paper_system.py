@@ -541,6 +541,16 @@ class PaperSystem:
                                     for w, _ in self.contacts], dtype=bool)
         # and every step edge in the loop (the capstan factor of a point with friction mu)
         self.frictional_edges = self.mobilised
+        # a wheel outside the loop touches the terrain only where the track does, at a wrapped
+        # edge: its friction mu N there steps the tension leaving the edge (the core's rule)
+        self.pressed_edge: dict[int, str] = {}
+        for i, (w, f) in enumerate(self.contacts):
+            if not self.mobilised or w == "W1" or w in self.loop or f.kind != "vertex":
+                continue
+            for el in self.loop:
+                corner = np.asarray(active.edges[int(el[1:])], float) if el[0] == "E" else None
+                if corner is not None and math.hypot(*(corner - self.poly[f.index])) < 1e-12:
+                    self.pressed_edge[i] = el
         self.stops = active.arms_on_stop()
         self._arm_index = {a: i for i, a in enumerate(ARM_NAMES)}
         self._limits = {}
@@ -728,8 +738,13 @@ class PaperSystem:
         mu_e = mu if self.frictional_edges else 0.0
         edge_force = {el: u.edge[int(el[1:])] * (nb + mu_e * tb)
                       for el, (_, nb, tb) in geo["edges"].items()}
+        # a wheel pressing the track onto an edge adds its friction along the leaving span
+        pressed = dict.fromkeys(geo["edges"], 0.0)
+        for i, el in self.pressed_edge.items():
+            pressed[el] += mu * u.normal[self.labels[i]]
+        d_out = {el: path.direction[k] for k, el in enumerate(loop)}
         for el, (pt, _, _) in geo["edges"].items():
-            ext.append((pt, edge_force[el]))
+            ext.append((pt, edge_force[el] - pressed[el] * d_out[el]))
         # station force of a plain x = s constraint
         if not self.mobilised:
             pt, d = self._station_force_frame(geo)
@@ -754,7 +769,7 @@ class PaperSystem:
             elif el.startswith("E"):
                 # the piece of track over the edge: T_in d_in - T_out d_out = N (nb + mu tb)
                 f = -T[k_in] * path.direction[k_in] + T[k] * path.direction[k]
-                f = f + edge_force[el]
+                f = f + edge_force[el] - pressed[el] * path.direction[k]
                 res += [f[0] / W, f[1] / W]
             else:
                 # the wheel's moment about its axle / r: r T_out - r T_in - r sum f = 0
@@ -840,6 +855,8 @@ class PaperSystem:
             external(A, sl["NE"] + int(el[1:]), pt, nb)
             if self.frictional_edges:
                 external(B, nc + int(el[1:]), pt, tb)
+        for i, el in self.pressed_edge.items():
+            external(B, i, geo["edges"][el][0], -path.direction[self.loop.index(el)])
         tr = act.traction
         if not self.mobilised:
             pt, d = self._station_force_frame(geo)
@@ -861,6 +878,9 @@ class PaperSystem:
                     A[row + c, sl["NE"] + int(el[1:])] += nb[c]
                     if self.frictional_edges:
                         B[row + c, nc + int(el[1:])] += tb[c]
+                    for i, e_i in self.pressed_edge.items():
+                        if e_i == el:
+                            B[row + c, i] -= path.direction[k, c]
                 row += 2
             else:
                 A[row, sl["T"] + k] += 1.0
@@ -1054,14 +1074,20 @@ class PaperSystem:
             out[f"{w}_fx"], out[f"{w}_fz"] = (float(v) for v in gf[w])
             out[f"{w}_m"] = float(gm[w])
         mu_e = mu if self.frictional_edges else 0.0
+        pressed = dict.fromkeys(geo["edges"], 0.0)
+        for i, el in self.pressed_edge.items():
+            pressed[el] += mu * u.normal[self.labels[i]]
+        d_out = {el: geo["path"].direction[k] for k, el in enumerate(self.loop)}
         for el, (pt, nb, tb) in geo["edges"].items():
             N = u.edge[int(el[1:])]
-            f = N * (nb + mu_e * tb)
+            # the friction of a wheel pressing the track onto the edge acts along the track
+            f = N * (nb + mu_e * tb) - pressed[el] * d_out[el]
             out[f"{el}_fx"], out[f"{el}_fz"] = (float(v) for v in f)
-            out[f"{el}_N"] = float(N)
+            out[f"{el}_N"] = float(f @ nb)
             if self.mobilised:
-                tf += mu_e * N * tb
-                tm += _cross(pt, mu_e * N * tb)
+                ft = f - (f @ nb) * nb
+                tf += ft
+                tm += _cross(pt, ft)
         out.update({f"F_{s}": float(v) for s, v in zip(SPRING_NAMES, u.springs, strict=True)})
         hm = dict.fromkeys(ARM_NAMES, 0.0)
         for j, (a, _) in enumerate(self.stops):
@@ -1109,7 +1135,7 @@ class PaperSolve:
 
 # ----------------------------------------------------------------------------- the check
 #: Perturbed starts tried by :func:`check_solution` (each with half the previous size).
-_START_TRIES = 4
+_START_TRIES = 12
 
 @dataclass
 class PaperCheck:
@@ -1216,7 +1242,7 @@ def check_solution(
         ``+-perturbation``); the start forces are the least-squares fit at the perturbed DOFs
         (:meth:`PaperSystem.force_guess`). A start whose track has no geometry (a step edge
         moved inside a neighbouring wheel: no outer tangent) is drawn again with half the
-        perturbation, up to three times.
+        perturbation, up to eleven times.
     dof_tol, force_tol, residual_tol
         Agreement tolerances [m or rad], [N] (default ``1e-6 x W``), and on the residual of
         the paper equations at the solution (scaled: /W, /(W m), m).
