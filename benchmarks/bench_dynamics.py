@@ -25,7 +25,7 @@ Accuracy, measured in the same run for each setting:
 * the parked-on-25-degree slope creep (6 s settle, then 4 s measured) of A.
 
 The **baseline** (same run) is the prototype's setting: 60 links in one nested chain, pyramidal
-cone with noslip, 1 ms. Goal: the default setting at >= 10x real time.
+cone with noslip (10 iterations), 1 ms. Goal: the default setting at >= 10x real time.
 """
 
 from __future__ import annotations
@@ -50,9 +50,13 @@ GOAL_NOT_MET = 3
 #: name -> SimConfig overrides (the first is the default, "reference" the accuracy reference).
 SETTINGS: dict[str, dict] = {
     "default": {},
-    "reference (dt 0.5 ms)": {"timestep": 0.0005},
+    "reference (dt 0.5 ms)": {"timestep": 0.0005, "noslip_iterations": 10},
     "baseline: prototype (60 links nested, pyramidal+noslip)": {
-        "n_links": 60, "chain_segments": 1, "cone": "pyramidal"},
+        "n_links": 60, "chain_segments": 1, "cone": "pyramidal", "timestep": 0.001,
+        "noslip_iterations": 10},
+    "previous default (dt 1 ms, noslip 10)": {"timestep": 0.001, "noslip_iterations": 10},
+    "dt 1 ms": {"timestep": 0.001},
+    "noslip 10 iterations": {"noslip_iterations": 10},
     "dt 2 ms": {"timestep": 0.002},
     "30 links": {"n_links": 30},
     "60 links": {"n_links": 60, "chain_segments": 6},
@@ -66,8 +70,15 @@ SETTINGS: dict[str, dict] = {
     "30 links, dt 2 ms": {"n_links": 30, "timestep": 0.002},
     "sparse Jacobian (MuJoCo's auto at 60 DOFs)": {"jacobian": "sparse"},
     "dt 1.5 ms, refsafe off (closures stay 2 ms)": {"timestep": 0.0015, "refsafe": False},
+    "dt 1.25 ms": {"timestep": 0.00125},
+    "dt 1.25 ms, refsafe off": {"timestep": 0.00125, "refsafe": False},
+    "2 sub-chains": {"chain_segments": 2},
+    "3 sub-chains": {"chain_segments": 3},
+    "6 sub-chains": {"chain_segments": 6},
+    "37 links (8 teeth, rim 89.6 mm)": {"n_links": 37},
+    "solver iterations 10": {"iterations": 10},
 }
-QUICK = ("default", "reference (dt 0.5 ms)",
+QUICK = ("default", "reference (dt 0.5 ms)", "previous default (dt 1 ms, noslip 10)",
          "baseline: prototype (60 links nested, pyramidal+noslip)", "dt 2 ms", "30 links",
          "elliptic impratio 10, no noslip", "noslip 3 iterations", "dt 1.5 ms",
          "sparse Jacobian (MuJoCo's auto at 60 DOFs)",

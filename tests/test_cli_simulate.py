@@ -42,7 +42,9 @@ def test_summary_matches_the_contract(flat_run):
 
         jsonschema.validate(data, json.loads(SCHEMA.read_text()))
     assert data["track_links"] == 30
-    assert data["timestep_s"] == pytest.approx(1e-3)
+    from xxbot.dynamics.model import SimConfig
+
+    assert data["timestep_s"] == pytest.approx(SimConfig().timestep)
     assert data["sim_time_s"] == pytest.approx(3.0, abs=0.02)
     assert data["real_time_factor"] == pytest.approx(data["sim_time_s"] / data["wall_time_s"])
     assert data["events"]["flat_ground"] is not None

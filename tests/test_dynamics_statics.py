@@ -4,8 +4,8 @@ same station at the configurations of Figure 6 where the statics verifies, withi
 tolerances of :class:`xxbot.dynamics.compare.Tolerances` (docs/dynamics.md "Two models, one
 answer"); and the comparison itself fails where it should (synthetic snapshots).
 
-One simulation (settle, then 5 deg/s up to the third-step configuration: about 160 s
-simulated, 25-40 s of wall time) shared by the module.
+One simulation (settle, then 5 deg/s up to the third-step configuration: about 175 s
+simulated, 20-30 s of wall time) shared by the module.
 """
 
 from __future__ import annotations
@@ -61,8 +61,8 @@ def test_vertical_terrain_forces_carry_the_weight(slow):
 def test_dynamics_agrees_with_statics_at_the_configurations(slow):
     """Pitch, springs, the wheels' and the edges' shares of the load and the tensions within the
     stated tolerances wherever the statics verifies, and at least MIN_CONFIGURATIONS (3 of 4)
-    configurations compared (measured: flat ground, second and third step; the statics finds no
-    consistent track path at the first step)."""
+    configurations compared (measured: all four in this run; with the spawn moved by 1 mm, or
+    at 3 or 7.5 deg/s, the statics finds no consistent track path near the first step)."""
     assert len(slow.compared) >= MIN_CONFIGURATIONS, slow.message
     assert "flat_ground" in slow.compared
     assert slow.success, slow.message

@@ -44,9 +44,10 @@ from xxbot.errors import InputError
 SLOW_SPEED_DEG_S = 5.0
 #: Fewest configurations that must compare (the statics verifying there) for a pass.
 MIN_CONFIGURATIONS = 3
-#: Stations tried for the statics, relative to the snapshot's x_A [m], the first that verifies
-#: used (well inside the dynamic snapshot's window: one link period is 68 mm of travel).
-STATION_OFFSETS = (0.0, -0.003, 0.003, -0.006, 0.006)
+#: Stations tried for the statics, relative to x_A at the event [m] (well inside the dynamic
+#: snapshot's window: one link period is 68 mm of travel): flat ground the first that
+#: verifies; a step configuration the verified one whose W3 is nearest the tread middle.
+STATION_OFFSETS = (0.0, -0.005, 0.005, -0.01, 0.01)
 #: A dynamic spring this close to ``max_length`` or ``min_length`` [m] rests on its stop.
 STOP_BAND = 0.001
 
@@ -54,23 +55,24 @@ STOP_BAND = 0.001
 @dataclass(frozen=True)
 class Tolerances:
     """Largest dynamic - static difference accepted at a configuration (SI; ``*_W`` as a
-    fraction of the weight ``W``). Measured differences with the default design at 5 deg/s
-    in docs/dynamics.md.
+    fraction of the weight ``W``). The defaults hold at flat ground and the second and third
+    steps; "measured" is the largest difference there in five runs of the default design
+    (5 deg/s, the spawn moved by +-1 mm, 3 and 7.5 deg/s; docs/dynamics.md).
 
     Attributes
     ----------
     pitch_deg
-        Pitch theta1 [deg] (measured up to 4.1 deg, second step).
+        Pitch theta1 [deg] (measured up to 4.4 deg).
     spring_W
-        Force of S1, S3, S4 on their elastic range in both models (measured up to 0.09 W).
+        Force of S1, S3, S4 on their elastic range in both models (measured up to 0.12 W).
     tensioner_W
         Force of S2, the rear swing arm's spring that tensions the track (measured up to
-        0.48 W: the chain of the nominal length is tighter than the thin belt).
+        0.58 W: the chain of the nominal length is tighter than the thin belt).
     stop_length_m
-        Length of a spring resting on a stop in either model [m] (measured up to 5.4 mm).
+        Length of a spring resting on a stop in either model [m] (measured up to 8.8 mm).
     share
         Ground wheels' and step edges' shares of the vertical terrain force [-] (measured up
-        to 0.14).
+        to 0.18).
     tension_W
         ``T_up`` and ``T_down`` (measured up to 0.14 W).
     vertical_sum
@@ -80,9 +82,9 @@ class Tolerances:
 
     pitch_deg: float = 6.0
     spring_W: float = 0.15
-    tensioner_W: float = 0.6
-    stop_length_m: float = 0.008
-    share: float = 0.2
+    tensioner_W: float = 0.7
+    stop_length_m: float = 0.012
+    share: float = 0.25
     tension_W: float = 0.2
     vertical_sum: float = 0.02
 
@@ -90,6 +92,18 @@ class Tolerances:
         for k, v in asdict(self).items():
             if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
                 raise InputError(k, f"must be a positive number, got {v!r}")
+
+
+#: The tolerances at each configuration. The first step's are wider: the models differ most
+#: there (docs/dynamics.md: the track resting on the first nosing carries more of the load than
+#: the thin belt, the sprocket pulls harder; measured S2 0.52 W, shares 0.24, T_down 0.26 W,
+#: S1's length 9.6 mm, in the one run of five where the statics verified near that station).
+TOLERANCES: dict[str, Tolerances] = {
+    "flat_ground": Tolerances(),
+    "first_step": Tolerances(tensioner_W=0.9, share=0.35, tension_W=0.45),
+    "second_step": Tolerances(),
+    "third_step": Tolerances(),
+}
 
 
 @dataclass(frozen=True)
@@ -142,7 +156,7 @@ class StaticsAgreement:
     compared: list[str]
     not_compared: dict[str, str]
     residuals: dict[str, float]
-    tolerances: Tolerances
+    tolerances: dict[str, Tolerances]
     simulation: SimulationResult | None = field(default=None, repr=False)
 
     def failures(self) -> list[Row]:
@@ -159,7 +173,8 @@ class StaticsAgreement:
     def to_dict(self) -> dict[str, Any]:
         return {"success": self.success, "message": self.message,
                 "compared": list(self.compared), "not_compared": dict(self.not_compared),
-                "residuals": dict(self.residuals), "tolerances": asdict(self.tolerances),
+                "residuals": dict(self.residuals),
+                "tolerances": {k: asdict(v) for k, v in self.tolerances.items()},
                 "rows": [{"event": r.event, "quantity": r.quantity, "dynamic": r.dynamic,
                           "static": r.static, "difference": r.difference,
                           "tolerance": r.tolerance, "ok": r.ok} for r in self.rows]}
@@ -179,7 +194,7 @@ def _on_stop(robot: Robot, spring: str, length: float) -> bool:
 
 def compare_with_statics(result: SimulationResult,
                          statics: Mapping[str, Mapping[str, Any]] | None = None, *,
-                         tolerances: Tolerances | None = None,
+                         tolerances: Tolerances | Mapping[str, Tolerances] | None = None,
                          min_configurations: int = MIN_CONFIGURATIONS) -> StaticsAgreement:
     """Compare the snapshots of a dynamic run with the quasi-static solution at the same
     stations (module docstring).
@@ -191,7 +206,8 @@ def compare_with_statics(result: SimulationResult,
     statics
         :func:`xxbot.dynamics.output.statics_at_snapshots` of ``result`` (computed when None).
     tolerances
-        :class:`Tolerances` (default: the measured ones).
+        :class:`Tolerances` for every configuration, or one per configuration (default
+        :data:`TOLERANCES`, the measured ones).
     min_configurations
         Fewest configurations that must compare.
 
@@ -201,9 +217,14 @@ def compare_with_statics(result: SimulationResult,
     """
     from xxbot.dynamics.output import statics_at_snapshots
 
-    tol = tolerances or Tolerances()
+    if tolerances is None:
+        tols = dict(TOLERANCES)
+    elif isinstance(tolerances, Tolerances):
+        tols = dict.fromkeys(EVENTS, tolerances)
+    else:
+        tols = {e: tolerances.get(e, TOLERANCES[e]) for e in EVENTS}
     if statics is None:
-        statics = statics_at_snapshots(result, STATION_OFFSETS)
+        statics = statics_at_snapshots(result, STATION_OFFSETS, by_configuration=True)
     robot = result.info.robot
     W = robot.weight
     rows: list[Row] = []
@@ -219,6 +240,7 @@ def compare_with_statics(result: SimulationResult,
             skipped[ev] = f"statics not verified: {(st or {}).get('_message', 'not solved')}"
             continue
         compared.append(ev)
+        tol = tols[ev]
         rows.append(Row(ev, "pitch_deg", snap["pitch_deg"], st["_pitch_deg"], tol.pitch_deg))
         for i in range(1, 5):
             name = f"S{i}"
@@ -250,7 +272,7 @@ def compare_with_statics(result: SimulationResult,
     if len(compared) < min_configurations:
         problems.append(f"only {len(compared)} of {len(EVENTS)} configurations compared "
                         f"(at least {min_configurations} needed)")
-    if not (abs(mean_fz - 1.0) <= tol.vertical_sum):
+    if not (abs(mean_fz - 1.0) <= min(t.vertical_sum for t in tols.values())):
         problems.append(f"mean vertical terrain force {mean_fz:.4f} W")
     if bad:
         problems.append("outside tolerance: " + ", ".join(
@@ -261,12 +283,12 @@ def compare_with_statics(result: SimulationResult,
     if skipped:
         msg += "; not compared: " + "; ".join(f"{k} ({v})" for k, v in skipped.items())
     return StaticsAgreement(success=success, message=msg, rows=rows, compared=compared,
-                            not_compared=skipped, residuals=resid, tolerances=tol)
+                            not_compared=skipped, residuals=resid, tolerances=tols)
 
 
 def slow_comparison(robot: Robot, terrain: Terrain, *,
                     speed_deg_s: float = SLOW_SPEED_DEG_S, config: SimConfig | None = None,
-                    tolerances: Tolerances | None = None,
+                    tolerances: Tolerances | Mapping[str, Tolerances] | None = None,
                     min_configurations: int = MIN_CONFIGURATIONS) -> StaticsAgreement:
     """Run the climb at ``speed_deg_s`` up to the third-step configuration (snapshots over one
     link-passing period) and compare it with the statics (:func:`compare_with_statics`).

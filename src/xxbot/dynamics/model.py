@@ -90,7 +90,10 @@ class SimConfig:
     Attributes
     ----------
     timestep
-        Integration step [s] (prototype: 1 ms; 2 ms lost traction).
+        Integration step [s]: 1/18 of the 20 ms output sample, 1.11 ms (measured in
+        ``benchmarks/bench_dynamics.py``: 10 % faster than 1 ms, flat-ground forces within 2 %
+        of the 0.5 ms reference, the default climb still climbs; 1.25 ms and 1.5 ms lose
+        traction or open the loop on the stairs; the prototype: 2 ms lost traction).
     n_links, chain_segments
         Track links and the number of nested sub-chains they form (1: one nested chain; equal
         to ``n_links``: separate bodies).
@@ -104,7 +107,8 @@ class SimConfig:
         every link (a rubber track's drive lugs); without them the sprocket drives by friction
         only and slips once the slack side goes slack.
     cone, impratio, noslip_iterations
-        Friction cone, elliptic cone impedance ratio and noslip iterations (the creep remedy).
+        Friction cone, elliptic cone impedance ratio and noslip iterations (the creep remedy;
+        5: the slope creep and the forces as with 10, 3-4 % faster, measured).
     solver, iterations, tolerance, integrator
         MuJoCo solver settings.
     jacobian
@@ -131,6 +135,10 @@ class SimConfig:
     slope
         Tilt of gravity [rad]: the terrain behaves as if it rose at this angle in +X (the
         parked-on-a-slope test without re-meshing the terrain).
+    visual_outlines
+        Draw each body's outline (capsules without mass or contact, for MuJoCo's viewer) and
+        the sprocket's mark. :func:`~xxbot.dynamics.simulate.simulate` steps the model without
+        them (the same physics; their poses cost 3 % of a step, measured).
     nominal_length
         True: the chain's centreline is ``nominal_length + pi * thickness`` long (a belt of
         the nominal length on its inner face), closed at spawn by turning the rear swing arm
@@ -138,14 +146,14 @@ class SimConfig:
         the polygon effect of the links on the wheels: less pretension).
     """
 
-    timestep: float = 0.001
+    timestep: float = 0.02 / 18
     n_links: int = 42
     chain_segments: int = 4
     friction: float = 0.9
     sprocket_friction: float = 1.5
     cone: str = "elliptic"
     impratio: float = 1.0
-    noslip_iterations: int = 10
+    noslip_iterations: int = 5
     solver: str = "Newton"
     iterations: int = 50
     tolerance: float = 1e-8
@@ -168,6 +176,7 @@ class SimConfig:
     nominal_length: bool = True
     slope: float = 0.0
     back_bend: float | None = None
+    visual_outlines: bool = True
 
     def __post_init__(self) -> None:
         def pos(name: str) -> None:
@@ -378,7 +387,11 @@ def _terrain_geoms(root: ET.Element, terrain: Terrain, friction: float, solref: 
     p = np.asarray(terrain.polyline, float)
     z_base = float(p[:, 1].min()) - 0.3
     names: list[str] = []
-    wb = ET.SubElement(root, "body", name="terrain")
+    # one static body per terrain geom: MuJoCo's broad phase then bounds each tread and nosing
+    # apart (one body for all of them overlaps every link; measured 2.5 % of a step)
+    def wb_for(name: str) -> ET.Element:
+        return ET.SubElement(root, "body", name=f"terrain_{name}")
+
     common = {"contype": "0", "conaffinity": str(BIT_LINK | BIT_GROUSER), "condim": "3",
               "priority": "1", "friction": _f(friction, 0.005, 0.0001), "solref": solref,
               "rgba": "0.6 0.6 0.55 1", "mass": "0"}
@@ -399,7 +412,7 @@ def _terrain_geoms(root: ET.Element, terrain: Terrain, friction: float, solref: 
         name = f"ground{i}"
         if abs(d[1]) <= 1e-9 * max(1.0, L) and not rounded:
             hx, hz = 0.5 * d[0], 0.5 * (a[1] - z_base)
-            ET.SubElement(wb, "geom", name=name, type="box", size=_f(hx, half_w, hz),
+            ET.SubElement(wb_for(name), "geom", name=name, type="box", size=_f(hx, half_w, hz),
                           pos=_f(a[0] + hx, 0.0, z_base + hz), **common)
         elif abs(d[0]) <= 1e-9 * max(1.0, L) and not rounded:
             continue  # a riser: the side face of the neighbouring tread's box
@@ -409,12 +422,13 @@ def _terrain_geoms(root: ET.Element, terrain: Terrain, friction: float, solref: 
             nrm = np.array([-u[1], u[0]])
             c = 0.5 * (a + b) - 0.5 * t * nrm
             ang = math.atan2(u[1], u[0])
-            ET.SubElement(wb, "geom", name=name, type="box", size=_f(0.5 * L, half_w, 0.5 * t),
+            ET.SubElement(wb_for(name), "geom", name=name, type="box",
+                          size=_f(0.5 * L, half_w, 0.5 * t),
                           pos=_xz(c), axisangle=_f(0, -1, 0, ang), **common)
         names.append(name)
     for k, c in rounded.items():
         name = f"nosing{k}"
-        ET.SubElement(wb, "geom", name=name, type="capsule", size=_f(c.radius, half_w),
+        ET.SubElement(wb_for(name), "geom", name=name, type="capsule", size=_f(c.radius, half_w),
                       pos=_xz(c.centre), axisangle=_f(1, 0, 0, math.pi / 2), **common)
         names.append(name)
     # Extra floor under the whole scene at the lowest level (catches a robot run off the end).
@@ -568,7 +582,7 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
         iyy = _polygon_inertia(poly, masses[name], np.asarray(b.cog))
         ET.SubElement(el, "inertial", pos=_xz(cog), mass=_f(masses[name]),
                       diaginertia=_f(iyy, iyy, iyy))
-        if len(poly) >= 3:  # visual outline (no contact, no mass)
+        if cfg.visual_outlines and len(poly) >= 3:  # visual outline (no contact, no mass)
             loc = poly - body_ref[name]
             for k in range(len(loc)):
                 p1, p2 = loc[k], loc[(k + 1) % len(loc)]
@@ -590,8 +604,9 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
                           contype="0", conaffinity=str(BIT_LINK), condim="3", priority="2",
                           friction=_f(cfg.sprocket_friction, 0.005, 0.0001),
                           rgba="0.8 0.3 0.2 0.6")
-            ET.SubElement(spb, "geom", name="W1_mark", type="capsule", size="0.005",
-                          fromto=_f(0, 0, 0, w.radius * 0.9, 0, 0), mass="0", group="2")
+            if cfg.visual_outlines:
+                ET.SubElement(spb, "geom", name="W1_mark", type="capsule", size="0.005",
+                              fromto=_f(0, 0, 0, w.radius * 0.9, 0, 0), mass="0", group="2")
             if cfg.sprocket_teeth:
                 teeth = _tooth_angles(pts0, centers[0], rim, half_t)
                 n_teeth = len(teeth)

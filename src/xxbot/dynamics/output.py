@@ -58,8 +58,8 @@ def write_summary(result: SimulationResult, path: str | Path,
     return atomic_write_text(Path(path), json.dumps(_clean(d), indent=1) + "\n")
 
 
-def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0.0,)
-                         ) -> dict[str, dict[str, float | None]]:
+def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0.0,), *,
+                         by_configuration: bool = False) -> dict[str, dict[str, float | None]]:
     """The quasi-static solution at each snapshot's station (``x_A`` of the snapshot), in the
     quantities of Tables 5-8: ``{event: {quantity: value}}`` (``station_quantities``), plus
     ``_success`` (the equilibrium verified), ``_message``, ``_pitch_deg``, the spring lengths
@@ -78,24 +78,47 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
         The dynamic run.
     offsets
         Stations tried in turn, relative to the snapshot's ``x_A`` [m]: the first that verifies
-        is used (``_x_m`` says which; the statics fails at isolated stations, e.g. at
-        x_A = 0.532 m on the paper's staircase where 0.527 and 0.537 m verify). Default: the
-        snapshot's station only.
+        is used (but see ``by_configuration``; ``_x_m`` says which; the statics fails at
+        isolated stations, e.g. at x_A = 0.532 m on the paper's staircase where 0.527 and
+        0.537 m verify). Default: the snapshot's station only.
+    by_configuration
+        At the step configurations, centre the stations on ``x_A`` at the event instant
+        (``x_event_m``, not the window's mean) and use the verified station whose front wheel
+        W3 is nearest the middle of the tread (the configuration's own definition, applied to
+        the statics): at the second step of the paper's staircase the dynamic robot surges
+        50-60 mm forward as W3 passes the tread middle, and a window's mean ``x_A`` straddles
+        the surge; the statics changes branch there within 10 mm (measured: pitch 27.4 deg
+        at x_A = 1.04 m, 23.6 deg at 1.05 m).
     """
+    from xxbot.description.terrain import tread_middles
     from xxbot.statics.equilibrium import solve_station
     from xxbot.statics.output import station_quantities
 
     robot, terrain = result.info.robot, result.info.terrain
+    mids = tread_middles(terrain.polyline)
     out: dict[str, dict[str, Any]] = {}
     for ev in EVENTS:
         snap = result.snapshots.get(ev)
         if snap is None:
             continue
+        k = EVENTS.index(ev) - 1
+        x_mid = mids[k] if by_configuration and 0 <= k < len(mids) else None
+        x0 = float(snap["x_m"] if x_mid is None else snap.get("x_event_m", snap["x_m"]))
+        best = None
         for dx in offsets:
-            x = float(snap["x_m"]) + float(dx)
+            x = x0 + float(dx)
             eq = solve_station(robot, terrain, x)
-            if eq.success or (eq.audit.success and eq.outcome == "spring_bottomed_out"):
+            if not (eq.success or (eq.audit.success and eq.outcome == "spring_bottomed_out")):
+                best = best or (math.inf, x, eq)
+                continue
+            if x_mid is None:
+                best = (0.0, x, eq)
                 break
+            w3 = next(w for w in eq.to_dict()["wheels"] if w["name"] == "W3")
+            miss = abs(float(w3["center_m"][0]) - x_mid)
+            if best is None or miss < best[0]:
+                best = (miss, x, eq)
+        _, x, eq = best
         st = eq.to_dict()
         vals: dict[str, Any] = dict(station_quantities(st, terrain.polyline,
                                                        terrain.nosing_radius))

@@ -68,6 +68,13 @@ class Reader:
                        for b in self.robot.bodies}
         self.springs = [self.robot.spring(s) for s in SPRING_NAMES]
         self.ten = [int(model.tendon(s).id) for s in SPRING_NAMES]
+        self._ten = np.array(self.ten)
+        self._preload = np.array([s.preload for s in self.springs])
+        self._stiffness = np.array([s.stiffness for s in self.springs])
+        self._max_length = np.array([s.max_length for s in self.springs])
+        self._neg_damping = -np.array([s.damping for s in self.springs])
+        self._arm_index = [(BODY_DOF[arm], self.design[arm], tuple(adr))
+                           for arm, adr in self.q_arm.items()]
         self.terrain_ids = {int(model.geom(g).id) for g in info.terrain_geoms}
         self.link_body = np.array([int(model.body(n).id) for n in info.link_names])
         link_geom = {}
@@ -103,6 +110,9 @@ class Reader:
         else:
             self.sprocket_R = self.robot.wheel("W1").radius + self.half_t
         self._force6 = np.zeros(6)
+        self._elliptic = bool(model.opt.cone == mujoco.mjtCone.mjCONE_ELLIPTIC)
+        self.ground_geom = self.wheel_geom[self.ground_idx]
+        self.ground_r = self.radii[self.ground_idx]
         self.weight = self.robot.weight
 
     # ------------------------------------------------------------------ pose
@@ -113,8 +123,9 @@ class Reader:
         q[1] = self.A0[1] + d.qpos[self.q_z]
         pitch = float(d.qpos[self.q_pitch])
         q[2] = pitch
-        for arm, adr in self.q_arm.items():
-            q[BODY_DOF[arm]] = self.design[arm] + pitch + float(sum(d.qpos[a] for a in adr))
+        qp = d.qpos
+        for i, base, adr in self._arm_index:
+            q[i] = base + pitch + float(qp[adr[0]] if len(adr) == 1 else qp[adr[0]] + qp[adr[1]])
         return q
 
     def wheel_centers(self, d: Any) -> np.ndarray:
@@ -130,11 +141,9 @@ class Reader:
     # ------------------------------------------------------------------ springs
     def springs_state(self, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Lengths [m], elastic forces (eq. 10) [N] and damping forces [N] of S1..S4."""
-        L = np.array([d.ten_length[t] for t in self.ten])
-        v = np.array([d.ten_velocity[t] for t in self.ten])
-        F = np.array([s.preload + s.stiffness * (s.max_length - li)
-                      for s, li in zip(self.springs, L, strict=True)])
-        Fd = -np.array([s.damping for s in self.springs]) * v
+        L = d.ten_length[self._ten]
+        F = self._preload + self._stiffness * (self._max_length - L)
+        Fd = self._neg_damping * d.ten_velocity[self._ten]
         return L, F, Fd
 
     # ------------------------------------------------------------------ contacts
@@ -149,55 +158,59 @@ class Reader:
             ``max_penetration`` [m], ``n`` contacts, ``off_floor`` the force magnitude at
             contacts off the starting floor (the staircase touched).
         """
-        wheel = np.zeros(len(self.ground_idx))
-        edge = np.zeros(len(self.edges))
-        out = {"wheel": wheel, "edge": edge, "span": 0.0, "fx": 0.0, "fz": 0.0,
-               "max_penetration": 0.0, "n": 0, "off_floor": 0.0}
+        n_w, n_e = len(self.ground_idx), len(self.edges)
+        out = {"wheel": np.zeros(n_w), "edge": np.zeros(n_e), "span": 0.0, "fx": 0.0,
+               "fz": 0.0, "max_penetration": 0.0, "n": 0, "off_floor": 0.0}
         nc = d.ncon
         if nc == 0:
             return out
+        # (vectorised over the contacts with as few numpy calls as possible: this runs at
+        # every output sample and was the largest part of the read-out cost)
         con = d.contact
-        g = np.asarray(con.geom)[:nc]
+        g = con.geom
         is_t1 = self._is_terrain[g[:, 0]] & self._is_link[g[:, 1]]
         is_t2 = self._is_terrain[g[:, 1]] & self._is_link[g[:, 0]]
-        idx = np.nonzero(is_t1 | is_t2)[0]
+        idx = np.flatnonzero(is_t1 | is_t2)
         if not len(idx):
             return out
         sign = np.where(is_t1[idx], 1.0, -1.0)  # force on geom2 is +frame^T f
-        frame = np.asarray(con.frame)[idx].reshape(-1, 3, 3)
-        if self.m.opt.cone == self._mj.mjtCone.mjCONE_ELLIPTIC:
-            adr = np.asarray(con.efc_address)[idx]
-            f = np.stack([d.efc_force[adr], d.efc_force[adr + 1], d.efc_force[adr + 2]], 1)
+        fr = con.frame[idx]  # rows: normal, tangent 1, tangent 2 (world X, Y, Z each)
+        if self._elliptic:
+            adr = con.efc_address[idx]
+            ef = d.efc_force
+            f0, f1, f2 = ef[adr], ef[adr + 1], ef[adr + 2]
         else:
             f = np.zeros((len(idx), 3))
             f6 = self._force6
             for k, i in enumerate(idx):
                 self._mj.mj_contactForce(self.m, d, int(i), f6)
                 f[k] = f6[:3]
-        fw = sign[:, None] * np.einsum("kij,ki->kj", frame, f)
-        pos = np.asarray(con.pos)[idx]
-        p = np.stack([pos[:, 0], pos[:, 2]], 1)
+            f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]
+        fx = sign * (f0 * fr[:, 0] + f1 * fr[:, 3] + f2 * fr[:, 6])
+        fz = sign * (f0 * fr[:, 2] + f1 * fr[:, 5] + f2 * fr[:, 8])
+        pos = con.pos[idx]
+        px, pz = pos[:, 0], pos[:, 2]
         out["n"] = len(idx)
-        out["fx"] = float(fw[:, 0].sum())
-        out["fz"] = float(fw[:, 2].sum())
-        out["max_penetration"] = float(max(0.0, -np.asarray(con.dist)[idx].min()))
-        off = (p[:, 1] > self.floor_z + 0.01) | (p[:, 0] > self.x_leave_floor - 0.01)
-        out["off_floor"] = float(np.hypot(fw[off, 0], fw[off, 2]).sum())
-        fz = fw[:, 2]
+        out["fx"] = float(fx.sum())
+        out["fz"] = float(fz.sum())
+        out["max_penetration"] = max(0.0, -float(con.dist[idx].min()))
+        off = (pz > self.floor_z + 0.01) | (px > self.x_leave_floor - 0.01)
+        if off.any():
+            out["off_floor"] = float(np.hypot(fx[off], fz[off]).sum())
         left = np.ones(len(idx), bool)
-        if len(self.edges):
-            de = np.hypot(p[:, None, 0] - self.edges[None, :, 0],
-                          p[:, None, 1] - self.edges[None, :, 1]) - self.edge_r
-            k = np.argmin(de, axis=1)
-            at = de[np.arange(len(idx)), k] <= EDGE_RADIUS
-            np.add.at(edge, k[at], fz[at])
-            left &= ~at
-        centers = self.wheel_centers(d)[self.ground_idx]
-        dw = np.hypot(p[:, None, 0] - centers[None, :, 0],
-                      p[:, None, 1] - centers[None, :, 1]) - self.radii[self.ground_idx]
-        k = np.argmin(dw, axis=1)
-        near = left & (dw[np.arange(len(idx)), k] <= self.reach)
-        np.add.at(wheel, k[near], fz[near])
+        if n_e:
+            de = np.hypot(px[:, None] - self.edges[:, 0], pz[:, None] - self.edges[:, 1])
+            k = de.argmin(axis=1)
+            at = de.min(axis=1) - self.edge_r <= EDGE_RADIUS
+            if at.any():
+                out["edge"] = np.bincount(k[at], weights=fz[at], minlength=n_e)
+                left = ~at
+        gc = d.geom_xpos[self.ground_geom]
+        dw = np.hypot(px[:, None] - gc[:, 0], pz[:, None] - gc[:, 2]) - self.ground_r
+        k = dw.argmin(axis=1)
+        near = left & (dw.min(axis=1) <= self.reach)
+        if near.any():
+            out["wheel"] = np.bincount(k[near], weights=fz[near], minlength=n_w)
         out["span"] = float(fz[left & ~near].sum())
         return out
 

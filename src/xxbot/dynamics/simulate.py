@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -278,7 +278,8 @@ def simulate(
         from xxbot.dynamics.model import spawn_dofs
 
         q0 = spawn_dofs(robot, terrain, x_front=x_front)
-    xml, info = build_model(robot, terrain, cfg, q0=q0)
+    # stepped without the visual outlines (no mass, no contact: the same physics, cheaper)
+    xml, info = build_model(robot, terrain, replace(cfg, visual_outlines=False), q0=q0)
     model = mujoco.MjModel.from_xml_string(xml)
     data = mujoco.MjData(model)
     from xxbot.dynamics.readout import Reader
@@ -317,7 +318,8 @@ def simulate(
     outcome, message = "timeout", ""
     climbed_at: float | None = None
     hist_t: list[float] = []
-    hist_cog: list[tuple[float, float]] = []
+    hist_cx: list[float] = []
+    hist_cz: list[float] = []
     hist_s: list[float] = []
     sprocket_angle0 = None
     wheel_names = list(GROUND_WHEEL_NAMES)
@@ -366,7 +368,8 @@ def simulate(
         if sprocket_angle0 is None:
             sprocket_angle0 = float(data.qpos[rd.q_sprocket])
         hist_t.append(float(data.time))
-        hist_cog.append(cog)
+        hist_cx.append(cog[0])
+        hist_cz.append(cog[1])
         hist_s.append(abs(float(data.qpos[rd.q_sprocket]) - sprocket_angle0) * rd.sprocket_R)
         if abs(q[2]) > TIP_PITCH:
             outcome = "tipped_over"
@@ -390,7 +393,8 @@ def simulate(
                 break
         if k % 25 == 0 and hist_t[-1] - hist_t[0] > stall_window:
             n_w = int(stall_window / (nstep * cfg.timestep)) + 2
-            sc = stall_check(np.asarray(hist_t[-n_w:]), np.asarray(hist_cog[-n_w:]),
+            sc = stall_check(np.asarray(hist_t[-n_w:]),
+                             np.column_stack((hist_cx[-n_w:], hist_cz[-n_w:])),
                              np.asarray(hist_s[-n_w:]), direction=1.0 if omega >= 0 else -1.0,
                              window=stall_window)
             if sc is not None and sc.stalled and sc.imposed > 1e-3:
@@ -521,7 +525,7 @@ def _snapshots(cols: dict[str, np.ndarray], events: dict[str, float | None],
             sel = (t <= te + 1e-9) & (t >= te - window - 1e-9)
         else:
             sel = np.abs(t - te) <= 0.5 * window + 1e-9
-        snap = {"t_s": float(te)}
+        snap = {"t_s": float(te), "x_event_m": float(np.interp(te, t, cols["x_m"]))}
         for kk in keys:
             snap[kk] = float(np.mean(cols[kk][sel]))
         out[name] = snap
