@@ -623,10 +623,12 @@ class StationSolver:
             return sig, frozenset(keep)
 
         ev = None
-        for rnd in range(max_rounds):
+        next_signature = signature0
+        for _ in range(max_rounds):
             # the track's topology is held fixed in each Newton solve, then checked
             act = act.copy()
-            act.topology = free_topology(act, signature0 if rnd == 0 else None)
+            act.topology = free_topology(act, next_signature)
+            next_signature = None
             x = self.pack(q, act, lam)
             x, ev, ok, it = self.newton(x, act, s)
             total += it
@@ -635,9 +637,21 @@ class StationSolver:
             lam = self.multipliers(x, act)
             q = x[:N_DOF].copy()
             defects = m.topology_defects(ev.fr, ev.loop)
+            # a loaded wheel outside the loop may touch the terrain only at a wrapped corner;
+            # one on a tread or riser stands on a span lying there: it belongs in the loop
+            interior = ev.gaps[3]
+            outside = {w for w, ch in act.contacts
+                       if lam[("contact", (w, ch))] > 0 and interior[w, ch]
+                       and ev.loop.element_position("W", w) < 0}
+            defects += [f"W{w + 1} loaded on the track outside the loop" for w in sorted(outside)]
             if defects:
                 dropped |= set(m.pinches_off_corner(ev.fr, ev.loop))
-                top = free_topology(act)
+                if outside:
+                    loaded = {w for w, ch in act.contacts if lam[("contact", (w, ch))] > 0}
+                    next_signature = belt_loop(ev.fr.pos[m.i_wheel], m.radii, m.corners,
+                                               keep=frozenset(loaded),
+                                               force=frozenset(outside)).signature
+                top = free_topology(act, next_signature)
                 if top in tried or top == act.topology:
                     return x, act, ev, False, total, ("no consistent track path ("
                                                       + ", ".join(defects) + ")")

@@ -1259,6 +1259,17 @@ def check_solution(
                           f"{exc}", math.nan, math.nan, "", math.nan, {}, 0, math.nan,
                           math.nan, {f"q{k}": float(v) for k, v in enumerate(q)}, {}, active)
     rng = np.random.default_rng(seed)
+    # a wheel a hair's breadth off an edge next to it in the loop: perturb less than that gap
+    # (a larger move puts the edge inside the wheel, where the span has no tangent)
+    P = sys_.geometry(q)["P"]
+    for k, el in enumerate(active.loop):
+        nxt = active.loop[(k + 1) % len(active.loop)]
+        for w, e in ((el, nxt), (nxt, el)):
+            if e.startswith("E") and not w.startswith("E"):
+                gap = math.hypot(*(P[w] - np.asarray(active.edges[int(e[1:])], float))) \
+                    - robot.wheel(w).radius
+                if gap > 0:
+                    perturbation = min(perturbation, 0.1 * gap)
     out = None
     for attempt in range(_START_TRIES):
         q0 = q + perturbation * 0.5 ** attempt * rng.uniform(-1.0, 1.0, 9)
