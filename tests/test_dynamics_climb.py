@@ -1,8 +1,8 @@
 """The default scenario on the paper's staircase (140 x 250 mm x 4 at 15 deg/s): whatever its
 outcome, it is a named one, the vertical terrain forces carry the weight, and the motor torque
 peaks after the front meets the staircase (as in the paper's Figure 7). Marked slow: about
-50 s simulated (the default tips over after the second step, docs/dynamics.md), 10-30 s of
-wall time.
+95 s simulated (the default climbs: the landing at 94.48 s with e5568ff, docs/dynamics.md),
+10-17 s of wall time.
 """
 
 from __future__ import annotations

@@ -57,22 +57,24 @@ class Tolerances:
     """Largest dynamic - static difference accepted at a configuration (SI; ``*_W`` as a
     fraction of the weight ``W``). The defaults hold at flat ground and the second and third
     steps; "measured" is the largest difference there in five runs of the default design
-    (5 deg/s, the spawn moved by +-1 mm, 3 and 7.5 deg/s; docs/dynamics.md).
+    (5 deg/s, the spawn moved by +-1 mm, 3 and 7.5 deg/s; the statics of 8ff3358;
+    docs/dynamics.md).
 
     Attributes
     ----------
     pitch_deg
-        Pitch theta1 [deg] (measured up to 4.4 deg).
+        Pitch theta1 [deg] (measured up to 3.8 deg).
     spring_W
         Force of S1, S3, S4 on their elastic range in both models (measured up to 0.12 W).
     tensioner_W
         Force of S2, the rear swing arm's spring that tensions the track (measured up to
-        0.58 W: the chain of the nominal length is tighter than the thin belt).
+        0.51 W: the chain of the nominal length is tighter than the thin belt).
     stop_length_m
         Length of a spring resting on a stop in either model [m] (measured up to 8.8 mm).
     share
         Ground wheels' and step edges' shares of the vertical terrain force [-] (measured up
-        to 0.18).
+        to 0.01 at flat ground and the third step, 0.10 with the statics before 8ff3358; the
+        second step: :data:`TOLERANCES`).
     tension_W
         ``T_up`` and ``T_down`` (measured up to 0.14 W).
     vertical_sum
@@ -96,12 +98,15 @@ class Tolerances:
 
 #: The tolerances at each configuration. The first step's are wider: the models differ most
 #: there (docs/dynamics.md: the track resting on the first nosing carries more of the load than
-#: the thin belt, the sprocket pulls harder; measured S2 0.52 W, shares 0.24, T_down 0.26 W,
-#: S1's length 9.6 mm, in the one run of five where the statics verified near that station).
+#: the thin belt, the sprocket pulls harder; measured S2 0.52 W, shares 0.23, T_down 0.26 W,
+#: S1's length 9.9 mm, in the one run of five where the statics verified near that station).
+#: At the second step the shares are wider: the robot surges forward there and the dynamic
+#: wheels' share alone ranges from 0.00 to 0.27 between runs (measured against the statics up
+#: to 0.26).
 TOLERANCES: dict[str, Tolerances] = {
     "flat_ground": Tolerances(),
     "first_step": Tolerances(tensioner_W=0.9, share=0.35, tension_W=0.45),
-    "second_step": Tolerances(),
+    "second_step": Tolerances(share=0.35),
     "third_step": Tolerances(),
 }
 
