@@ -78,17 +78,17 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
         The dynamic run.
     offsets
         Stations tried in turn, relative to the snapshot's ``x_A`` [m]: the first that verifies
-        is used (but see ``by_configuration``; ``_x_m`` says which; the statics fails at
-        isolated stations, e.g. at x_A = 0.532 m on the paper's staircase where 0.527 and
-        0.537 m verify). Default: the snapshot's station only.
+        is used (but see ``by_configuration``; ``_x_m`` says which; the statics can fail at
+        isolated stations: with the statics of 3782db7, x_A = 0.532 m on the paper's
+        staircase, where 0.527 and 0.537 m verified). Default: the snapshot's station only.
     by_configuration
         At the step configurations, centre the stations on ``x_A`` at the event instant
         (``x_event_m``, not the window's mean) and use the verified station whose front wheel
         W3 is nearest the middle of the tread (the configuration's own definition, applied to
         the statics): at the second step of the paper's staircase the dynamic robot surges
         50-60 mm forward as W3 passes the tread middle, and a window's mean ``x_A`` straddles
-        the surge; the statics changes branch there within 10 mm (measured: pitch 27.4 deg
-        at x_A = 1.04 m, 23.6 deg at 1.05 m).
+        the surge; the statics changes branch there within 10 mm (measured with the statics
+        of 3782db7: pitch 27.4 deg at x_A = 1.04 m, 23.6 deg at 1.05 m).
     """
     from xxbot.description.terrain import tread_middles
     from xxbot.statics.equilibrium import solve_station
