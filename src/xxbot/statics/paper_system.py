@@ -950,11 +950,20 @@ class PaperSystem:
         x = z[9:]
         mu, xN = self._mu_N(x)
         for i in range(9):
-            dq = np.zeros(9)
-            dq[i] = h
-            Ap, bp, Bp = self.linear(z[:9] + dq)
-            Am, bm, Bm = self.linear(z[:9] - dq)
-            J[:, i] = ((Ap - Am) @ x + (bp - bm) + mu * ((Bp - Bm) @ xN)) / (2 * h)
+            hi = h
+            for _ in range(6):
+                # a wheel a hair's breadth off an edge: a smaller step keeps the geometry valid
+                dq = np.zeros(9)
+                dq[i] = hi
+                try:
+                    Ap, bp, Bp = self.linear(z[:9] + dq)
+                    Am, bm, Bm = self.linear(z[:9] - dq)
+                    break
+                except ValueError:
+                    hi *= 0.1
+            else:
+                raise ValueError("no finite-difference step keeps the track geometry valid")
+            J[:, i] = ((Ap - Am) @ x + (bp - bm) + mu * ((Bp - Bm) @ xN)) / (2 * hi)
         A, _, B = self.linear(z[:9])
         J[:, 9:] = self._force_jacobian(A, B, x)
         return J
