@@ -159,8 +159,8 @@ def test_verified_stations_balance_the_weight(climb_data: dict) -> None:
 # ascent (docs/climb.md, "Status of the default ascent"). Not strict: the tests pass as soon as
 # the climb verifies.
 _CLIMB_NOT_VERIFIED = pytest.mark.xfail(
-    reason=("issue 3: the default ascent is not verified at every station yet (162/202 ok at "
-            "10 mm: Newton fails where a bogie wheel pinches the track on a nosing)"),
+    reason=("issue 3: the default ascent is not verified at every station yet (docs/climb.md: "
+            "some branch ends find no landing)"),
     strict=False)
 
 
@@ -173,7 +173,6 @@ def test_every_station_of_the_default_ascent_succeeds(climb_data: dict) -> None:
     assert min(st["stability_margin_m"] for st in climb_data["stations"]) > 0
 
 
-@_CLIMB_NOT_VERIFIED
 def test_the_four_configurations(climb_data: dict) -> None:
     """flat ground: last station touching only the floor; k-th step: W3 over tread k."""
     ev = find_events(climb_data)
