@@ -138,3 +138,24 @@ def test_a_wheel_pressing_the_track_onto_a_wrapped_edge_agrees_with_the_paper_sy
     for e in pressed:
         chk = check_equilibrium(e, ROBOT, terrain)
         assert chk.success, (e.s, chk.message)
+
+
+def test_sweep_step_does_not_change_the_results_over_the_nosings():
+    """Issue 3 item 5: a 1 mm and a 5 mm sweep agree at their common stations, here where the
+    bogies ride the second and third nosings (pinches, a wheel pressing the track onto an
+    edge). Both start cold at the same station."""
+    from xxbot.statics.climb import climb, default_staircase
+
+    terrain = default_staircase()
+    fine = climb(ROBOT, terrain, "ascend", 0.001, s_range=(1.10, 1.17))
+    coarse = climb(ROBOT, terrain, "ascend", 0.005, s_range=(1.10, 1.17))
+    by_s = {round(e.s, 6): e for e in fine.stations}
+    compared = 0
+    for e in coarse.stations:
+        f = by_s[round(e.s, 6)]
+        assert f.audit.success and e.audit.success, (e.s, f.message, e.message)
+        np.testing.assert_allclose(f.q, e.q, atol=1e-8)
+        assert f.track.tension_up == pytest.approx(e.track.tension_up, abs=1e-5)
+        assert f.friction_required == pytest.approx(e.friction_required, abs=1e-8)
+        compared += 1
+    assert compared == len(coarse.stations) == 15
