@@ -19,7 +19,10 @@ from pathlib import Path
 import click
 
 from xxbot.cli.common import check_stairs_mm, get_robot, robot_option
+from xxbot.dynamics.model import SimConfig
 from xxbot.errors import InputError
+
+_DEFAULT = SimConfig()
 
 
 def _stairs(stairs: tuple[float, float, int] | None):
@@ -65,10 +68,11 @@ def _config(links: int | None, timestep_ms: float | None, segments: int | None,
               help="Sprocket speed set-point [deg/s].")
 @click.option("--duration", type=float, default=None,
               help="Longest simulated time [s] (default: settling + 3x the nominal climb time).")
-@click.option("--links", type=int, default=None, help="Track links (default 40).")
+@click.option("--links", type=int, default=None, help=f"Track links (default {_DEFAULT.n_links}).")
 @click.option("--chain-segments", type=int, default=None,
-              help="Nested sub-chains of the track (default 4).")
-@click.option("--timestep-ms", type=float, default=None, help="Time step [ms] (default 1).")
+              help=f"Nested sub-chains of the track (default {_DEFAULT.chain_segments}).")
+@click.option("--timestep-ms", type=float, default=None,
+              help=f"Time step [ms] (default {_DEFAULT.timestep * 1e3:.3g}).")
 @click.option("--max-torque-nm", type=float, default=None, help="Motor torque limit [N m].")
 @click.option("--no-animation", is_flag=True, help="Skip the GIF.")
 @click.option("--no-statics", is_flag=True, help="Skip the quasi-static comparison.")
@@ -138,7 +142,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
 @click.option("--stairs", nargs=3, type=(float, float, int), default=None,
               metavar="RISE_MM RUN_MM COUNT",
               help="Staircase [mm, mm, steps]; default the paper's 140 250 4; COUNT 0: flat.")
-@click.option("--links", type=int, default=None, help="Track links (default 40).")
+@click.option("--links", type=int, default=None, help=f"Track links (default {_DEFAULT.n_links}).")
 @click.option("--out", "out_file", type=click.Path(dir_okay=False, path_type=Path),
               required=True, help="Output .xml file.")
 def export_mjcf(robot_file: Path | None, stairs: tuple[float, float, int] | None,
