@@ -2,16 +2,21 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+import xxbot.statics.climb as climb_module
 from xxbot.description.io import default_robot
 from xxbot.description.terrain import Terrain
 from xxbot.errors import InputError
-from xxbot.statics.climb import climb, sweep_range
+from xxbot.statics.climb import NOT_LOWER, NOT_VERIFIED, _energy_released, climb, sweep_range
+from xxbot.statics.equilibrium import ActiveSet, WarmStart
 from xxbot.statics.result import OUTCOMES
 
 ROBOT = default_robot()
@@ -119,3 +124,116 @@ def test_step_independence_as_the_traction_builds_up():
     # the stretch is not trivial: traction and tension grow along it
     mus = [st.friction_required for st in coarse.stations if st.success]
     assert max(mus) - min(mus) > 0.1
+
+
+
+
+@dataclasses.dataclass(frozen=True)
+class _Station:
+    """The parts of an Equilibrium that the sweep's branch following and landing read."""
+
+    s: float
+    q: np.ndarray
+    energy: float
+    verified: bool = True
+    message: str = "ok"
+    extras: dict = dataclasses.field(default_factory=dict)
+    active: tuple = ()
+    edges: tuple = ()
+    wheels: tuple = ()
+    jump: object = None
+
+    @property
+    def audit(self):
+        return SimpleNamespace(success=self.verified)
+
+    @property
+    def success(self):
+        return self.verified
+
+    @property
+    def outcome(self):
+        return "ok" if self.verified else "no_equilibrium"
+
+    @property
+    def pitch(self):
+        return float(self.q[2])
+
+
+def _station(s, energy, pitch=0.0, verified=True):
+    q = np.zeros(9)
+    q[0], q[2] = s, pitch
+    st = _Station(s, q, energy, verified, "ok" if verified else "Newton did not converge")
+    st.extras["warm"] = WarmStart(q, ActiveSet(), {})
+    return st
+
+
+# an old branch E = E0 + K s that ends at S_END; the next station is S_NEXT
+E0, K, S_END, S_NEXT = 100.0, 500.0, 0.50, 0.51
+
+
+@pytest.mark.parametrize("minimum, lower", [
+    (None, False),                                     # only a higher equilibrium nearby
+    (_station(S_NEXT, E0 + K * S_NEXT - 7.0, -0.3), True),  # a lower one from the minimum
+    (_station(S_NEXT, E0 + K * S_NEXT - 7.0, -0.3, verified=False), False),
+])
+def test_a_snap_through_that_does_not_fall_to_a_lower_state_says_so(monkeypatch, minimum,
+                                                                     lower):
+    """The branch ends; the nearest equilibrium at the next station is 5 J above the old branch
+    (extrapolated along dE/ds = K): the landing prefers a verified lower one where the energy
+    minimisation finds it (energy released 7 J), and otherwise reports the jump with its
+    negative energy released and says that no lower equilibrium was found."""
+    higher = _station(S_NEXT, E0 + K * S_NEXT + 5.0, 0.3)
+
+    def fake_solve(solver, t, warm, allow_fallback=True):
+        if t <= S_END + 1e-12:
+            return _station(t, E0 + K * t)
+        return higher if t == S_NEXT else _station(t, 0.0, verified=False)
+
+    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: minimum)
+    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
+    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
+    eq, jump = climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    assert jump is not None and jump.s_before == S_END and jump.s_after == S_NEXT
+    if lower:
+        assert eq is minimum
+        assert jump.energy_released == pytest.approx(7.0)
+        assert NOT_LOWER not in jump.where
+    else:
+        assert eq is higher
+        assert jump.energy_released == pytest.approx(-5.0)
+        assert NOT_LOWER in jump.where
+
+
+def test_no_snap_through_without_a_verified_landing(monkeypatch):
+    """Where no verified equilibrium is found past the end of the branch, the station is a
+    failure that says so, not a snap-through."""
+    def fake_solve(solver, t, warm, allow_fallback=True):
+        if t <= S_END + 1e-12:
+            return _station(t, E0 + K * t)
+        return _station(t, 0.0, 0.2, verified=False)
+
+    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: None)
+    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
+    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
+    eq, jump = climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    assert jump is None
+    assert not eq.audit.success
+    assert NOT_VERIFIED in eq.message
+
+def test_energy_released_is_compared_at_the_same_station():
+    """Closed form: on an old branch E = E0 + k s (the drive's work k per metre), the energy
+    released at a later station is E0 + k s_after - E_after; a landing that is not a verified
+    equilibrium has no energy released."""
+    def station(s, energy, ok=True):
+        return SimpleNamespace(s=s, energy=energy, audit=SimpleNamespace(success=ok))
+
+    e0, k = 200.0, 300.0
+    before, end = station(0.5, e0 + k * 0.5), station(0.6, e0 + k * 0.6)
+    after = station(0.61, 380.0)
+    assert _energy_released(before, end, after) == pytest.approx(e0 + k * 0.61 - 380.0)
+    # without the station before, the old branch is taken as flat
+    assert _energy_released(None, end, after) == pytest.approx(e0 + k * 0.6 - 380.0)
+    assert math.isnan(_energy_released(before, end, station(0.61, 380.0, ok=False)))

@@ -8,17 +8,23 @@ Stations are ``s_k = s_0 + k * step`` with ``s_0`` on a 10 mm grid, so sweeps wi
 10 mm steps share their stations. Each station is solved by Newton warm-started from the previous
 one (pose, active set, multipliers). The branch is followed continuously: when the solve from
 the previous station fails or lands far away, the step is halved (down to step / 16) to follow the
-branch as far as it goes. If it ends (the front wheel stopped by a riser, the robot pitching over
-a nosing, a wheel dropping off a tread), the sweep records a snap-through on the first station
-after it (``jump``: where it happened, the pitch change and the potential energy released) and
-continues on the branch the robot falls to (found by minimising the energy from the last pose
-of the old branch). Nothing is skipped: every station is reported, with its outcome. After a
-failed station the sweep follows the branch again from the last verified one (a bounded
-continuation, :data:`RETRY_FAILED`), trying the energy-minimisation restart now and then.
+branch as far as it goes, each sub-step warm-started from the last one reached and, if that
+fails, from the secant predictor through the two last ones. If it ends (the front wheel stopped
+by a riser, the robot pitching over a nosing, a wheel dropping off a tread), the sweep lands on
+the branch the robot falls to (:func:`_land`: the nearest verified equilibrium below the old
+branch in potential energy, among those found by Newton from the last pose and from the energy
+minima reached from it) and records a snap-through on the first station after it (``jump``:
+where it happened, the pitch change and the potential energy released, compared at the same
+station; a landing that is not lower says so, :data:`NOT_LOWER`). Where no verified landing is
+found the station is a failure that says so, not a snap-through. Nothing is skipped: every
+station is reported, with its outcome. After a failed station the sweep follows the branch
+again from the last verified one (a bounded continuation, :data:`RETRY_FAILED`), trying the
+energy-minimisation restart now and then.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -33,6 +39,7 @@ from xxbot.statics.equilibrium import (
     _safe_solve,
     build_equilibrium,
     get_solver,
+    solve_other_paths,
     solver_solve,
 )
 from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
@@ -109,39 +116,220 @@ def _describe(before: Equilibrium, after: Equilibrium) -> tuple[str, tuple[float
     return text, point
 
 
-def _energy_released(before: Equilibrium | None, end: Equilibrium, after: Equilibrium) -> float:
-    """Potential energy released by a snap-through, compared at the same station: the old
-    branch's energy extrapolated from its last station ``end`` to ``after.s`` along the branch
-    (its slope dE/ds from ``before`` and ``end``: the drive's work per unit advance), minus the
-    new branch's energy at ``after.s`` [J]. Without ``before`` the slope is taken as zero."""
+def _extrapolated_energy(before: Equilibrium | None, end: Equilibrium, s: float) -> float:
+    """The old branch's potential energy extrapolated from its last station ``end`` to ``s``
+    along its slope dE/ds from ``before`` and ``end`` (the drive's work per unit advance) [J].
+    Without ``before`` the slope is taken as zero."""
     slope = 0.0
     if before is not None and before.audit.success and before.s != end.s:
         slope = (end.energy - before.energy) / (end.s - before.s)
-    return float(end.energy + slope * (after.s - end.s) - after.energy)
+    return float(end.energy + slope * (s - end.s))
 
 
-def _land(solver: StationSolver, warm: WarmStart, s: float) -> Equilibrium:
-    """The branch the robot falls to at ``s`` from the last pose of the ended branch.
+def _energy_released(before: Equilibrium | None, end: Equilibrium, after: Equilibrium) -> float:
+    """Potential energy released by a snap-through, compared at the same station: the old
+    branch's energy extrapolated from its last station ``end`` to ``after.s`` along the branch
+    (:func:`_extrapolated_energy`), minus the new branch's energy at ``after.s`` [J]. Not a
+    number when ``after`` is not a verified equilibrium (its energy is that of an iterate).
+    ``after`` may be the new branch followed back towards ``end.s`` (:func:`_compared`)."""
+    if not after.audit.success:
+        return math.nan
+    return _extrapolated_energy(before, end, after.s) - float(after.energy)
 
-    Candidates: Newton from the last pose with its multipliers (the nearest equilibrium), and
-    Newton from the energy minimum that SLSQP reaches from that pose. The first successful
-    (verified and stable) one is taken; a minimum where the robot balances on one support
-    (it rolled over) is not a landing."""
+
+def _predicted(a_eq: Equilibrium, b_eq: Equilibrium | None, t: float) -> WarmStart:
+    """Warm start at ``t`` on the branch of ``a_eq``: its active set and multipliers, and the
+    secant predictor ``q_a + (q_a - q_b) (t - s_a) / (s_a - s_b)`` through the branch's
+    previous station ``b_eq`` (the pose of ``a_eq`` without one)."""
+    w = a_eq.extras["warm"]
+    if b_eq is None or not b_eq.audit.success or b_eq.s == a_eq.s:
+        return w
+    q = a_eq.q + (a_eq.q - b_eq.q) * ((t - a_eq.s) / (a_eq.s - b_eq.s))
+    return WarmStart(q, w.active, dict(w.lam))
+
+
+def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, s: float,
+            min_substep: float, budget: int, seen: list[Equilibrium] | None = None):
+    """Follow the branch of ``a_eq`` towards ``s`` with sub-steps, doubled after each
+    verified, continuous solve and halved after each other one (down to ``min_substep``); each
+    sub-step warm-started from the last station reached, then (if that fails) from the secant
+    predictor through the one before (:func:`_predicted`); at most ``budget`` solves. Verified
+    solutions that are not continuous with the branch (another branch, seen on the way: a
+    landing where this one ends) are appended to ``seen``.
+
+    Returns
+    -------
+    (Equilibrium | None, Equilibrium, Equilibrium | None)
+        The verified equilibrium at ``s`` on the branch (None if not reached), the last station
+        reached on the branch and the one before it."""
+    h = (s - a_eq.s) / 2
+    while budget > 0:
+        budget -= 1
+        t = a_eq.s + h
+        if (h > 0 and t >= s) or (h < 0 and t <= s):
+            t = s
+        e = solver_solve(solver, t, a_eq.extras["warm"], allow_fallback=False)
+        good = e.audit.success and _continuous(a_eq, e, t - a_eq.s)
+        if not good and b_eq is not None and b_eq.audit.success and budget > 0:
+            budget -= 1
+            e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
+            good = e.audit.success and _continuous(a_eq, e, t - a_eq.s)
+        if not good and seen is not None and e.audit.success:
+            seen.append(e)
+        if good:
+            if t == s:
+                return e, a_eq, b_eq
+            a_eq, b_eq = e, a_eq
+            h *= 2
+            continue
+        h /= 2
+        if abs(h) < min_substep:
+            break
+    return None, a_eq, b_eq
+
+
+#: Energy [J] by which a landing must lie below the old branch (at the same station) to count
+#: as lower: the round-off of the potential energy, not a physical margin.
+ENERGY_TOL = 1e-9
+#: Solves spent following a landing's branch back towards the end of the old one, so that the
+#: energies are compared where both branches exist (:func:`_compared`).
+BACK_SOLVES = 8
+#: Rigid pitch perturbations [rad] of the ended branch's last pose from which the energy is
+#: also minimised when no lower landing was found otherwise (the robot may fall either way).
+LANDING_PITCH_KICKS = (math.radians(-3.0), math.radians(3.0))
+#: Said in ``Jump.where`` when no verified landing below the old branch was found.
+NOT_LOWER = "no lower-energy equilibrium found"
+#: Said in the station's message when no verified landing was found at all.
+NOT_VERIFIED = "no verified equilibrium found to land on"
+
+
+def _compared(solver: StationSolver, before: Equilibrium | None, end: Equilibrium,
+              after: Equilibrium, step: float) -> tuple[float, float]:
+    """Energy released from the old branch (last station ``end``, the one before it
+    ``before``) to the new one (``after``), at the station nearest to ``end.s`` that the new
+    branch reaches when followed back from ``after`` (:data:`BACK_SOLVES` solves): there the old
+    branch's energy is extrapolated over the shortest distance (none when the new branch reaches
+    ``end.s``). Returns ``(energy released [J], station compared at [m])``."""
+    if not after.audit.success:
+        return math.nan, after.s
+    at, reached, _ = _follow(solver, after, None, end.s, max(MIN_SUBSTEP, step / 16),
+                             BACK_SOLVES)
+    back = at if at is not None else reached
+    return _energy_released(before, end, back), back.s
+
+
+def _minimum_from(solver: StationSolver, q: np.ndarray, s: float,
+                  lam: dict | None) -> Equilibrium | None:
+    """Newton restarted from the energy minimum that SLSQP reaches from ``q`` at ``s``
+    (``lam``: the multipliers to start Newton with, None for the solver's defaults)."""
+    q0 = q.copy()
+    q0[0] = s
+    qf = solver.fallback(q0, s)
+    if qf is None:
+        return None
+    act = solver.start_set(qf)
+    with np.errstate(over="ignore", invalid="ignore"):
+        # a diverging iterate is rejected by _safe_solve; its overflow is not news
+        x, act2, ev, ok, it, msg = _safe_solve(solver, qf, act, s,
+                                               None if lam is None else dict(lam))
+    return build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
+
+
+def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
+          s: float, step: float, seen: list[Equilibrium] | tuple = ()
+          ) -> tuple[Equilibrium, str, float, float]:
+    """The equilibrium the robot falls to at ``s`` when the branch of ``end`` has ended.
+
+    Candidates, tried in this order until a verified one below the old branch with an ``ok``
+    outcome is found:
+
+    1. Newton from the last pose ``end`` with its multipliers (the nearest equilibrium), and
+       from the branch's secant predictor (:func:`_predicted`): a verified one continuous with
+       ``end`` means the branch goes on (taken at once, no snap-through);
+    2. the verified solutions off the branch that following it met (``seen``, nearest to
+       ``end.s`` first, at most two), followed on to ``s``;
+    3. the other track paths from the last pose
+       (:func:`~xxbot.statics.equilibrium.solve_other_paths`: wheels near the terrain put in or
+       out of the loop);
+    4. Newton from the energy minimum SLSQP reaches from the last pose (with the solver's
+       starting multipliers, then with the last pose's), and from the last pose pitched by
+       :data:`LANDING_PITCH_KICKS`;
+    5. a cold start at ``s`` (the energy minimum from the design pose lowered onto the terrain).
+
+    A snap-through falls to a lower state: among the verified candidates whose potential
+    energy is below the old branch's at the same station (:func:`_compared`) the first one with
+    an ``ok`` outcome (stable, clear, springs free) is taken, else the nearest to the last pose.
+    Without one, the nearest verified candidate is taken and the note says that none was lower
+    (:data:`NOT_LOWER`); without any verified candidate, Newton's attempt from the last pose is
+    returned and the note says so (:data:`NOT_VERIFIED`): the sweep then reports a failed
+    station, not a snap-through.
+
+    Returns
+    -------
+    (Equilibrium, str, float, float)
+        The landing, a note for the snap-through's description ("" when it is lower), the
+        energy released [J] and the station the energies were compared at [m].
+    """
+    warm = end.extras["warm"]
+    min_substep = max(MIN_SUBSTEP, step / 16)
+
+    def distance(e: Equilibrium) -> float:
+        return float(np.abs(e.q[1:] - end.q[1:]).max())
+
+    released: dict[int, tuple[float, float]] = {}
+
+    def lower(e: Equilibrium) -> bool:
+        if not e.audit.success:
+            return False
+        if id(e) not in released:
+            released[id(e)] = _compared(solver, before, end, e, step)
+        return released[id(e)][0] > ENERGY_TOL
+
     q0 = warm.q.copy()
     q0[0] = s
     near = solver_solve(solver, s, WarmStart(q0, warm.active, dict(warm.lam)),
                         allow_fallback=False)
-    if near.success:
-        return near
-    qf = solver.fallback(q0, s)
-    if qf is not None:
-        act = solver.start_set(qf)
-        x, act2, ev, ok, it, msg = _safe_solve(solver, qf, act, s, None)
-        if ok:
-            low = build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
-            if low.success or not near.audit.success:
-                return low
-    return near
+
+    def candidates():
+        yield near
+        if before is not None and before.audit.success and before.s != end.s:
+            yield solver_solve(solver, s, _predicted(end, before, s), allow_fallback=False)
+        for e in sorted(seen, key=lambda e: abs(e.s - end.s))[:2]:
+            if e.s == s:
+                yield e
+            else:
+                at, _, _ = _follow(solver, e, None, s, min_substep, BACK_SOLVES)
+                if at is not None:
+                    yield at
+        yield solve_other_paths(solver, s, warm)
+        yield _minimum_from(solver, end.q, s, None)
+        yield _minimum_from(solver, end.q, s, warm.lam)
+        for k in LANDING_PITCH_KICKS:
+            yield _minimum_from(solver, end.q + np.r_[0.0, 0.0, np.full(7, k)], s, warm.lam)
+        with np.errstate(over="ignore", invalid="ignore"):
+            yield solver_solve(solver, s, None)
+
+    tried: list[Equilibrium] = []
+    for e in candidates():
+        if e is None:
+            continue
+        if e.audit.success and _continuous(end, e, s - end.s):
+            return e, "", 0.0, s  # the branch goes on
+        tried.append(e)
+        if e.success and lower(e):
+            return (e, "", *released[id(e)])
+    verified = [e for e in tried if e.audit.success]
+    low = [e for e in verified if lower(e)]
+    if low:
+        best = min(low, key=distance)
+        return (best, "", *released[id(best)])
+    if verified:
+        best = min(verified, key=lambda e: (not e.success, distance(e)))
+        de, sc = released[id(best)]
+        return best, (f"{NOT_LOWER} ({len(tried)} candidates tried): the landing is "
+                      f"{-de:.3g} J above the old branch at s = {sc:.4f} m, not a fall to a "
+                      "lower state"), de, sc
+    return near, f"{NOT_VERIFIED} ({len(tried)} candidates tried)", math.nan, s
 
 
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
@@ -151,8 +339,8 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
     ``n_failed`` consecutive stations before this one failed: the branch is followed again
     from the last verified station with a bounded number of solves (see :data:`RETRY_FAILED`);
     where it gets part of the way, the next station starts from there (``extras["anchor"]``).
-    ``before``: the branch's station before ``prev`` (for the energy released by a
-    snap-through), if any."""
+    ``before``: the branch's station before ``prev`` (for the secant predictor and the energy
+    released by a snap-through), if any."""
     warm = prev.extras["warm"]
     eq = solver_solve(solver, s, warm, allow_fallback=False)
     if eq.audit.success and _continuous(prev, eq, s - prev.s):
@@ -165,23 +353,11 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
         budget = 6
     else:
         budget = 0
-    a_eq, b_eq = prev, before
-    h = (s - prev.s) / 2
-    while budget > 0:
-        budget -= 1
-        t = a_eq.s + h
-        if (h > 0 and t >= s) or (h < 0 and t <= s):
-            t = s
-        e = solver_solve(solver, t, a_eq.extras["warm"], allow_fallback=False)
-        if e.audit.success and _continuous(a_eq, e, t - a_eq.s):
-            if t == s:
-                return e, None
-            a_eq, b_eq = e, a_eq
-            h *= 2
-            continue
-        h /= 2
-        if abs(h) < max(MIN_SUBSTEP, step / 16):
-            break
+    seen = [eq] if eq.audit.success else []  # verified at s, but off the branch
+    at, a_eq, b_eq = _follow(solver, prev, before, s, max(MIN_SUBSTEP, step / 16), budget,
+                             seen)
+    if at is not None:
+        return at, None
     if n_failed > 0:
         if n_failed % (2 * RETRY_EVERY) == 0:
             eq = solver_solve(solver, s, warm, allow_fallback=True)
@@ -190,12 +366,24 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
             eq.extras["anchor"] = a_eq
         return eq, None
     # the branch ends at a_eq.s: land on the new one at s
-    new = _land(solver, a_eq.extras["warm"], s)
+    new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen)
+    if not new.audit.success:
+        # no verified landing: a failed station, not a snap-through (the branch may go on
+        # where the solver could not follow it)
+        new = dataclasses.replace(new, message=(
+            f"{new.message}; the branch of s = {a_eq.s:.4f} m could not be followed further "
+            f"and {note}"))
+        if a_eq is not prev:
+            new.extras["anchor"] = a_eq  # the next station starts where the branch got to
+        return new, None
     if _continuous(a_eq, new, s - a_eq.s):
         return new, None
     where, point = _describe(a_eq, new)
+    where += f"; energies compared at s = {s_cmp:.4f} m"
+    if note:
+        where += "; " + note
     jump = Jump(s_before=a_eq.s, s_after=s, pitch_change=new.pitch - a_eq.pitch,
-                energy_released=_energy_released(b_eq, a_eq, new), where=where, point=point)
+                energy_released=released, where=where, point=point)
     return new, jump
 
 
@@ -268,8 +456,6 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
                       else None)
             eq, jump = _advance(solver, prev, s, step, n_failed, before)
         if jump is not None:
-            import dataclasses
-
             eq = dataclasses.replace(eq, jump=jump)
         out.append(eq)
         if eq.audit.success or prev is None:
