@@ -155,16 +155,6 @@ def test_verified_stations_balance_the_weight(climb_data: dict) -> None:
     assert n_checked >= 1
 
 
-# Known gap, issue 3 stays open: the solver does not yet verify every station of the default
-# ascent (docs/climb.md, "Status of the default ascent"). Not strict: the tests pass as soon as
-# the climb verifies.
-_CLIMB_NOT_VERIFIED = pytest.mark.xfail(
-    reason=("issue 3: the default ascent is not verified at every station yet (docs/climb.md: "
-            "some branch ends find no landing)"),
-    strict=False)
-
-
-@_CLIMB_NOT_VERIFIED
 def test_every_station_of_the_default_ascent_succeeds(climb_data: dict) -> None:
     """Issue 3 item 5: the default design climbs the paper's staircase, every station verified,
     with a positive stability margin."""
