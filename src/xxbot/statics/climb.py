@@ -17,9 +17,11 @@ minima reached from it) and records a snap-through on the first station after it
 where it happened, the pitch change and the potential energy released, compared at the same
 station; a landing that is not lower says so, :data:`NOT_LOWER`). Where no verified landing is
 found the station is a failure that says so, not a snap-through. Nothing is skipped: every
-station is reported, with its outcome. After a failed station the sweep follows the branch
-again from the last verified one (a bounded continuation, :data:`RETRY_FAILED`), trying the
-energy-minimisation restart now and then.
+station is reported, with its outcome. After a failed station the sweep follows the branch again
+from the last verified one (a bounded continuation, :data:`RETRY_FAILED`), landing from there on
+every :data:`RETRY_EVERY`-th failed station and trying the energy-minimisation restart now and
+then. Where the robot tips on a verified branch, the sweep looks for the stable equilibrium it
+falls to (:func:`_advance`).
 """
 
 from __future__ import annotations
@@ -47,9 +49,9 @@ from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
 #: Smallest sub-step used to follow a branch to its end [m] (and at least step / 16).
 MIN_SUBSTEP = 1e-4
 #: After a failed station the branch is followed again from the last verified one (a bounded
-#: continuation) for this many failed stations, then on every RETRY_EVERY-th only, with the
-#: energy-minimisation restart on every (2 RETRY_EVERY)-th: a long failed stretch (stairs too
-#: steep) stays cheap.
+#: continuation) for this many failed stations, then on every RETRY_EVERY-th only, with a
+#: landing (as where a branch ends) on every RETRY_EVERY-th and the energy-minimisation restart
+#: on every (2 RETRY_EVERY)-th: a long failed stretch (stairs too steep) stays cheap.
 RETRY_FAILED = 3
 RETRY_EVERY = 6
 #: Margin before the first / after the last terrain feature [m].
@@ -236,7 +238,7 @@ def _minimum_from(solver: StationSolver, q: np.ndarray, s: float,
 
 
 def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
-          s: float, step: float, seen: list[Equilibrium] | tuple = ()
+          s: float, step: float, seen: list[Equilibrium] | tuple = (), *, fall: bool = False
           ) -> tuple[Equilibrium, str, float, float]:
     """The equilibrium the robot falls to at ``s`` when the branch of ``end`` has ended.
 
@@ -264,6 +266,10 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     returned and the note says so (:data:`NOT_VERIFIED`): the sweep then reports a failed
     station, not a snap-through.
 
+    ``fall=True``: ``end`` is a verified equilibrium at ``s`` in which the robot tips (a
+    stability margin below zero: the stable branch ended before ``s``); candidates 1 and those
+    continuous with ``end`` are not landings (they are ``end`` itself).
+
     Returns
     -------
     (Equilibrium, str, float, float)
@@ -287,13 +293,14 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
 
     q0 = warm.q.copy()
     q0[0] = s
-    near = solver_solve(solver, s, WarmStart(q0, warm.active, dict(warm.lam)),
-                        allow_fallback=False)
+    near = end if fall else solver_solve(solver, s, WarmStart(q0, warm.active, dict(warm.lam)),
+                                         allow_fallback=False)
 
     def candidates():
-        yield near
-        if before is not None and before.audit.success and before.s != end.s:
-            yield solver_solve(solver, s, _predicted(end, before, s), allow_fallback=False)
+        if not fall:
+            yield near
+            if before is not None and before.audit.success and before.s != end.s:
+                yield solver_solve(solver, s, _predicted(end, before, s), allow_fallback=False)
         for e in sorted(seen, key=lambda e: abs(e.s - end.s))[:2]:
             if e.s == s:
                 yield e
@@ -314,6 +321,8 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
         if e is None:
             continue
         if e.audit.success and _continuous(end, e, s - end.s):
+            if fall:
+                continue  # the tipping pose itself
             return e, "", 0.0, s  # the branch goes on
         tried.append(e)
         if e.success and lower(e):
@@ -332,8 +341,34 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     return near, f"{NOT_VERIFIED} ({len(tried)} candidates tried)", math.nan, s
 
 
+TIPS = ("tips_forward", "tips_backward")
+
+
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
              n_failed: int = 0, before: Equilibrium | None = None):
+    """Solve at ``s`` following the branch of ``prev``; returns (eq, jump or None).
+
+    Where the branch goes on, verified, but the robot tips on it (its stability margin below
+    zero: it balances on one support or leans over it), the stable branch has ended: the robot
+    falls, and the sweep lands on a stable equilibrium below it at ``s`` if one is found
+    (:func:`_land` with ``fall=True``; a snap-through "the robot tips ..."); otherwise the
+    tipping station is reported as it is. See :func:`_advance_branch` for the rest."""
+    eq, jump = _advance_branch(solver, prev, s, step, n_failed, before)
+    if jump is not None or not eq.audit.success or eq.outcome not in TIPS:
+        return eq, jump
+    new, note, released, _ = _land(solver, eq, prev, s, step, fall=True)
+    if new is eq or not (new.success and released > ENERGY_TOL):
+        return eq, None
+    text, point = _describe(eq, new)
+    where = (f"the robot tips {eq.outcome.split('_')[1]} after s = {prev.s:.4f} m ({eq.message} "
+             f"at s = {s:.4f} m on the old branch) and falls to a stable equilibrium; "
+             + text.split("; ", 1)[-1])
+    return new, Jump(s_before=prev.s, s_after=s, pitch_change=new.pitch - eq.pitch,
+                     energy_released=released, where=where, point=point)
+
+
+def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: float,
+                    n_failed: int = 0, before: Equilibrium | None = None):
     """Solve at ``s`` following the branch of ``prev``; returns (eq, jump or None).
 
     ``n_failed`` consecutive stations before this one failed: the branch is followed again
@@ -359,6 +394,11 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
     if at is not None:
         return at, None
     if n_failed > 0:
+        if n_failed % RETRY_EVERY == 0:
+            # a long failed stretch: land from the last verified station, as where a branch ends
+            new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen)
+            if new.audit.success:
+                return new, _jump(a_eq, new, s, note, released, s_cmp, n_failed)
         if n_failed % (2 * RETRY_EVERY) == 0:
             eq = solver_solve(solver, s, warm, allow_fallback=True)
         if not eq.audit.success and a_eq is not prev:
@@ -376,15 +416,23 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
         if a_eq is not prev:
             new.extras["anchor"] = a_eq  # the next station starts where the branch got to
         return new, None
-    if _continuous(a_eq, new, s - a_eq.s):
-        return new, None
-    where, point = _describe(a_eq, new)
+    return new, _jump(a_eq, new, s, note, released, s_cmp)
+
+
+def _jump(end: Equilibrium, new: Equilibrium, s: float, note: str, released: float,
+          s_cmp: float, n_failed: int = 0) -> Jump | None:
+    """The snap-through from the branch of ``end`` to ``new`` at ``s`` (None if ``new`` is
+    continuous with ``end``: the branch went on)."""
+    if _continuous(end, new, s - end.s):
+        return None
+    where, point = _describe(end, new)
+    if n_failed:
+        where += f" (after {n_failed} failed station(s))"
     where += f"; energies compared at s = {s_cmp:.4f} m"
     if note:
         where += "; " + note
-    jump = Jump(s_before=a_eq.s, s_after=s, pitch_change=new.pitch - a_eq.pitch,
+    return Jump(s_before=end.s, s_after=s, pitch_change=new.pitch - end.pitch,
                 energy_released=released, where=where, point=point)
-    return new, jump
 
 
 def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0.005,
