@@ -219,3 +219,16 @@ def test_bad_guess():
 def test_rounded_nosings_are_refused():
     with pytest.raises(InputError):
         solve_station(ROBOT, Terrain.staircase(0.14, 0.25, 2, nosing_radius=0.01), 0.5)
+
+
+@pytest.mark.parametrize("steps", [3, 4])
+def test_cold_start_with_the_front_wheel_near_the_first_riser(steps):
+    """The first station of a sweep: the robot on the floor, its front wheel 6 cm from the first
+    riser. The start is the design pose lowered vertically onto the floor (lowering it until a
+    wheel touched the nosing left it 10 cm in the air, and the energy minimisation from there
+    rolled it over with a 3-step staircase)."""
+    terrain = Terrain.staircase(0.14, 0.25, steps)
+    eq = solve_station(ROBOT, terrain, 0.38)
+    assert eq.success, eq.message
+    assert abs(math.degrees(eq.q[2])) < 5.0
+    assert all(w.contact_point is None or abs(w.contact_point[1]) < 1e-6 for w in eq.wheels)

@@ -704,15 +704,35 @@ class StationSolver:
         return None
 
     # ------------------------------------------------------------------ start & fallback
-    def initial_guess(self, s: float) -> np.ndarray:
-        """The design pose at ``x_A = s``, lowered onto the terrain."""
+    def initial_guess(self, s: float, vertical: bool = False) -> np.ndarray:
+        """The design pose at ``x_A = s``, lowered onto the terrain until the first ground wheel
+        W3..W8 touches it (``vertical``: touches the profile straight below it; otherwise its
+        nearest point, which may be a nosing beside it)."""
         m = self.model
         q = self.robot.design_dofs.copy()
         q[0] = s
         q[1] = float(m.vertices[:, 1].max()) + 1.0  # above everything, then lowered
         fr = m.frame(q)
-        gap = m.chain_gaps(fr)[0]
-        q[1] -= float(np.min(gap[2:]))
+        if not vertical:
+            q[1] -= float(np.min(m.chain_gaps(fr)[0][2:]))
+            return q
+        c = fr.pos[m.i_wheel]
+        drop = np.inf
+        u = np.linspace(-1.0, 1.0, 41)
+        for w in range(2, 8):
+            r = m.radii[w]
+            x = c[w, 0] + r * u
+            # height of the profile under each sample: the highest non-vertical segment there
+            a, b = m.seg_a, m.seg_b
+            lo, hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
+            span = hi - lo
+            over = (x[:, None] >= lo[None]) & (x[:, None] <= hi[None]) & (span[None] > 1e-12)
+            t = (x[:, None] - a[None, :, 0]) / np.where(span > 1e-12, b[:, 0] - a[:, 0], 1.0)[None]
+            z = a[None, :, 1] + t * (b[None, :, 1] - a[None, :, 1])
+            h = np.where(over, z, -np.inf).max(axis=1)
+            bottom = c[w, 1] - r * np.sqrt(np.clip(1.0 - u * u, 0.0, 1.0))
+            drop = min(drop, float(np.min(bottom - h)))
+        q[1] -= drop
         return q
 
     def start_set(self, q: np.ndarray, act: ActiveSet | None = None) -> ActiveSet:
@@ -831,13 +851,7 @@ def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback:
         act = solver.start_set(q0, guess.active)
         lam0 = dict(guess.lam)
     elif guess is None:
-        # cold start: the energy minimum reached from the design pose lowered onto the
-        # terrain (SLSQP), so that the branch is the one the robot settles on naturally
-        q0 = solver.initial_guess(s)
-        qf = solver.fallback(q0, s)
-        if qf is not None:
-            q0 = qf
-        act = solver.start_set(q0)
+        return _cold_solve(solver, s, allow_fallback, audit)
     else:
         q0 = np.asarray(guess, dtype=float).copy()
         if q0.shape != (N_DOF,) or not np.isfinite(q0).all():
@@ -875,6 +889,41 @@ def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
     x, act2, ev, ok, it, msg = out
     eq = build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "other track path")
     return eq if eq.audit.success else None
+
+
+def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
+                audit: bool) -> Equilibrium:
+    """A station without a warm start: the energy minimum (SLSQP) reached from the design pose
+    lowered onto the terrain, so that the branch is the one the robot settles on naturally,
+    polished by Newton; then Newton from the lowered pose itself. The design pose is lowered
+    until a ground wheel touches the nearest terrain, then (if that fails) straight down onto
+    the profile below (with the front wheel beside a riser the first leaves the robot in the
+    air on the nosing). The first verified solution is taken."""
+    best = None
+    iters = 0
+    for vertical in (False, True):
+        lowered = solver.initial_guess(s, vertical=vertical)
+        starts = []
+        if allow_fallback:
+            qf = solver.fallback(lowered, s)
+            if qf is not None:
+                starts.append((qf, "fallback"))
+        starts.append((lowered, "newton"))
+        for q0, used in starts:
+            x, act2, ev, ok, it, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None)
+            iters += it
+            if ok:
+                eq = build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
+                if eq.success or not audit:
+                    return eq
+                if not isinstance(best, Equilibrium):
+                    best = eq
+            elif best is None:
+                best = (x, act2, ev, ok, msg, used)
+    if isinstance(best, Equilibrium):
+        return best
+    x, act2, ev, ok, msg, used = best
+    return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
 
 def _sane(solver: StationSolver, x: np.ndarray, q0: np.ndarray) -> bool:
