@@ -298,10 +298,12 @@ class Jump:
     pitch_change
         ``theta1(after) - theta1(before)`` [rad].
     energy_released
-        Potential energy (gravity + springs) released, at the same station: the old branch's
-        energy extrapolated to ``s_after`` along it (the drive's work), minus the new one's [J]. A
-        negative value means the new branch is not lower: the sweep landed on a neighbouring
-        equilibrium, not on one the robot falls to.
+        Potential energy (gravity + springs) released, compared at the same station: at the
+        station nearest to ``s_before`` that the new branch, followed back, reaches, the old
+        branch's energy (extrapolated along it, the drive's work, unless that station is
+        ``s_before`` itself) minus the new one's [J]. A negative value comes with the words
+        "no lower-energy equilibrium found" in ``where``: the sweep landed on the nearest
+        verified equilibrium, not on one the robot falls to.
     where
         What ended the branch, in words (e.g. "W3 stopped by the riser at x = 1.250 m").
     point
