@@ -420,7 +420,8 @@ class StationSolver:
                 "T": tensions}
 
     # ------------------------------------------------------------------ Newton
-    def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25):
+    def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
+               quick: bool = False):
         """Semi-smooth Newton: full steps first (limited in size), then, if that fails, from the
         start again with backtracking on ``|F / W|^2``.
 
@@ -430,6 +431,8 @@ class StationSolver:
         x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter)
         if ok:
             return x, ev, ok, it_full
+        if quick:  # full steps only (a candidate among many)
+            return x0, self.evaluate(x0, act, s), False, it_full
         x, ev, ok, it = self._newton_damped(x0, act, s, max_iter)
         if ok:
             return x, ev, ok, it + it_full
@@ -584,7 +587,7 @@ class StationSolver:
         return out
 
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
-              max_rounds: int = 8, signature0: tuple | None = None):
+              max_rounds: int = 8, signature0: tuple | None = None, quick: bool = False):
         """Newton with the track's loop held fixed, then check the loop and add violated
         constraints, until consistent. Returns (x, act, ev, ok, iterations, message).
 
@@ -593,7 +596,8 @@ class StationSolver:
         that terrain chain, are solved as a pinch (:func:`~xxbot.statics.model.fixed_loop`):
         the lift angle is an unknown, complementary to the wheel's contact force there.
         ``signature0``: the loop (a :attr:`~xxbot.statics.model.Loop.signature`) of the first
-        Newton solve instead of the taut path at ``q0``."""
+        Newton solve instead of the taut path at ``q0``; ``quick``: full Newton steps only, no
+        damped or smoothed iteration (for one candidate among many)."""
         total = 0
         m = self.model
         tried: set = set()
@@ -630,7 +634,7 @@ class StationSolver:
             act.topology = free_topology(act, next_signature)
             next_signature = None
             x = self.pack(q, act, lam)
-            x, ev, ok, it = self.newton(x, act, s)
+            x, ev, ok, it = self.newton(x, act, s, quick=quick)
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
@@ -696,7 +700,7 @@ class StationSolver:
                     continue
                 seen.add(lp.signature)
                 tries += 1
-                out = self.solve(q0, act, s, lam0, signature0=lp.signature)
+                out = self.solve(q0, act, s, lam0, signature0=lp.signature, quick=True)
                 if out[3]:
                     return out
                 if tries >= max_tries:
