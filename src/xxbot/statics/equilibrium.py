@@ -610,20 +610,16 @@ class StationSolver:
             free.topology = None
             ev0 = self.evaluate(self.pack(q, free, lam), free, s, hessian=False)
             sig, pinch = ev0.loop.topology
-            c = ev0.fr.pos[m.i_wheel]
             if signature is not None:
                 sig = signature
-                pinch = near_pinches(sig, c, m.radii, m.corners)
-            gap = ev0.gaps[0]
+                pinch = near_pinches(sig, ev0.fr.pos[m.i_wheel], m.radii, m.corners)
             keep = set()
             for w, e in pinch - dropped:
-                ch = m.corner_chain(e)
-                g_corner = float(np.linalg.norm(m.corners[e] - c[w]) - m.radii[w])
-                if (w, ch) in aa.contacts and gap[w, ch] >= g_corner - 1e-9:
+                if (w, m.corner_chain(e)) in aa.contacts and m.on_corner(ev0.fr, ev0.gaps[0], w, e):
                     keep.add((w, e))
                     if ("lift", (w, e)) not in lam:
-                        lam[("lift", (w, e))] = math.acos(m.radii[w] / (m.radii[w]
-                                                                         + max(g_corner, 0.0)))
+                        g = max(m.corner_gap(ev0.fr, w, e), 0.0)
+                        lam[("lift", (w, e))] = math.acos(m.radii[w] / (m.radii[w] + g))
             return sig, frozenset(keep)
 
         ev = None
@@ -721,18 +717,18 @@ class StationSolver:
             q[1] -= float(np.min(m.chain_gaps(fr)[0][2:]))
             return q
         c = fr.pos[m.i_wheel]
-        drop = np.inf
+        a, b = m.seg_a, m.seg_b
+        lo, hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
+        sloped = (hi - lo) > 1e-12  # vertical risers are covered by the treads they join
+        dx = np.where(sloped, b[:, 0] - a[:, 0], 1.0)
         u = np.linspace(-1.0, 1.0, 41)
+        drop = np.inf
         for w in range(2, 8):
             r = m.radii[w]
             x = c[w, 0] + r * u
             # height of the profile under each sample: the highest non-vertical segment there
-            a, b = m.seg_a, m.seg_b
-            lo, hi = np.minimum(a[:, 0], b[:, 0]), np.maximum(a[:, 0], b[:, 0])
-            span = hi - lo
-            over = (x[:, None] >= lo[None]) & (x[:, None] <= hi[None]) & (span[None] > 1e-12)
-            t = (x[:, None] - a[None, :, 0]) / np.where(span > 1e-12, b[:, 0] - a[:, 0], 1.0)[None]
-            z = a[None, :, 1] + t * (b[None, :, 1] - a[None, :, 1])
+            over = (x[:, None] >= lo[None]) & (x[:, None] <= hi[None]) & sloped[None]
+            z = a[None, :, 1] + (x[:, None] - a[None, :, 0]) / dx[None] * (b - a)[None, :, 1]
             h = np.where(over, z, -np.inf).max(axis=1)
             bottom = c[w, 1] - r * np.sqrt(np.clip(1.0 - u * u, 0.0, 1.0))
             drop = min(drop, float(np.min(bottom - h)))
@@ -903,7 +899,8 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
     until a ground wheel touches the nearest terrain, then (if that fails) straight down onto
     the profile below (with the front wheel beside a riser the first leaves the robot in the
     air on the nosing). The first verified solution is taken."""
-    best = None
+    converged = None  # the first converged but not verified solution
+    first = None  # the first attempt, reported when nothing converges
     iters = 0
     for vertical in (False, True):
         lowered = solver.initial_guess(s, vertical=vertical)
@@ -916,17 +913,15 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
         for q0, used in starts:
             x, act2, ev, ok, it, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None)
             iters += it
+            first = first or (x, act2, ev, ok, msg, used)
             if ok:
                 eq = build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
                 if eq.success or not audit:
                     return eq
-                if not isinstance(best, Equilibrium):
-                    best = eq
-            elif best is None:
-                best = (x, act2, ev, ok, msg, used)
-    if isinstance(best, Equilibrium):
-        return best
-    x, act2, ev, ok, msg, used = best
+                converged = converged or eq
+    if converged is not None:
+        return converged
+    x, act2, ev, ok, msg, used = first
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
 

@@ -136,13 +136,8 @@ class Loop:
         """Span index -> its (wheel 0..7, corner) pinch."""
         if self.pinch is None:
             return {}
-        n = len(self.kind)
-        out = {}
-        for j in np.nonzero(self.pinch)[0]:
-            a, b = int(j), (int(j) + 1) % n
-            w, e = (a, b) if self.kind[a] == "W" else (b, a)
-            out[int(j)] = (self.index[w], self.index[e])
-        return out
+        return {int(j): wheel_edge_pair(self.signature, int(j))
+                for j in np.nonzero(self.pinch)[0]}
 
     @property
     def pinched(self) -> frozenset[tuple[int, int]]:
@@ -171,6 +166,17 @@ class Loop:
             if a == kind and b == index:
                 return k
         return -1
+
+
+def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int, int] | None:
+    """``(wheel, corner)`` of span ``j`` of a loop (wheel -> edge or edge -> wheel), None when
+    the span joins two wheels or two edges."""
+    (ka, ia), (kb, ib) = signature[j], signature[(j + 1) % len(signature)]
+    if ka == "W" and kb == "E":
+        return ia, ib
+    if ka == "E" and kb == "W":
+        return ib, ia
+    return None
 
 
 def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
@@ -307,17 +313,14 @@ def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarr
     """(wheel, corner) pairs next to each other in the loop with the corner within ``gap``
     (default :data:`PINCH_GAP`) of the wheel's rim: the pinches a solve starts with."""
     gap = PINCH_GAP if gap is None else gap
-    n = len(signature)
     out = set()
-    for j in range(n):
-        (ka, ia), (kb, ib) = signature[j], signature[(j + 1) % n]
-        if {ka, kb} != {"W", "E"}:
+    for j in range(len(signature)):
+        pair = wheel_edge_pair(signature, j)
+        if pair is None or pair[0] == 0:
             continue
-        w, e = (ia, ib) if ka == "W" else (ib, ia)
-        if w == 0:
-            continue
+        w, e = pair
         if np.linalg.norm(corners[e] - wheel_centers[w]) - wheel_radii[w] < gap:
-            out.add((w, e))
+            out.add(pair)
     return frozenset(out)
 
 
@@ -368,19 +371,13 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
                                                                          strict=True)])
     n = len(kind)
     pin = np.zeros(n, dtype=bool)
+    y = np.zeros(n)
     if pinch:
         for j in range(n):
-            a, b = j, (j + 1) % n
-            if kind[a] == "W" and kind[b] == "E":
-                pin[j] = (index[a], index[b]) in pinch
-            elif kind[a] == "E" and kind[b] == "W":
-                pin[j] = (index[b], index[a]) in pinch
-    y = np.zeros(n)
-    if lift:
-        for j in np.nonzero(pin)[0]:
-            a, b = int(j), (int(j) + 1) % n
-            pair = (index[a], index[b]) if kind[a] == "W" else (index[b], index[a])
-            y[j] = float(lift.get(pair, 0.0))
+            pair = wheel_edge_pair(topology, j)
+            if pair is not None and pair in pinch:
+                pin[j] = True
+                y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
     d, ell, start, end, wrap, dist = _spans(c, rho, pin, y)
     length = float(ell.sum() + (rho * wrap).sum())
     return Loop(kind, index, c, rho, d, ell, start, end, wrap, length, pin, dist, y)
@@ -602,17 +599,20 @@ class StaticsModel:
                     best, best_d = j, dist
         return best
 
-    def pinches_off_corner(self, fr: Frame, lp: Loop, tol: float = 1e-9) -> list[tuple[int, int]]:
+    def corner_gap(self, fr: Frame, w: int, e: int) -> float:
+        """Gap between wheel ``w`` and convex corner ``e`` [m]."""
+        return float(np.linalg.norm(self.corners[e] - fr.pos[self.i_wheel[w]]) - self.radii[w])
+
+    def on_corner(self, fr: Frame, gap: np.ndarray, w: int, e: int, tol: float = 1e-9) -> bool:
+        """Corner ``e`` is wheel ``w``'s nearest point of its chain (``gap``: the chain gaps at
+        ``fr``), so the pinch's lift measures the wheel's gap to the terrain."""
+        return bool(gap[w, self.corner_chains[e]] >= self.corner_gap(fr, w, e) - tol)
+
+    def pinches_off_corner(self, fr: Frame, lp: Loop) -> list[tuple[int, int]]:
         """Pinches whose wheel is nearer another point of the corner's chain than the corner
         (the wheel moved onto a tread or riser: the lift no longer measures its gap)."""
         gap = self.chain_gaps(fr)[0]
-        c = fr.pos[self.i_wheel]
-        out = []
-        for w, e in sorted(lp.pinched):
-            g_corner = np.linalg.norm(self.corners[e] - c[w]) - self.radii[w]
-            if gap[w, self.corner_chain(e)] < g_corner - tol:
-                out.append((w, e))
-        return out
+        return [(w, e) for w, e in sorted(lp.pinched) if not self.on_corner(fr, gap, w, e)]
 
     def heading_gradient(self, lp: Loop, j: int) -> np.ndarray:
         """``g`` with ``d(heading of span j) = g . (dc_b - dc_a)`` (2,) at fixed lift: ``m / l``

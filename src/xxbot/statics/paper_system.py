@@ -679,6 +679,15 @@ class PaperSystem:
         d = np.asarray(tr.direction, float)
         return geo["P"][tr.point], d / math.hypot(*d)
 
+    def _pressed_friction(self, u: PaperUnknowns, mu: float,
+                          geo: dict[str, Any]) -> dict[str, float]:
+        """Per step edge, the friction ``mu N`` of the wheels outside the loop that press the
+        track onto it (it acts along the span leaving the edge) [N]."""
+        pressed = dict.fromkeys(geo["edges"], 0.0)
+        for i, el in self.pressed_edge.items():
+            pressed[el] += mu * u.normal[self.labels[i]]
+        return pressed
+
     # -- residuals ----------------------------------------------------------------------
     def residuals(self, z: np.ndarray) -> np.ndarray:
         """Scaled residuals of all equations (forces / W, moments / (W x 1 m), lengths in m,
@@ -739,9 +748,7 @@ class PaperSystem:
         edge_force = {el: u.edge[int(el[1:])] * (nb + mu_e * tb)
                       for el, (_, nb, tb) in geo["edges"].items()}
         # a wheel pressing the track onto an edge adds its friction along the leaving span
-        pressed = dict.fromkeys(geo["edges"], 0.0)
-        for i, el in self.pressed_edge.items():
-            pressed[el] += mu * u.normal[self.labels[i]]
+        pressed = self._pressed_friction(u, mu, geo)
         d_out = {el: path.direction[k] for k, el in enumerate(loop)}
         for el, (pt, _, _) in geo["edges"].items():
             ext.append((pt, edge_force[el] - pressed[el] * d_out[el]))
@@ -1083,9 +1090,7 @@ class PaperSystem:
             out[f"{w}_fx"], out[f"{w}_fz"] = (float(v) for v in gf[w])
             out[f"{w}_m"] = float(gm[w])
         mu_e = mu if self.frictional_edges else 0.0
-        pressed = dict.fromkeys(geo["edges"], 0.0)
-        for i, el in self.pressed_edge.items():
-            pressed[el] += mu * u.normal[self.labels[i]]
+        pressed = self._pressed_friction(u, mu, geo)
         d_out = {el: geo["path"].direction[k] for k, el in enumerate(self.loop)}
         for el, (pt, nb, tb) in geo["edges"].items():
             N = u.edge[int(el[1:])]
