@@ -115,6 +115,15 @@ class SimConfig:
         MuJoCo's constraint Jacobian storage (``"dense"``, ``"sparse"``, ``"auto"``: sparse
         from 60 DOFs, which the default model has). Dense is faster here (measured in
         ``benchmarks/bench_dynamics.py``; the same equations, so the same results to round-off).
+    island, midphase
+        MuJoCo's constraint islands (each disjoint group of constraints solved apart) and its
+        bounding-volume midphase (the geom pairs of a body pair): both on by default in
+        MuJoCo. The midphase is off here: the same contacts, so the same trajectory (the
+        climbs of ``tests/test_dynamics_statics.py`` and ``xxbot simulate`` measured equal to
+        the last digit), a step 2-5 % faster. Islands stay on: off, a step is 3-4 % faster
+        too, but the solver's round-off changes, and that alone turns the 5 deg/s climb of
+        the statics comparison into a stall at the first riser (measured; docs/dynamics.md,
+        "Speed").
     refsafe
         MuJoCo's ``refsafe`` flag: True clamps every ``solref`` time constant to at least two
         time steps (above 1 ms that softens the 2 ms loop closures and the tension drops).
@@ -159,6 +168,8 @@ class SimConfig:
     tolerance: float = 1e-8
     integrator: str = "implicitfast"
     jacobian: str = "dense"
+    island: bool = True
+    midphase: bool = False
     refsafe: bool = True
     contact_solref: tuple[float, float] = (0.005, 1.0)
     limit_solref: tuple[float, float] = (0.005, 1.0)
@@ -529,8 +540,9 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
                         cone=cfg.cone, impratio=_f(cfg.impratio),
                         noslip_iterations=str(int(cfg.noslip_iterations)),
                         jacobian=cfg.jacobian)
-    ET.SubElement(opt, "flag", energy="disable",
-                  refsafe="enable" if cfg.refsafe else "disable")
+    onoff = lambda v: "enable" if v else "disable"  # noqa: E731
+    ET.SubElement(opt, "flag", energy="disable", refsafe=onoff(cfg.refsafe),
+                  island=onoff(cfg.island), midphase=onoff(cfg.midphase))
     ET.SubElement(root, "size", memory="64M")
     vis = ET.SubElement(root, "visual")
     ET.SubElement(vis, "global", offwidth="1280", offheight="720")

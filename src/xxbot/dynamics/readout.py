@@ -114,6 +114,14 @@ class Reader:
         self.ground_geom = self.wheel_geom[self.ground_idx]
         self.ground_r = self.radii[self.ground_idx]
         self.weight = self.robot.weight
+        # terrain_forces: geom kind (terrain 1, link 2); a pair's code is kind1 + 3 kind2
+        self._kind = np.zeros(model.ngeom, int)
+        self._kind[self._is_terrain] = 1
+        self._kind[self._is_link] = 2
+        self._code_w = np.array([1, 3])
+        self._rows3 = np.arange(3)
+        # span_tensions: the two spans' end wheels and their belt radii
+        self._span_ends = ((0, 1), (7, 0))
 
     # ------------------------------------------------------------------ pose
     def dofs(self, d: Any) -> np.ndarray:
@@ -130,13 +138,11 @@ class Reader:
 
     def wheel_centers(self, d: Any) -> np.ndarray:
         """World X-Z centres of W1..W8 ``(8, 2)`` from MuJoCo."""
-        p = d.geom_xpos[self.wheel_geom]
-        return np.stack([p[:, 0], p[:, 2]], axis=1)
+        return d.geom_xpos[self.wheel_geom][:, ::2]  # (a copy: fancy indexing)
 
     def link_points(self, d: Any) -> np.ndarray:
         """Hinge points of the links ``(n, 2)`` (each link's start)."""
-        p = d.xpos[self.link_body]
-        return np.stack([p[:, 0], p[:, 2]], axis=1)
+        return d.xpos[self.link_body][:, ::2]  # (a copy: fancy indexing)
 
     # ------------------------------------------------------------------ springs
     def springs_state(self, d: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -148,7 +154,9 @@ class Reader:
 
     # ------------------------------------------------------------------ contacts
     def terrain_forces(self, d: Any) -> dict[str, Any]:
-        """Terrain forces on the track, assigned to wheels / edges / spans (module docstring).
+        """Terrain forces on the track, assigned to wheels / edges / spans (module docstring),
+        of the current state (:meth:`terrain_contacts` and :meth:`terrain_forces_batch` of
+        one sample).
 
         Returns
         -------
@@ -158,60 +166,103 @@ class Reader:
             ``max_penetration`` [m], ``n`` contacts, ``off_floor`` the force magnitude at
             contacts off the starting floor (the staircase touched).
         """
-        n_w, n_e = len(self.ground_idx), len(self.edges)
-        out = {"wheel": np.zeros(n_w), "edge": np.zeros(n_e), "span": 0.0, "fx": 0.0,
-               "fz": 0.0, "max_penetration": 0.0, "n": 0, "off_floor": 0.0}
-        nc = d.ncon
-        if nc == 0:
-            return out
-        # (vectorised over the contacts with as few numpy calls as possible: this runs at
-        # every output sample and was the largest part of the read-out cost)
+        b = self.terrain_forces_batch([self.terrain_contacts(d)])
+        return {"wheel": b["wheel"][0], "edge": b["edge"][0], "span": float(b["span"][0]),
+                "fx": float(b["fx"][0]), "fz": float(b["fz"][0]),
+                "max_penetration": float(b["max_penetration"][0]), "n": int(b["n"][0]),
+                "off_floor": float(b["off_floor"][0])}
+
+    def terrain_contacts(self, d: Any) -> tuple[np.ndarray, ...] | None:
+        """The track-terrain contacts of the current state, as raw arrays for
+        :meth:`terrain_forces_batch` (the part of the terrain read-out that needs the state;
+        the assignment to channels runs once over all samples).
+
+        Returns
+        -------
+        tuple or None
+            ``(geom1_is_terrain (k,), frame (k, 9), force (k, 3) in the contact frame,
+            pos (k, 3), dist (k,), ground wheel centres (6, 3))``; ``None`` without such
+            contacts.
+        """
+        if d.ncon == 0:
+            return None
         con = d.contact
-        g = con.geom
-        is_t1 = self._is_terrain[g[:, 0]] & self._is_link[g[:, 1]]
-        is_t2 = self._is_terrain[g[:, 1]] & self._is_link[g[:, 0]]
-        idx = np.flatnonzero(is_t1 | is_t2)
+        # pair code kind1 + 3 kind2 (terrain 1, link 2): terrain-link 7, link-terrain 5
+        code = self._kind[con.geom] @ self._code_w
+        idx = np.flatnonzero((code == 7) | (code == 5))
         if not len(idx):
-            return out
-        sign = np.where(is_t1[idx], 1.0, -1.0)  # force on geom2 is +frame^T f
-        fr = con.frame[idx]  # rows: normal, tangent 1, tangent 2 (world X, Y, Z each)
+            return None
         if self._elliptic:
-            adr = con.efc_address[idx]
-            ef = d.efc_force
-            f0, f1, f2 = ef[adr], ef[adr + 1], ef[adr + 2]
+            f = d.efc_force[con.efc_address[idx][:, None] + self._rows3]
         else:
             f = np.zeros((len(idx), 3))
             f6 = self._force6
             for k, i in enumerate(idx):
                 self._mj.mj_contactForce(self.m, d, int(i), f6)
                 f[k] = f6[:3]
-            f0, f1, f2 = f[:, 0], f[:, 1], f[:, 2]
-        fx = sign * (f0 * fr[:, 0] + f1 * fr[:, 3] + f2 * fr[:, 6])
-        fz = sign * (f0 * fr[:, 2] + f1 * fr[:, 5] + f2 * fr[:, 8])
-        pos = con.pos[idx]
+        return (code[idx] == 7, con.frame[idx], f, con.pos[idx], con.dist[idx],
+                d.geom_xpos[self.ground_geom])
+
+    def terrain_forces_batch(self, samples: list[tuple[np.ndarray, ...] | None]
+                             ) -> dict[str, np.ndarray]:
+        """:meth:`terrain_forces` of many samples at once (vectorised over all their contacts).
+
+        Parameters
+        ----------
+        samples
+            :meth:`terrain_contacts` of each sample.
+
+        Returns
+        -------
+        dict
+            As :meth:`terrain_forces`, one row per sample: ``wheel`` (n, 6), ``edge``
+            (n, k), ``span``, ``fx``, ``fz``, ``max_penetration``, ``off_floor`` (n,), ``n``
+            (n,) int.
+        """
+        n, n_w, n_e = len(samples), len(self.ground_idx), len(self.edges)
+        out = {"wheel": np.zeros((n, n_w)), "edge": np.zeros((n, n_e)), "span": np.zeros(n),
+               "fx": np.zeros(n), "fz": np.zeros(n), "max_penetration": np.zeros(n),
+               "n": np.zeros(n, int), "off_floor": np.zeros(n)}
+        keep = [i for i, c in enumerate(samples) if c is not None]
+        if not keep:
+            return out
+        got = [samples[i] for i in keep]
+        cnt = np.array([len(c[0]) for c in got])
+        sid = np.repeat(np.array(keep), cnt)  # sample of each contact
+        t1, fr, f, pos, dist = (np.concatenate([c[j] for c in got]) for j in range(5))
+        gc = np.repeat(np.stack([c[5] for c in got]), cnt, axis=0)  # (K, 6, 3)
+        # the force on geom2 is +frame^T f: + where geom1 is the terrain
+        sign = np.where(t1, 1.0, -1.0)
+        # world X and Z of sum_j f_j frame_j (rows: normal, tangent 1, tangent 2)
+        fx = sign * (f * fr[:, 0::3]).sum(axis=1)
+        fz = sign * (f * fr[:, 2::3]).sum(axis=1)
         px, pz = pos[:, 0], pos[:, 2]
-        out["n"] = len(idx)
-        out["fx"] = float(fx.sum())
-        out["fz"] = float(fz.sum())
-        out["max_penetration"] = max(0.0, -float(con.dist[idx].min()))
+        out["n"][keep] = cnt
+        out["fx"] = np.bincount(sid, weights=fx, minlength=n)
+        out["fz"] = np.bincount(sid, weights=fz, minlength=n)
+        starts = np.concatenate(([0], np.cumsum(cnt)[:-1]))
+        out["max_penetration"][keep] = np.maximum(0.0, -np.minimum.reduceat(dist, starts))
         off = (pz > self.floor_z + 0.01) | (px > self.x_leave_floor - 0.01)
         if off.any():
-            out["off_floor"] = float(np.hypot(fx[off], fz[off]).sum())
-        left = np.ones(len(idx), bool)
+            out["off_floor"] = np.bincount(sid[off], weights=np.hypot(fx[off], fz[off]),
+                                           minlength=n)
+        left = np.ones(len(sid), bool)
         if n_e:
             de = np.hypot(px[:, None] - self.edges[:, 0], pz[:, None] - self.edges[:, 1])
             k = de.argmin(axis=1)
             at = de.min(axis=1) - self.edge_r <= EDGE_RADIUS
             if at.any():
-                out["edge"] = np.bincount(k[at], weights=fz[at], minlength=n_e)
+                out["edge"] = np.bincount(sid[at] * n_e + k[at], weights=fz[at],
+                                          minlength=n * n_e).reshape(n, n_e)
                 left = ~at
-        gc = d.geom_xpos[self.ground_geom]
-        dw = np.hypot(px[:, None] - gc[:, 0], pz[:, None] - gc[:, 2]) - self.ground_r
+        dw = np.hypot(px[:, None] - gc[:, :, 0], pz[:, None] - gc[:, :, 2]) - self.ground_r
         k = dw.argmin(axis=1)
         near = left & (dw.min(axis=1) <= self.reach)
         if near.any():
-            out["wheel"] = np.bincount(k[near], weights=fz[near], minlength=n_w)
-        out["span"] = float(fz[left & ~near].sum())
+            out["wheel"] = np.bincount(sid[near] * n_w + k[near], weights=fz[near],
+                                       minlength=n * n_w).reshape(n, n_w)
+        rest = left & ~near
+        out["span"] = np.bincount(sid[rest], weights=fz[rest], minlength=n)
         return out
 
     # ------------------------------------------------------------------ tension
@@ -237,15 +288,17 @@ class Reader:
     def span_tensions(self, d: Any) -> tuple[float, float]:
         """``(T_up, T_down)``: tension in the span W1 -> W2 and in the span W8 -> W1 [N]."""
         p = d.geom_xpos
-        pts = self.link_points(d)
-        out = []
-        for a, b in ((0, 1), (7, 0)):
+        mids = []
+        for a, b in self._span_ends:
             ga, gb = self.wheel_geom[a], self.wheel_geom[b]
-            mid = _span_middle(p[ga, 0], p[ga, 2], self.radii[a] + self.half_t,
-                               p[gb, 0], p[gb, 2], self.radii[b] + self.half_t)
-            k = int(np.argmin((pts[:, 0] - mid[0]) ** 2 + (pts[:, 1] - mid[1]) ** 2))
-            out.append(self.hinge_tension(d, k))
-        return out[0], out[1]
+            mids.append(_span_middle(p[ga, 0], p[ga, 2], self.radii[a] + self.half_t,
+                                     p[gb, 0], p[gb, 2], self.radii[b] + self.half_t))
+        mid = np.array(mids)
+        pts = d.xpos[self.link_body]
+        # the hinge nearest each span's middle (both spans at once)
+        d2 = (pts[:, 0] - mid[:, 0:1]) ** 2 + (pts[:, 2] - mid[:, 1:2]) ** 2
+        k_up, k_down = d2.argmin(axis=1)
+        return self.hinge_tension(d, k_up), self.hinge_tension(d, k_down)
 
     def closure_error(self, d: Any) -> float:
         """Largest loop-closure (connect) violation [m]."""

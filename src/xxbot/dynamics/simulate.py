@@ -303,6 +303,7 @@ def simulate(
     nstep = max(1, int(round(sample_dt / cfg.timestep)))
     frame_every = max(1, int(round(frame_dt / (nstep * cfg.timestep)))) if frame_dt else 0
     rows: list[list[float]] = []
+    contacts: list[Any] = []
     frames: list[dict[str, Any]] = []
     x_first = float(edges[0][0]) if n_edges else math.inf
     x_stop = math.inf
@@ -340,21 +341,18 @@ def simulate(
         mujoco.mj_rnePostConstraint(model, data)
         q = rd.dofs(data)
         L, F, Fd = rd.springs_state(data)
-        tf = rd.terrain_forces(data)
+        contacts.append(rd.terrain_contacts(data))  # assigned to channels after the loop
         t_up, t_down = rd.span_tensions(data)
         dr = rd.drive(data)
         closure = rd.closure_error(data)
         max_closure = max(max_closure, closure)
         centers = rd.wheel_centers(data)
-        off_floor = tf["off_floor"]
         cog = _cog(rd, data)
         row = [data.time, q[0], q[1], math.degrees(q[2])]
         row += [math.degrees(q[BODY_DOF[a]]) for a in ARM_COLUMNS]
-        row += list(L) + list(F) + list(Fd)
-        row += list(tf["wheel"]) + list(tf["edge"])
-        row += [tf["span"], tf["fz"], tf["fx"], t_up, t_down, dr["motor_torque_Nm"],
-                dr["sprocket_speed_deg_s"], dr["speed_m_s"], dr["slip"], closure,
-                tf["max_penetration"], cog[0], cog[1], off_floor,
+        row += L.tolist() + F.tolist() + Fd.tolist()
+        row += [t_up, t_down, dr["motor_torque_Nm"], dr["sprocket_speed_deg_s"],
+                dr["speed_m_s"], dr["slip"], closure, cog[0], cog[1],
                 float(centers[2, 0]), float(centers[7, 0])]
         rows.append(row)
         if frame_every and (k - 1) % frame_every == 0:
@@ -419,9 +417,9 @@ def simulate(
         if passed_at is not None and data.time >= passed_at + 0.5 * snapshot_window + sample_dt:
             message = f"stopped after the {stop_after.replace('_', ' ')} configuration"
             break
-    wall = time.perf_counter() - t_wall0
+    cols = _columns(rows, rd.terrain_forces_batch(contacts), col_names, n_edges)
+    wall = time.perf_counter() - t_wall0  # the read-outs of the samples included
     sim_time = float(data.time)
-    cols = {n: np.array([r[i] for r in rows]) for i, n in enumerate(col_names)}
     if climbed_at is not None and outcome == "timeout":
         outcome = "climbed"
         message = (f"climbed {n_edges} steps: all ground wheels on the top landing at "
@@ -460,6 +458,31 @@ def _wheel_ring(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
 def _cog(rd: Any, data: Any) -> tuple[float, float]:
     c = data.subtree_com[0]  # world body: the whole model incl. the track
     return float(c[0]), float(c[2])
+
+
+#: Columns of the per-sample rows (the terrain channels come from the batch read-out).
+_ROW_COLUMNS = (["t_s", "x_m", "z_m", "pitch_deg"]
+                + [f"theta{i + 2}_{a}_deg" for i, a in enumerate(ARM_COLUMNS)]
+                + [f"{p}{i}_{u}" for p, u in (("L", "m"), ("F_el", "N"), ("F_damp", "N"))
+                   for i in range(1, 5)]
+                + ["T_up_N", "T_down_N", "motor_torque_Nm", "sprocket_speed_deg_s",
+                   "speed_m_s", "track_slip", "closure_error_m", "cog_x_m", "cog_z_m",
+                   "W3_x_m", "W8_x_m"])
+
+
+def _columns(rows: list[list[float]], tf: dict[str, np.ndarray], names: list[str],
+             n_edges: int) -> dict[str, np.ndarray]:
+    """The time series in the order of ``names``: the per-sample rows and the terrain
+    channels of :meth:`~xxbot.dynamics.readout.Reader.terrain_forces_batch`."""
+    arr = np.array(rows, float).reshape(len(rows), len(_ROW_COLUMNS))
+    got = {n: arr[:, i] for i, n in enumerate(_ROW_COLUMNS)}
+    for i in range(6):
+        got[f"N{i + 3}_N"] = tf["wheel"][:, i]
+    for i in range(n_edges):
+        got[f"N_C{i + 1}_N"] = tf["edge"][:, i]
+    got.update({"N_span_N": tf["span"], "Fz_total_N": tf["fz"], "Fx_total_N": tf["fx"],
+                "max_penetration_m": tf["max_penetration"], "off_floor_N": tf["off_floor"]})
+    return {n: np.ascontiguousarray(got[n]) for n in names}
 
 
 def _column_names(n_edges: int) -> list[str]:
