@@ -120,8 +120,14 @@ class Reader:
         self._kind[self._is_link] = 2
         self._code_w = np.array([1, 3])
         self._rows3 = np.arange(3)
-        # span_tensions: the two spans' end wheels and their belt radii
-        self._span_ends = ((0, 1), (7, 0))
+        # span tensions: W1, W2, W8 (the spans W1 -> W2, W8 -> W1); roots and their closures
+        self._span_geoms = self.wheel_geom[[0, 1, 7]]
+        self._eq_ids = np.arange(model.neq)
+        self._is_root = np.zeros(self.n_links, bool)
+        self._is_root[list(self.roots)] = True
+        self._root_eq_of = np.zeros(self.n_links, int)
+        for i, e in self.root_eq.items():
+            self._root_eq_of[i] = e
 
     # ------------------------------------------------------------------ pose
     def dofs(self, d: Any) -> np.ndarray:
@@ -266,39 +272,61 @@ class Reader:
         return out
 
     # ------------------------------------------------------------------ tension
-    def hinge_tension(self, d: Any, i: int) -> float:
-        """Tension [N] transmitted through the hinge at the start of link ``i`` (needs
-        ``mj_rnePostConstraint``)."""
-        i = int(i) % self.n_links
-        b = self.link_body[i]
-        xm = d.xmat[b].reshape(3, 3)
-        u = xm[:, 0]  # link direction (its local X) in the world
-        if i in self.roots:
-            # MuJoCo puts the equality rows first (d.ne of them); every equality is a connect
-            # (3 rows), in the order of the model's equalities
-            k = self.root_eq[i]
-            ne = int(d.ne)
-            if ne != 3 * self.m.neq or int(d.efc_id[3 * k]) != k:
-                return math.nan
-            f = d.efc_force[3 * k: 3 * k + 3]
-            return float(f @ u)
-        f = d.cfrc_int[b, 3:]
-        return float(-(f @ u))
-
     def span_tensions(self, d: Any) -> tuple[float, float]:
-        """``(T_up, T_down)``: tension in the span W1 -> W2 and in the span W8 -> W1 [N]."""
-        p = d.geom_xpos
-        mids = []
-        for a, b in self._span_ends:
-            ga, gb = self.wheel_geom[a], self.wheel_geom[b]
-            mids.append(_span_middle(p[ga, 0], p[ga, 2], self.radii[a] + self.half_t,
-                                     p[gb, 0], p[gb, 2], self.radii[b] + self.half_t))
-        mid = np.array(mids)
-        pts = d.xpos[self.link_body]
-        # the hinge nearest each span's middle (both spans at once)
-        d2 = (pts[:, 0] - mid[:, 0:1]) ** 2 + (pts[:, 2] - mid[:, 1:2]) ** 2
-        k_up, k_down = d2.argmin(axis=1)
-        return self.hinge_tension(d, k_up), self.hinge_tension(d, k_down)
+        """``(T_up, T_down)``: tension in the span W1 -> W2 and in the span W8 -> W1 [N] (needs
+        ``mj_rnePostConstraint``; :meth:`tension_sample` and :meth:`span_tensions_batch` of
+        one sample)."""
+        t_up, t_down = self.span_tensions_batch([self.tension_sample(d)])
+        return float(t_up[0]), float(t_down[0])
+
+    def tension_sample(self, d: Any) -> tuple[Any, ...]:
+        """What :meth:`span_tensions_batch` needs of the current state (after
+        ``mj_rnePostConstraint``): the centres of W1, W2, W8, the links' hinge points, their
+        directions (local X in the world), the force each link receives from its parent
+        (``cfrc_int``) and the loop closures' forces (``None`` unless the equality rows are
+        the model's connects in order)."""
+        nq = 3 * self.m.neq
+        ok = int(d.ne) == nq and bool((d.efc_id[0:nq:3] == self._eq_ids).all())
+        lb = self.link_body
+        return (d.geom_xpos[self._span_geoms], d.xpos[lb], d.xmat[lb][:, 0::3],
+                d.cfrc_int[lb, 3:], d.efc_force[:nq].copy() if ok else None)
+
+    def span_tensions_batch(self, samples: list[tuple[Any, ...]]
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`span_tensions` of many :meth:`tension_sample` records: ``(T_up, T_down)``,
+        each ``(n,)``.
+
+        At each sample the hinge nearest the middle of the span (the straight belt between
+        the two wheels' belt circles) carries the span's tension: the force the neighbouring
+        link transmits, projected on the link; at a sub-chain root, the loop closure's force.
+        """
+        n = len(samples)
+        out = np.full((n, 2), np.nan)
+        if not n:
+            return out[:, 0], out[:, 1]
+        r = self.radii + self.half_t
+        w = np.stack([smp[0] for smp in samples])  # (n, 3, 3): W1, W2, W8
+        x1, z1, x2, z2, x8, z8 = (w[:, 0, 0], w[:, 0, 2], w[:, 1, 0], w[:, 1, 2], w[:, 2, 0],
+                                  w[:, 2, 2])
+        mids = np.empty((n, 2, 2))
+        mids[:, 0, 0], mids[:, 0, 1] = _span_middle(x1, z1, r[0], x2, z2, r[1])
+        mids[:, 1, 0], mids[:, 1, 1] = _span_middle(x8, z8, r[7], x1, z1, r[0])
+        pts = np.stack([smp[1] for smp in samples])  # (n, links, 3)
+        d2 = ((pts[:, None, :, 0] - mids[:, :, 0:1]) ** 2
+              + (pts[:, None, :, 2] - mids[:, :, 1:2]) ** 2)
+        k = d2.argmin(axis=2)  # (n, 2): the hinge nearest each span's middle
+        u = np.stack([smp[2] for smp in samples])
+        f = np.stack([smp[3] for smp in samples])
+        rows = np.arange(n)[:, None]
+        uk = u[rows, k]
+        out = -(f[rows, k] * uk).sum(axis=2)
+        for col in range(2):
+            for j in np.flatnonzero(self._is_root[k[:, col]]):
+                rf = samples[j][4]
+                e = self._root_eq_of[k[j, col]]
+                out[j, col] = (float(rf[3 * e: 3 * e + 3] @ uk[j, col]) if rf is not None
+                               else math.nan)
+        return out[:, 0], out[:, 1]
 
     def closure_error(self, d: Any) -> float:
         """Largest loop-closure (connect) violation [m]."""
@@ -320,15 +348,14 @@ class Reader:
                 "sprocket_speed_deg_s": math.degrees(omega), "speed_m_s": v, "slip": slip}
 
 
-def _span_middle(x1: float, z1: float, r1: float, x2: float, z2: float,
-                 r2: float) -> tuple[float, float]:
+def _span_middle(x1: Any, z1: Any, r1: Any, x2: Any, z2: Any, r2: Any) -> tuple[Any, Any]:
     """Middle of the straight belt span leaving circle 1 for circle 2 (clockwise loop; the
-    two-circle case of :func:`xxbot.geometry.belt.belt_path`, scalar for the per-sample
-    read-out)."""
+    two-circle case of :func:`xxbot.geometry.belt.belt_path`), element-wise over arrays of
+    circles."""
     dx, dz = x2 - x1, z2 - z1
-    L = math.hypot(dx, dz)
+    L = np.hypot(dx, dz)
     dr = r1 - r2
-    ell = math.sqrt(max(L * L - dr * dr, 0.0))
+    ell = np.sqrt(np.maximum(L * L - dr * dr, 0.0))
     hx, hz = dx / L, dz / L
     nx, nz = (ell * -hz + dr * hx) / L, (ell * hx + dr * hz) / L
     return (0.5 * (x1 + x2 + (r1 + r2) * nx), 0.5 * (z1 + z2 + (r1 + r2) * nz))

@@ -304,6 +304,7 @@ def simulate(
     frame_every = max(1, int(round(frame_dt / (nstep * cfg.timestep)))) if frame_dt else 0
     rows: list[list[float]] = []
     contacts: list[Any] = []
+    tensions: list[Any] = []
     frames: list[dict[str, Any]] = []
     x_first = float(edges[0][0]) if n_edges else math.inf
     x_stop = math.inf
@@ -325,7 +326,9 @@ def simulate(
     sprocket_angle0 = None
     wheel_names = list(GROUND_WHEEL_NAMES)
     col_names = _column_names(n_edges)
-    mj_bad = int(mujoco.mjtWarning.mjWARN_BADQACC)
+    # MuJoCo's divergence warnings (it resets the state after any of them)
+    mj_bad = [int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                               mujoco.mjtWarning.mjWARN_BADQVEL)]
     max_closure = 0.0
     t_wall0 = time.perf_counter()
     k = 0
@@ -334,7 +337,8 @@ def simulate(
         data.ctrl[0] = omega if driving else 0.0
         mujoco.mj_step(model, data, nstep=nstep)
         k += 1
-        if not np.isfinite(data.qpos).all() or data.warning[mj_bad].number > 0:
+        if (not math.isfinite(float(data.qpos.sum()))
+                or any(data.warning[w].number for w in mj_bad)):
             outcome = "diverged"
             message = f"numerical divergence at t = {data.time:.3f} s (bad acceleration)"
             break
@@ -342,7 +346,7 @@ def simulate(
         q = rd.dofs(data)
         L, F, Fd = rd.springs_state(data)
         contacts.append(rd.terrain_contacts(data))  # assigned to channels after the loop
-        t_up, t_down = rd.span_tensions(data)
+        tensions.append(rd.tension_sample(data))  # the span tensions after the loop
         dr = rd.drive(data)
         closure = rd.closure_error(data)
         max_closure = max(max_closure, closure)
@@ -351,7 +355,7 @@ def simulate(
         row = [data.time, q[0], q[1], math.degrees(q[2])]
         row += [math.degrees(q[BODY_DOF[a]]) for a in ARM_COLUMNS]
         row += L.tolist() + F.tolist() + Fd.tolist()
-        row += [t_up, t_down, dr["motor_torque_Nm"], dr["sprocket_speed_deg_s"],
+        row += [dr["motor_torque_Nm"], dr["sprocket_speed_deg_s"],
                 dr["speed_m_s"], dr["slip"], closure, cog[0], cog[1],
                 float(centers[2, 0]), float(centers[7, 0])]
         rows.append(row)
@@ -417,7 +421,8 @@ def simulate(
         if passed_at is not None and data.time >= passed_at + 0.5 * snapshot_window + sample_dt:
             message = f"stopped after the {stop_after.replace('_', ' ')} configuration"
             break
-    cols = _columns(rows, rd.terrain_forces_batch(contacts), col_names, n_edges)
+    cols = _columns(rows, rd.terrain_forces_batch(contacts), rd.span_tensions_batch(tensions),
+                    col_names, n_edges)
     wall = time.perf_counter() - t_wall0  # the read-outs of the samples included
     sim_time = float(data.time)
     if climbed_at is not None and outcome == "timeout":
@@ -465,15 +470,17 @@ _ROW_COLUMNS = (["t_s", "x_m", "z_m", "pitch_deg"]
                 + [f"theta{i + 2}_{a}_deg" for i, a in enumerate(ARM_COLUMNS)]
                 + [f"{p}{i}_{u}" for p, u in (("L", "m"), ("F_el", "N"), ("F_damp", "N"))
                    for i in range(1, 5)]
-                + ["T_up_N", "T_down_N", "motor_torque_Nm", "sprocket_speed_deg_s",
+                + ["motor_torque_Nm", "sprocket_speed_deg_s",
                    "speed_m_s", "track_slip", "closure_error_m", "cog_x_m", "cog_z_m",
                    "W3_x_m", "W8_x_m"])
 
 
-def _columns(rows: list[list[float]], tf: dict[str, np.ndarray], names: list[str],
+def _columns(rows: list[list[float]], tf: dict[str, np.ndarray],
+             tensions: tuple[np.ndarray, np.ndarray], names: list[str],
              n_edges: int) -> dict[str, np.ndarray]:
-    """The time series in the order of ``names``: the per-sample rows and the terrain
-    channels of :meth:`~xxbot.dynamics.readout.Reader.terrain_forces_batch`."""
+    """The time series in the order of ``names``: the per-sample rows, the terrain channels
+    of :meth:`~xxbot.dynamics.readout.Reader.terrain_forces_batch` and the span tensions of
+    :meth:`~xxbot.dynamics.readout.Reader.span_tensions_batch`."""
     arr = np.array(rows, float).reshape(len(rows), len(_ROW_COLUMNS))
     got = {n: arr[:, i] for i, n in enumerate(_ROW_COLUMNS)}
     for i in range(6):
@@ -481,7 +488,8 @@ def _columns(rows: list[list[float]], tf: dict[str, np.ndarray], names: list[str
     for i in range(n_edges):
         got[f"N_C{i + 1}_N"] = tf["edge"][:, i]
     got.update({"N_span_N": tf["span"], "Fz_total_N": tf["fz"], "Fx_total_N": tf["fx"],
-                "max_penetration_m": tf["max_penetration"], "off_floor_N": tf["off_floor"]})
+                "max_penetration_m": tf["max_penetration"], "off_floor_N": tf["off_floor"],
+                "T_up_N": tensions[0], "T_down_N": tensions[1]})
     return {n: np.ascontiguousarray(got[n]) for n in names}
 
 
