@@ -12,8 +12,9 @@ at 50 Hz -- the production path of ``xxbot simulate``; the real-time factor is t
 simulated time over the wall time of its stepping loop (model compilation excluded). A second
 number, ``step-only``, times bare ``mj_step`` over the same span (no read-outs; best of
 ``--repeats`` runs, since a shared machine's other load only ever slows a run down). Both are
-also given per CPU second of this process (``time.process_time``): on a shared, oversubscribed
-machine that is what an idle core would give; the goal is judged on wall time.
+also given per CPU second of this process over the same loop (``time.process_time``;
+``SimulationResult.cpu_time``): on a shared, oversubscribed machine that is what a core of its
+own would give; the goal is judged on wall time.
 
 Accuracy, measured in the same run for each setting:
 
@@ -77,33 +78,56 @@ SETTINGS: dict[str, dict] = {
     "6 sub-chains": {"chain_segments": 6},
     "37 links (8 teeth, rim 89.6 mm)": {"n_links": 37},
     "solver iterations 10": {"iterations": 10},
+    "midphase on (MuJoCo's default)": {"midphase": True},
+    "islands off": {"island": False},
+    "dt 20/17 ms (1.18 ms)": {"timestep": 0.02 / 17},
 }
 QUICK = ("default", "reference (dt 0.5 ms)", "previous default (dt 1 ms, noslip 10)",
          "baseline: prototype (60 links nested, pyramidal+noslip)", "dt 2 ms", "30 links",
          "elliptic impratio 10, no noslip", "noslip 3 iterations", "dt 1.5 ms",
          "sparse Jacobian (MuJoCo's auto at 60 DOFs)",
-         "dt 1.5 ms, refsafe off (closures stay 2 ms)")
+         "dt 1.5 ms, refsafe off (closures stay 2 ms)", "midphase on (MuJoCo's default)",
+         "islands off", "dt 20/17 ms (1.18 ms)")
+
+
+def _idle_times() -> dict[int, int]:
+    out = {}
+    with open("/proc/stat") as f:
+        for line in f:
+            if line.startswith("cpu") and line[3].isdigit():
+                name, *vals = line.split()
+                out[int(name[3:])] = int(vals[3]) + int(vals[4])  # idle + iowait
+    return out
 
 
 def _pin_one_core() -> str:
+    """Pin this process to the allowed CPU that was idlest over the last 0.3 s (as
+    bench_statics.py: on a shared machine the other jobs then disturb the timing least)."""
     try:
-        cpu = min(os.sched_getaffinity(0))
-        os.sched_setaffinity(0, {cpu})
-        return f"pinned to CPU {cpu}"
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        allowed = sorted(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
         return "not pinned (no sched_setaffinity)"
+    try:
+        a = _idle_times()
+        time.sleep(0.3)
+        b = _idle_times()
+        cpu = max(allowed, key=lambda c: b.get(c, 0) - a.get(c, 0))
+    except (OSError, ValueError, IndexError):
+        cpu = allowed[-1]
+    os.sched_setaffinity(0, {cpu})
+    return f"pinned to CPU {cpu} of {len(allowed)}"
 
 
 def _run(robot, terrain, cfg, drive_s: float, repeats: int = 2) -> dict:
+    from dataclasses import replace
+
     import mujoco
 
     from xxbot.dynamics.model import build_model
     from xxbot.dynamics.simulate import simulate
 
-    cpu0 = time.process_time()
     res = simulate(robot, terrain, speed_deg_s=15.0, duration=1.0 + drive_s, config=cfg,
                    settle_time=1.0, frame_dt=0)
-    cpu_sim = time.process_time() - cpu0
     c = res.columns
     info = res.info
     # flat-ground window: driving, before anything off the floor is touched
@@ -121,8 +145,8 @@ def _run(robot, terrain, cfg, drive_s: float, repeats: int = 2) -> dict:
         speed = math.nan
     flat = {k: float(np.mean(c[k][sel])) if sel.any() else math.nan
             for k in ("Fz_total_N", "F_el2_N", "T_up_N", "T_down_N", "pitch_deg")}
-    # bare stepping over the same span
-    xml, _ = build_model(robot, terrain, cfg)
+    # bare stepping over the same span, of the model simulate steps (no visual outlines)
+    xml, _ = build_model(robot, terrain, replace(cfg, visual_outlines=False))
     m = mujoco.MjModel.from_xml_string(xml)
     nsteps = int(round((1.0 + drive_s) / cfg.timestep))
     n_settle = int(round(1.0 / cfg.timestep))
@@ -136,7 +160,8 @@ def _run(robot, terrain, cfg, drive_s: float, repeats: int = 2) -> dict:
         step_wall = min(step_wall, time.perf_counter() - t0)
         step_cpu = min(step_cpu, time.process_time() - c0)
     return {"rtf": res.real_time_factor, "wall": res.wall_time, "sim": res.sim_time,
-            "cpu_rtf": res.sim_time / cpu_sim, "step_cpu_rtf": (nsteps * cfg.timestep) / step_cpu,
+            "cpu_rtf": res.sim_time / res.cpu_time,
+            "step_cpu_rtf": (nsteps * cfg.timestep) / step_cpu,
             "step_rtf": (nsteps * cfg.timestep) / step_wall,
             "us_per_step": step_wall / nsteps * 1e6, "speed": speed, "flat": flat,
             "x_end": float(c["x_m"][-1]), "outcome": res.outcome,
@@ -192,7 +217,8 @@ def main(argv: list[str] | None = None) -> int:
           f"sub-chains, dt {base_cfg.timestep * 1e3:g} ms, {base_cfg.solver}/"
           f"{base_cfg.integrator}, cone {base_cfg.cone}, impratio {base_cfg.impratio:g}, "
           f"noslip {base_cfg.noslip_iterations}, {base_cfg.jacobian} Jacobian, refsafe "
-          f"{base_cfg.refsafe}, sprocket teeth {base_cfg.sprocket_teeth}")
+          f"{base_cfg.refsafe}, islands {base_cfg.island}, midphase {base_cfg.midphase}, "
+          f"sprocket teeth {base_cfg.sprocket_teeth}")
     names = [n for n in SETTINGS if not args.quick or n in QUICK]
     if args.only:
         keys = [k.strip() for k in args.only.split(",") if k.strip()]

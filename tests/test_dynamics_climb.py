@@ -43,3 +43,8 @@ def test_default_scenario_on_the_paper_staircase():
     assert tau[late].max() > 2.0 * np.abs(tau[flat]).max()
     assert c["t_s"][np.argmax(np.where(after, tau, -np.inf))] >= t_touch
     assert res.residuals["max_closure_error_m"] < 0.01
+    # the loop's CPU time is reported beside its wall time (a process never gets more CPU
+    # seconds than wall seconds on one thread)
+    d = res.to_dict()
+    assert 0 < res.cpu_time <= res.wall_time * 1.05 + 0.05
+    assert d["real_time_factor_cpu"] == pytest.approx(res.sim_time / res.cpu_time)

@@ -74,6 +74,10 @@ class SimulationResult:
         Named outcome and a sentence on it.
     sim_time, wall_time, real_time_factor
         Simulated seconds, wall seconds of the stepping loop (read-outs included), their ratio.
+    cpu_time
+        CPU seconds of this process over the same loop (``time.process_time``): on a shared
+        machine ``sim_time / cpu_time`` is what the loop gives on a core of its own, where
+        the wall time also counts the time other jobs held the core.
     columns
         The time series (``timeseries.csv``), one array per column, SI units in the names.
     events, snapshots
@@ -101,6 +105,7 @@ class SimulationResult:
     frames: list[dict[str, Any]] = field(default_factory=list)
     residuals: dict[str, float] = field(default_factory=dict)
     drive_start: float = 0.0
+    cpu_time: float = math.nan
 
     def to_dataframe(self) -> Any:
         """The time series as a pandas DataFrame (pandas imported lazily)."""
@@ -117,6 +122,9 @@ class SimulationResult:
             "sim_time_s": self.sim_time,
             "wall_time_s": self.wall_time,
             "real_time_factor": self.real_time_factor,
+            "cpu_time_s": self.cpu_time,
+            "real_time_factor_cpu": (self.sim_time / self.cpu_time if self.cpu_time > 0
+                                     else math.nan),
             "timestep_s": self.config.timestep,
             "track_links": int(self.config.n_links),
             "sprocket_speed_deg_s": self.speed_deg_s,
@@ -331,6 +339,7 @@ def simulate(
                                mujoco.mjtWarning.mjWARN_BADQVEL)]
     max_closure = 0.0
     t_wall0 = time.perf_counter()
+    t_cpu0 = time.process_time()
     k = 0
     while data.time < duration - 1e-9:
         driving = data.time >= settle_time - 1e-9
@@ -424,6 +433,7 @@ def simulate(
     cols = _columns(rows, rd.terrain_forces_batch(contacts), rd.span_tensions_batch(tensions),
                     col_names, n_edges)
     wall = time.perf_counter() - t_wall0  # the read-outs of the samples included
+    cpu = time.process_time() - t_cpu0
     sim_time = float(data.time)
     if climbed_at is not None and outcome == "timeout":
         outcome = "climbed"
@@ -451,7 +461,7 @@ def simulate(
         success=success, outcome=outcome, message=message, sim_time=sim_time, wall_time=wall,
         real_time_factor=sim_time / wall if wall > 0 else math.inf, speed_deg_s=speed_deg_s,
         config=cfg, info=info, columns=cols, events=events, snapshots=snapshots,
-        frames=frames, residuals=resid, drive_start=settle_time)
+        frames=frames, residuals=resid, drive_start=settle_time, cpu_time=cpu)
 
 
 def _wheel_ring(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
