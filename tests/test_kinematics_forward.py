@@ -124,9 +124,10 @@ def test_vectorised_over_leading_axes():
     assert p.shape == (4, 5, n, 2) and J.shape == (4, 5, n, 2, 9)
     for i in range(4):
         for j in range(5):
+            # one configuration takes a faster path: the same numbers to round-off
             pi, Ji = KIN.points_and_jacobian(qs[i, j])
-            assert np.array_equal(p[i, j], pi)
-            assert np.allclose(J[i, j], Ji, atol=1e-15)
+            assert np.allclose(p[i, j], pi, rtol=0, atol=1e-15)
+            assert np.allclose(J[i, j], Ji, rtol=0, atol=1e-15)
     assert KIN.spring_lengths(qs).shape == (4, 5, 4)
     L, JL = KIN.spring_lengths_and_jacobian(qs)
     assert L.shape == (4, 5, 4) and JL.shape == (4, 5, 4, 9)

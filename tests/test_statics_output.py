@@ -1,4 +1,4 @@
-"""The climb writers on a real climb (the solver, a coarse sweep of the paper's staircase):
+"""The climb writers on a real climb (the solver, the default 5 mm sweep of the paper's staircase):
 ``climb.json`` against the contract, ``climb.csv`` against ``climb.json``, the physics the files
 must carry (every verified station balances the weight), the Tables 5-8 configurations and the
 summary."""
@@ -38,7 +38,10 @@ pytestmark = pytest.mark.timeout(300)
 
 REPO = Path(__file__).resolve().parents[1]
 SCHEMA = REPO.parent / "shared" / "contracts" / "climb.schema.json"
-STEP = 0.025  # coarse sweep: fast, and every configuration of Tables 5-8 is still met
+#: the default sweep step of ``xxbot climb``: these tests check the climb the user gets (a
+#: coarser sweep is not verified everywhere: at 25 and 20 mm the station solver loses the
+#: branch where W3 meets the first riser, see docs/climb.md "Status of the default ascent")
+STEP = 0.005
 
 
 @pytest.fixture(scope="module")

@@ -156,18 +156,56 @@ class Kinematics:
 
     def points_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Positions ``(..., P, 2)`` and Jacobians ``(..., P, 2, 9)`` of all named points."""
+        q = np.asarray(q, dtype=float)
+        if q.ndim == 1:
+            return self._single(q, self._all_tables)
         return self.transform(q, self._points.body_index, self._points.local, jacobian=True)
 
     def point(self, q: np.ndarray, name: str) -> np.ndarray:
         """World position of one named point, ``(..., 2)``."""
         return self.points(q)[..., self._index[name], :]
 
-    @cached_property
-    def _wheel_tables(self) -> tuple[np.ndarray, ...]:
-        idx = self.wheel_index
+    def _tables(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
         bi = self._points.body_index[idx]
         return (self._points.local[idx].copy(), self._pivot_local[bi].copy(),
                 self._dof_of_body[bi].copy(), self._design_angle[bi].copy())
+
+    @cached_property
+    def _wheel_tables(self) -> tuple[np.ndarray, ...]:
+        return self._tables(self.wheel_index)
+
+    @cached_property
+    def _all_tables(self) -> tuple[np.ndarray, ...]:
+        return self._tables(np.arange(len(self._points.names)))
+
+    @staticmethod
+    def _single(q: np.ndarray, tables: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`transform` with its Jacobian for one configuration ``q`` (9,) and the points of
+        ``tables`` (local offsets, pivots, DOF and design angle of their bodies), without the
+        batch machinery (the statics' hot path)."""
+        loc, piv, dof, design = tables
+        n = len(loc)
+        rel = q[dof] - design
+        c, s = np.cos(rel), np.sin(rel)
+        arm = np.empty((n, 2))
+        arm[:, 0] = c * loc[:, 0] - s * loc[:, 1]
+        arm[:, 1] = s * loc[:, 0] + c * loc[:, 1]
+        c1, s1 = np.cos(q[2]), np.sin(q[2])
+        pv = np.empty((n, 2))
+        pv[:, 0] = c1 * piv[:, 0] - s1 * piv[:, 1]
+        pv[:, 1] = s1 * piv[:, 0] + c1 * piv[:, 1]
+        pos = pv + arm
+        pos[:, 0] += q[0]
+        pos[:, 1] += q[1]
+        J = np.zeros((n, 2, N_DOF))
+        J[:, 0, 0] = 1.0
+        J[:, 1, 1] = 1.0
+        J[:, 0, 2] = -pv[:, 1]
+        J[:, 1, 2] = pv[:, 0]
+        rows = np.arange(n)
+        J[rows, 0, dof] += -arm[:, 1]  # the SF points have dof == 2 (the pitch)
+        J[rows, 1, dof] += arm[:, 0]
+        return pos, J
 
     def wheel_centers_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centres of W1..W8 ``(8, 2)`` and their Jacobians ``(8, 2, 9)`` for one
@@ -178,28 +216,7 @@ class Kinematics:
         if q.ndim != 1:
             p, J = self.points_and_jacobian(q)
             return p[..., self.wheel_index, :], J[..., self.wheel_index, :, :]
-        loc, piv, dof, design = self._wheel_tables
-        rel = q[dof] - design
-        c, s = np.cos(rel), np.sin(rel)
-        arm = np.empty((8, 2))
-        arm[:, 0] = c * loc[:, 0] - s * loc[:, 1]
-        arm[:, 1] = s * loc[:, 0] + c * loc[:, 1]
-        c1, s1 = np.cos(q[2]), np.sin(q[2])
-        pv = np.empty((8, 2))
-        pv[:, 0] = c1 * piv[:, 0] - s1 * piv[:, 1]
-        pv[:, 1] = s1 * piv[:, 0] + c1 * piv[:, 1]
-        pos = pv + arm
-        pos[:, 0] += q[0]
-        pos[:, 1] += q[1]
-        J = np.zeros((8, 2, N_DOF))
-        J[:, 0, 0] = 1.0
-        J[:, 1, 1] = 1.0
-        J[:, 0, 2] = -pv[:, 1]
-        J[:, 1, 2] = pv[:, 0]
-        rows = np.arange(8)
-        J[rows, 0, dof] += -arm[:, 1]  # the SF wheels have dof == 2 (the pitch)
-        J[rows, 1, dof] += arm[:, 0]
-        return pos, J
+        return self._single(q, self._wheel_tables)
 
     # -- derived quantities -------------------------------------------------------------
     def wheel_centers(self, q: np.ndarray) -> np.ndarray:

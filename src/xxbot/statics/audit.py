@@ -241,7 +241,10 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     # penetration: wheels, sampled spans, terrain corners inside the track loop
     centers = np.array([w.center for w in eq.wheels], float)
     radii = np.array([w.radius for w in eq.wheels], float)
-    pen = max(0.0, float(np.max(radii - _terrain_distance(terrain, centers))))
+    center_dist = _terrain_distance(terrain, centers)
+    pen = max(0.0, float(np.max(radii - center_dist)))
+    starts = np.array([sp.start for sp in spans], float)
+    ends = np.array([sp.end for sp in spans], float)
     t = np.linspace(0.0, 1.0, 65)[:, None]
     pts = np.concatenate([np.asarray(sp.start) + t * (np.asarray(sp.end) - np.asarray(sp.start))
                           for sp in spans])
@@ -254,19 +257,16 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
         if any(np.linalg.norm(c - e) < 1e-12 for e in edge_pts):
             continue
         if _inside(c, poly) and (np.linalg.norm(centers - c, axis=1) > radii).all():
-            depth = min(_seg_dist(c, np.asarray(sp.start), np.asarray(sp.end)) for sp in spans)
+            depth = float(_seg_dists(c[None], starts, ends).min())
             pen = max(pen, depth)
     if pen > PENETRATION_TOL:
         failures.append(f"penetration {pen:.3g} m")
     # no wheel cuts through the track (a wheel the track does not wrap lies inside the loop)
-    for w in eq.wheels:
-        c = np.asarray(w.center, float)
-        cut = w.radius - min(_seg_dist(c, np.asarray(sp.start, float), np.asarray(sp.end, float))
-                             for sp in spans)
+    cuts = radii - _seg_dists(centers, starts, ends).min(axis=1)
+    for w, cut in zip(eq.wheels, cuts, strict=True):
         if cut > PENETRATION_TOL:
             failures.append(f"{w.name} cuts through the track by {cut:.3g} m")
-    for w in eq.wheels:
-        dist = float(_terrain_distance(terrain, np.asarray(w.center, float)[None])[0])
+    for w, dist in zip(eq.wheels, center_dist, strict=True):
         if w.normal_force > ftol and abs(dist - w.radius) > PENETRATION_TOL:
             failures.append(f"{w.name} is loaded but {dist - w.radius:.3g} m off the terrain")
     ok = not failures
@@ -290,8 +290,12 @@ def _inside(p: np.ndarray, poly: np.ndarray) -> bool:
     return inside
 
 
-def _seg_dist(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+def _seg_dists(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances ``(n, m)`` from points ``p`` (n, 2) to the segments ``a -> b`` (m, 2)."""
     ab = b - a
-    L2 = float(ab @ ab)
-    t = 0.0 if L2 == 0 else min(1.0, max(0.0, float((p - a) @ ab) / L2))
-    return float(np.linalg.norm(p - (a + t * ab)))
+    L2 = np.einsum("mi,mi->m", ab, ab)
+    rel = p[:, None, :] - a[None, :, :]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(L2 > 0, np.einsum("nmi,mi->nm", rel, ab) / np.where(L2 > 0, L2, 1.0), 0.0)
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(rel - t[..., None] * ab[None], axis=-1)

@@ -215,16 +215,29 @@ class StationSolver:
             pin_contact[act.contacts.index((w, m.corner_chain(e)))] = i
         gaps = m.chain_gaps(fr)
         gap, normal, closest, interior = gaps
-        k = 1
-        for w, ch in act.contacts:
-            c[k] = gap[w, ch]
-            dist = gap[w, ch] + m.radii[w]
-            need = hessian and abs(lam[k]) > hess_tol
-            g, H = m.contact_terms(fr, w, normal[w, ch], bool(interior[w, ch]), dist, need)
-            gc[k] = g
-            if need:
-                Jq += lam[k] * H
-            k += 1
+        K = len(act.contacts)
+        if K:
+            # every candidate contact at once (:meth:`StaticsModel.contact_terms` for one)
+            ws = np.fromiter((w for w, _ in act.contacts), dtype=int, count=K)
+            chs = np.fromiter((ch for _, ch in act.contacts), dtype=int, count=K)
+            c[1:1 + K] = gap[ws, chs]
+            nrm = normal[ws, chs]
+            Jw = fr.jac[m.i_wheel[ws]]
+            gc[1:1 + K] = np.einsum("kin,ki->kn", Jw, nrm)
+            if hessian:
+                lk = np.where(np.abs(lam[1:1 + K]) > hess_tol, lam[1:1 + K], 0.0)
+                Jq[_DIAG9, _DIAG9] += m.geometric_diagonal(fr, lk[:, None] * nrm,
+                                                           fr.pos[m.i_wheel[ws]],
+                                                           WHEEL_BODY_INDEX[ws])
+                corner = ~interior[ws, chs] & (lk != 0.0)
+                if corner.any():
+                    dist = gap[ws, chs][corner] + m.radii[ws[corner]]
+                    nc_ = nrm[corner]
+                    P = (_EYE2 - nc_[:, :, None] * nc_[:, None, :]) * (lk[corner] / dist)[:, None,
+                                                                                          None]
+                    Jc = Jw[corner]
+                    Jq += np.einsum("kai,kab,kbj->ij", Jc, P, Jc)
+        k = 1 + K
         if act.stops:
             L, gL, HL = m.springs(fr, hessian)
             for sp, side in act.stops:
@@ -338,25 +351,28 @@ class StationSolver:
             dlam[k] += mu * gt
             if hessian and mu * lam_c[k] != 0.0:
                 cw = fr.pos[m.i_wheel[w]]
-                dgt = m.geometric(fr, t, cw, np.array([WHEEL_BODY_INDEX[w]]))
+                dgt = np.diag(m.geometric_diagonal(fr, t, cw, WHEEL_BODY_INDEX[w:w + 1]))
                 if not interior[w, ch]:
                     dist = gap[w, ch] + m.radii[w]
-                    dn = (np.eye(2) - np.outer(nrm, nrm)) / dist
+                    dn = (_EYE2 - np.outer(nrm, nrm)) / dist
                     dgt += J.T @ (-(_ROT @ dn)) @ J
                 dq += mu * lam_c[k] * dgt
         pull_dy = pull_dy or []
         n_pin = len(pull_dy)
         pin_at = {j: i for i, (j, _) in enumerate(pull_dy)}
-        dy = np.zeros((N_DOF, n_pin))
         dT_y = np.zeros(n_pin)
         T = tau
         dT_tau, dT_mu = 1.0, 0.0
         dT_lam = np.zeros(K)
         dT_q = np.zeros(N_DOF)
+        # per span (loop order): the tension and its derivatives, summed against the spans'
+        # pulls after the walk round the loop
         tensions = np.zeros(n)
-        dtau = np.zeros(N_DOF)
-        r1e = np.zeros(N_DOF)
-        r1e[2] = m.radii[0]
+        T_tau = np.zeros(n)
+        T_mu = np.zeros(n)
+        T_lam = np.zeros((n, K))
+        T_q = np.zeros((n, N_DOF))
+        T_y = np.zeros((n, n_pin))
         for i in range(n):
             j = (p1 + i) % n
             if i > 0:
@@ -397,16 +413,22 @@ class StationSolver:
                         dT_mu += lam_c[k]
                         dT_lam[k] += mu
             tensions[j] = T
-            if n_pin:
-                dy += np.outer(qs[j], dT_y)
-                if j in pin_at:
-                    dy[:, pin_at[j]] += T * pull_dy[pin_at[j]][1]
-            r += T * qs[j]
-            dmu += dT_mu * qs[j]
-            dlam += np.outer(dT_lam, qs[j])
-            if hessian:
-                dq += T * dqs[j] + np.outer(qs[j], dT_q)
-            dtau += qs[j] * dT_tau
+            T_tau[j] = dT_tau
+            T_mu[j] = dT_mu
+            T_lam[j] = dT_lam
+            T_q[j] = dT_q
+            T_y[j] = dT_y
+        r += tensions @ qs
+        dmu += T_mu @ qs
+        dlam += T_lam.T @ qs
+        dtau = T_tau @ qs
+        dy = qs.T @ T_y
+        for j, i in pin_at.items():
+            dy[:, i] += tensions[j] * pull_dy[i][1]
+        if hessian:
+            dq += np.tensordot(tensions, dqs, axes=1) + qs.T @ T_q
+        r1e = np.zeros(N_DOF)
+        r1e[2] = m.radii[0]
         # motor couple on SF: r1 (T_down - T_up)
         r += (T - tau) * r1e
         dtau += (dT_tau - 1.0) * r1e
@@ -427,7 +449,12 @@ class StationSolver:
 
         The merit ``|F|^2`` of the Fischer-Burmeister system has local minima where contacts
         switch; full steps cross them and converge in most cases the damped iteration stalls
-        in. Returns (x, eval, converged, iterations)."""
+        in. Returns (x, eval, converged, iterations). A diverging iterate overflows (it is
+        rejected by the finiteness checks, not reported as a floating-point warning)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return self._newton(x0, act, s, max_iter, quick)
+
+    def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool):
         x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter)
         if ok:
             return x, ev, ok, it_full
@@ -499,7 +526,8 @@ class StationSolver:
             while True:
                 xn = x + alpha * dx
                 try:
-                    evn = self.evaluate(xn, act, s, smoothing=smoothing)
+                    # the merit needs the residual only: the Jacobian once the step is taken
+                    evn = self.evaluate(xn, act, s, hessian=False, smoothing=smoothing)
                     phin = float(np.sum((evn.F / evn.scale) ** 2))
                 except (RuntimeError, FloatingPointError, ValueError):
                     phin = math.inf
@@ -508,7 +536,7 @@ class StationSolver:
                 alpha *= 0.5
                 if alpha < 1e-8:
                     return x, ev, False, it
-            x, ev, phi = xn, evn, phin
+            x, ev, phi = xn, self.evaluate(xn, act, s, smoothing=smoothing), phin
         return x, ev, bool(np.abs(ev.F / ev.scale).max() < FORCE_TOL), max_iter
 
     # ------------------------------------------------------------------ candidates
@@ -775,6 +803,8 @@ class StationSolver:
 
 
 _ROT = np.array([[0.0, -1.0], [1.0, 0.0]])
+_EYE2 = np.eye(2)
+_DIAG9 = np.arange(N_DOF)
 
 
 # ---------------------------------------------------------------------- public API
@@ -1242,40 +1272,29 @@ def body_clearance(m: StaticsModel, fr: Frame) -> float:
     if len(local) < 2:
         return math.inf
     poly = m.kin.transform(fr.q, idx, local)
-    # outline vertices against terrain segments
-    best = math.inf
-    a, b = poly, np.roll(poly, -1, axis=0)
-    # distance from each outline vertex to each terrain segment (signed by the segment side)
-    for p in poly:
-        rel = p[None, :] - m.seg_a
-        t = np.clip(np.einsum("si,si->s", rel, m.seg_u), 0, m.seg_len)
-        cl = m.seg_a + t[:, None] * m.seg_u
-        dist = np.linalg.norm(p[None, :] - cl, axis=1)
-        best = min(best, float(dist.min()))
-    # terrain vertices (in range) to outline edges
+    # outline vertices (P) against terrain segments (S)
+    rel = poly[:, None, :] - m.seg_a[None]  # (P, S, 2)
+    t_raw = np.einsum("psi,si->ps", rel, m.seg_u)
+    t = np.clip(t_raw, 0, m.seg_len[None])
+    best = float(np.linalg.norm(rel - t[..., None] * m.seg_u[None], axis=-1).min())
+    # terrain vertices (V) to outline edges (E)
     verts = m.vertices
-    ab = b - a
+    a = poly
+    ab = poly[(np.arange(len(poly)) + 1) % len(poly)] - a
     lab = np.linalg.norm(ab, axis=1)
     u = ab / lab[:, None]
-    for v in verts:
-        rel = v[None, :] - a
-        t = np.clip(np.einsum("ei,ei->e", rel, u), 0, lab)
-        cl = a + t[:, None] * u
-        best = min(best, float(np.linalg.norm(v[None, :] - cl, axis=1).min()))
-    # sign: outline vertex below the terrain, or terrain vertex inside the outline
+    rv = verts[:, None, :] - a[None]  # (V, E, 2)
+    tv = np.clip(np.einsum("vei,ei->ve", rv, u), 0, lab[None])
+    best = min(best, float(np.linalg.norm(rv - tv[..., None] * u[None], axis=-1).min()))
+    # sign: outline vertex below the terrain segment whose X-range holds it, or terrain vertex
+    # inside the outline
     from xxbot.statics.model import _point_in_polygon
 
-    below = False
-    for p in poly:
-        rel = p[None, :] - m.seg_a
-        t = np.einsum("si,si->s", rel, m.seg_u)
-        inside = (t >= 0) & (t <= m.seg_len)
-        if inside.any():
-            dl = np.einsum("si,si->s", rel, m.seg_n)
-            # below the segment whose X-range holds the point
-            xs = (m.seg_a[:, 0] <= p[0]) & (m.seg_b[:, 0] >= p[0]) & (m.seg_u[:, 0] > 0)
-            if xs.any() and (dl[xs] < 0).any():
-                below = True
+    dl = np.einsum("psi,si->ps", rel, m.seg_n)
+    over = (t_raw >= 0) & (t_raw <= m.seg_len[None])
+    xs = ((m.seg_a[None, :, 0] <= poly[:, None, 0]) & (m.seg_b[None, :, 0] >= poly[:, None, 0])
+          & (m.seg_u[None, :, 0] > 0))
+    below = bool((over.any(axis=1) & (xs & (dl < 0)).any(axis=1)).any())
     if _point_in_polygon(verts, poly).any():
         below = True
     return -best if below else best

@@ -37,7 +37,7 @@ d_out`` and ``dd/dD = m m^T / l``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -80,6 +80,9 @@ CROSS_TOL = 1e-9
 #: pinch (:func:`fixed_loop`) [m].
 PINCH_GAP = 2e-3
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
+_EYE2 = np.eye(2)
+_DIAG = np.arange(9)
+_SPRINGS = np.arange(4)
 
 BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
 WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES])
@@ -87,7 +90,11 @@ WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES])
 
 def perp(v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``(..., 2)`` by +90 degrees."""
-    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+    v = np.asarray(v, dtype=float)
+    out = np.empty(v.shape)
+    out[..., 0] = -v[..., 1]
+    out[..., 1] = v[..., 0]
+    return out
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -104,6 +111,8 @@ class Frame:
     jac: np.ndarray  # (P, 2, 9)
     A: np.ndarray  # (2,)
     body_ref: np.ndarray  # (7, 2): A for SF, the pivot for an arm
+    #: quantities computed once per frame (the springs)
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
 
 
 @dataclass
@@ -181,7 +190,9 @@ def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int
 
 def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
            lift: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-    nxt = np.roll(np.arange(len(c)), -1)
+    n = len(c)
+    nxt = np.arange(1, n + 1) % n
+    prv = np.arange(-1, n - 1) % n
     D = c[nxt] - c
     dr = rho[nxt] - rho
     D2 = np.einsum("ij,ij->i", D, D)
@@ -206,14 +217,15 @@ def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
     h = np.arctan2(d[:, 1], d[:, 0])
     # clockwise turn at each element, in (-pi, pi]: a wheel wrapped by the belt turns it
     # clockwise (> 0); a step edge pushing the belt inwards turns it counter-clockwise (< 0)
-    wrap = np.pi - np.mod(np.pi - (np.roll(h, 1) - h), 2 * np.pi)
+    wrap = np.pi - np.mod(np.pi - (h[prv] - h), 2 * np.pi)
     return d, ell, start, end, wrap, np.sqrt(D2)
 
 
 def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
     x, z = pts[:, 0:1], pts[:, 1:2]
     x1, z1 = poly[:, 0][None, :], poly[:, 1][None, :]
-    x2, z2 = np.roll(poly[:, 0], -1)[None, :], np.roll(poly[:, 1], -1)[None, :]
+    nxt = np.arange(1, len(poly) + 1) % len(poly)
+    x2, z2 = poly[nxt, 0][None, :], poly[nxt, 1][None, :]
     cond = (z1 > z) != (z2 > z)
     with np.errstate(divide="ignore", invalid="ignore"):
         xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
@@ -424,6 +436,12 @@ class StaticsModel:
             chain[i] = chain[i - 1] + (0 if turn_seg[i - 1] < -1e-12 else 1)
         self.seg_chain = chain
         self.n_chains = int(chain[-1]) + 1
+        # segment indices of each chain (C, M), padded with len(seg) (an extra column)
+        width = int(np.bincount(chain).max())
+        self.chain_segments = np.full((self.n_chains, width), len(chain), dtype=int)
+        for c in range(self.n_chains):
+            sel = np.nonzero(chain == c)[0]
+            self.chain_segments[c, :len(sel)] = sel
         # convex corners: clockwise turn of the profile
         if len(verts) >= 3:
             din = verts[1:-1] - verts[:-2]
@@ -489,17 +507,25 @@ class StaticsModel:
     def geometric(self, fr: Frame, f: np.ndarray, p: np.ndarray, body: np.ndarray) -> np.ndarray:
         """``d(J_p^T f)/dq`` with the forces ``f`` (n, 2) at points ``p`` (n, 2) held fixed."""
         K = np.zeros((N_DOF, N_DOF))
-        f = np.atleast_2d(f)
-        p = np.atleast_2d(p)
-        body = np.atleast_1d(body)
-        ref = fr.body_ref[body]
-        lever_sf = np.where((body == 0)[:, None], p - fr.A, ref - fr.A)
-        K[2, 2] -= np.einsum("ij,ij->", f, lever_sf)
-        arm = body != 0
-        if arm.any():
-            vals = -np.einsum("ij,ij->i", f[arm], p[arm] - ref[arm])
-            np.add.at(K, (self.body_dof[body[arm]], self.body_dof[body[arm]]), vals)
+        diag = self.geometric_diagonal(fr, f, p, body)
+        K[_DIAG, _DIAG] = diag
         return K
+
+    def geometric_diagonal(self, fr: Frame, f: np.ndarray, p: np.ndarray,
+                           body: np.ndarray) -> np.ndarray:
+        """The diagonal (9,) of :meth:`geometric` (its only non-zero entries).
+
+        With ``v = p - ref`` (the point from its body's reference point: A for SF, the pivot
+        for an arm) and ``w = ref - A``: ``-f . v`` on the body's own angle (``theta1`` for SF)
+        and ``-f . w`` on ``theta1`` (the arm's pivot swings with SF)."""
+        f = np.asarray(f, dtype=float).reshape(-1, 2)
+        p = np.asarray(p, dtype=float).reshape(-1, 2)
+        body = np.asarray(body).reshape(-1)
+        ref = fr.body_ref[body]
+        fv = (f * (p - ref)).sum(axis=1)
+        out = np.bincount(self.body_dof[body], weights=-fv, minlength=N_DOF)
+        out[2] -= float((f * (ref - fr.A)).sum())
+        return out
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
@@ -532,7 +558,12 @@ class StaticsModel:
         return E, gE, H
 
     def springs(self, fr: Frame, hessian: bool = True):
-        """Spring lengths (4,), gradients (4, 9), Hessians (4, 9, 9)."""
+        """Spring lengths (4,), gradients (4, 9), Hessians (4, 9, 9) (computed once per frame)."""
+        key = ("springs", hessian)
+        if key in fr.cache:
+            return fr.cache[key]
+        if not hessian and ("springs", True) in fr.cache:
+            return fr.cache[("springs", True)]
         a, b = self.i_spring[:, 0], self.i_spring[:, 1]
         v = fr.pos[b] - fr.pos[a]
         L = np.linalg.norm(v, axis=1)
@@ -541,13 +572,18 @@ class StaticsModel:
         gL = np.einsum("si,sik->sk", u, dJ)
         H = np.zeros((4, N_DOF, N_DOF))
         if hessian:
-            for s in range(4):
-                P = (np.eye(2) - np.outer(u[s], u[s])) / L[s]
-                H[s] = dJ[s].T @ P @ dJ[s]
-                H[s] += self.geometric(fr, np.stack([u[s], -u[s]]),
-                                       np.stack([fr.pos[b[s]], fr.pos[a[s]]]),
-                                       self.spring_bodies[s, ::-1])
-        return L, gL, H
+            P = (_EYE2 - u[:, :, None] * u[:, None, :]) / L[:, None, None]
+            H = np.transpose(dJ, (0, 2, 1)) @ (P @ dJ)
+            # the geometric term of the pull u at end b and -u at end a
+            ba, bb = self.spring_bodies[:, 0], self.spring_bodies[:, 1]
+            for end, body, sign in ((b, bb, 1.0), (a, ba, -1.0)):
+                ref = fr.body_ref[body]
+                fv = sign * (u * (fr.pos[end] - ref)).sum(axis=1)
+                H[_SPRINGS, self.body_dof[body], self.body_dof[body]] -= fv
+                H[:, 2, 2] -= sign * (u * (ref - fr.A)).sum(axis=1)
+        out = (L, gL, H)
+        fr.cache[key] = out
+        return out
 
     # ------------------------------------------------------------------ track
     def loop(self, fr: Frame, keep: frozenset[int] = frozenset(), topology=None,
@@ -649,56 +685,54 @@ class StaticsModel:
         With unit tension on the given spans this is their pull on the wheels (generalised
         force), i.e. ``-grad`` of their lengths (plus the wheels' wraps): used for the whole
         belt and for its tight part (traction). Returns (Q (9,), dQ (9, 9))."""
-        n = len(lp.kind)
-        Q = np.zeros(N_DOF)
-        dQ = np.zeros((N_DOF, N_DOF))
-        for j in spans:
-            a, b = j, (j + 1) % n
-            Ja = fr.jac[self.i_wheel[lp.index[a]]] if lp.kind[a] == "W" else None
-            Jb = fr.jac[self.i_wheel[lp.index[b]]] if lp.kind[b] == "W" else None
-            pinched = lp.pinch is not None and lp.pinch[j]
-            d = lp.d[j]
-            Delta = np.zeros((2, N_DOF))
-            if Jb is not None:
-                Delta += Jb
-            if Ja is not None:
-                Delta -= Ja
-            Q -= Delta.T @ d
-            if hessian:
-                if pinched:
-                    # d = cos y t + sin y u at fixed lift, t = sign(drho) R u, u = D / |D|
-                    u = (lp.centers[b] - lp.centers[a]) / lp.dist[j]
-                    Pu = (np.eye(2) - np.outer(u, u)) / lp.dist[j]
-                    y = lp.lift[j]
-                    sg = np.sign(lp.rho[b] - lp.rho[a])
-                    P = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
-                else:
-                    m = perp(d)
-                    P = np.outer(m, m) / max(lp.ell[j], SPAN_CURVATURE_MIN)
-                dQ -= Delta.T @ P @ Delta
-                fs, ps, bs = [], [], []
-                if Ja is not None:
-                    fs.append(d)
-                    ps.append(lp.centers[a])
-                    bs.append(WHEEL_BODY_INDEX[lp.index[a]])
-                if Jb is not None:
-                    fs.append(-d)
-                    ps.append(lp.centers[b])
-                    bs.append(WHEEL_BODY_INDEX[lp.index[b]])
-                if fs:
-                    dQ += self.geometric(fr, np.array(fs), np.array(ps), np.array(bs))
-        return Q, dQ
+        qs, dqs = self.span_pulls(fr, lp, hessian)
+        sel = np.asarray(list(spans), dtype=int)
+        return qs[sel].sum(axis=0), dqs[sel].sum(axis=0)
 
     def span_pulls(self, fr: Frame, lp: Loop, hessian: bool = True):
-        """Per span ``j``: ``-(J_b - J_a)^T d_j`` (its pull at unit tension) and its derivative.
+        """Per span ``j`` (from element ``a = j`` to ``b = j + 1``): ``-(J_b - J_a)^T d_j``
+        (its pull at unit tension) and its derivative.
 
-        Returns (q (n, 9), dq (n, 9, 9)); :meth:`span_terms` is their sum over a set of spans.
-        """
+        The derivative is ``-(J_b - J_a)^T P (J_b - J_a)`` with ``P = dd/dD`` (``m m^T / l``
+        for a free span, ``l`` at least :data:`SPAN_CURVATURE_MIN`; at fixed lift for a pinch:
+        ``d = cos y t + sin y u``), plus the geometric stiffness of ``d`` at ``c_a`` and ``-d``
+        at ``c_b``. Returns (q (n, 9), dq (n, 9, 9)); :meth:`span_terms` sums them."""
         n = len(lp.kind)
-        qs = np.zeros((n, N_DOF))
+        is_w = np.array([k == "W" for k in lp.kind])
+        idx = np.asarray(lp.index, dtype=int)
+        Jel = np.zeros((n, 2, N_DOF))
+        Jel[is_w] = fr.jac[self.i_wheel[idx[is_w]]]
+        nxt = (np.arange(n) + 1) % n
+        Delta = Jel[nxt] - Jel
+        d = lp.d
+        qs = -np.einsum("nik,ni->nk", Delta, d)
         dqs = np.zeros((n, N_DOF, N_DOF))
-        for j in range(n):
-            qs[j], dqs[j] = self.span_terms(fr, lp, (j,), hessian)
+        if not hessian:
+            return qs, dqs
+        m = perp(d)
+        P = m[:, :, None] * m[:, None, :] / np.maximum(lp.ell, SPAN_CURVATURE_MIN)[:, None, None]
+        if lp.pinch is not None and lp.pinch.any():
+            for j in np.nonzero(lp.pinch)[0]:
+                b = nxt[j]
+                u = (lp.centers[b] - lp.centers[j]) / lp.dist[j]
+                Pu = (_EYE2 - np.outer(u, u)) / lp.dist[j]
+                y = lp.lift[j]
+                sg = np.sign(lp.rho[b] - lp.rho[j])
+                P[j] = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
+        dqs = -(np.transpose(Delta, (0, 2, 1)) @ (P @ Delta))
+        # geometric stiffness: d at the wheel starting the span, -d at the one ending it
+        spans = np.arange(n)
+        for el, sign in ((spans, 1.0), (nxt, -1.0)):
+            w = is_w[el]
+            if not w.any():
+                continue
+            sp = spans[w]
+            body = WHEEL_BODY_INDEX[idx[el[w]]]
+            f = sign * d[w]
+            ref = fr.body_ref[body]
+            dof = self.body_dof[body]
+            dqs[sp, dof, dof] -= (f * (lp.centers[el[w]] - ref)).sum(axis=1)
+            dqs[sp, 2, 2] -= (f * (ref - fr.A)).sum(axis=1)
         return qs, dqs
 
     # ------------------------------------------------------------------ contacts
@@ -726,24 +760,21 @@ class StaticsModel:
         return gap, normal, closest, interior
 
     def chain_gaps(self, fr: Frame):
-        """Gap of every wheel to every chain (min over the chain's segments, C1 outside).
+        """Gap of every wheel to every chain (min over the chain's segments, C1 outside),
+        computed once per frame.
 
         Returns gap (8, C), normal (8, C, 2), closest (8, C, 2), interior (8, C)."""
+        if "chain_gaps" in fr.cache:
+            return fr.cache["chain_gaps"]
         gap, normal, closest, interior = self.contact_gaps(fr)
-        C = self.n_chains
-        g = np.full((8, C), np.inf)
-        nrm = np.zeros((8, C, 2))
-        cl = np.zeros((8, C, 2))
-        it = np.zeros((8, C), dtype=bool)
-        for c in range(C):
-            sel = np.nonzero(self.seg_chain == c)[0]
-            k = sel[np.argmin(gap[:, sel], axis=1)]
-            rows = np.arange(8)
-            g[:, c] = gap[rows, k]
-            nrm[:, c] = normal[rows, k]
-            cl[:, c] = closest[rows, k]
-            it[:, c] = interior[rows, k]
-        return g, nrm, cl, it
+        # the segments of each chain, padded with a segment index of an infinite gap
+        pad = self.chain_segments
+        gp = np.concatenate([gap, np.full((8, 1), np.inf)], axis=1)[:, pad]  # (8, C, M)
+        k = pad[np.arange(self.n_chains)[None, :], np.argmin(gp, axis=2)]  # (8, C)
+        rows = np.arange(8)[:, None]
+        out = (gap[rows, k], normal[rows, k], closest[rows, k], interior[rows, k])
+        fr.cache["chain_gaps"] = out
+        return out
 
     def contact_terms(self, fr: Frame, w: int, n: np.ndarray, interior: bool, dist: float,
                       hessian: bool = True):
