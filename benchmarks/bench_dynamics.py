@@ -231,12 +231,15 @@ def main(argv: list[str] | None = None) -> int:
             r = _run(robot, terrain, cfg, args.drive_s, args.repeats)
             if name in rows:  # a later round: keep the fastest timings, the first accuracy
                 best = rows[name]
+                best["rounds"].append(r["rtf"])
+                best["cpu_rounds"].append(r["cpu_rtf"])
                 for k in ("rtf", "cpu_rtf", "step_rtf", "step_cpu_rtf"):
                     best[k] = max(best[k], r[k])
                 best["us_per_step"] = min(best["us_per_step"], r["us_per_step"])
                 best["wall"] = min(best["wall"], r["wall"])
             else:
                 r["creep"] = math.nan if args.no_creep else _creep(robot, cfg)
+                r["rounds"], r["cpu_rounds"] = [r["rtf"]], [r["cpu_rtf"]]
                 rows[name] = r
             r = rows[name]
             print(f"  {name:58s} rtf {r['rtf']:6.2f} x wall, {r['cpu_rtf']:6.2f} x CPU  "
@@ -260,10 +263,18 @@ def main(argv: list[str] | None = None) -> int:
     if b:
         print(f"\nratio default / baseline : {d['rtf'] / b['rtf']:.2f} x "
               f"(default {d['rtf']:.2f} x real time, baseline {b['rtf']:.2f} x)")
+    print("\nreal-time factor of each round (production path, wall / CPU):")
+    for name, r in rows.items():
+        print(f"  {name:58s} " + "  ".join(f"{w:5.2f}/{c:5.2f}" for w, c in
+                                           zip(r["rounds"], r["cpu_rounds"], strict=True))
+              + f"   median {float(np.median(r['rounds'])):.2f} / "
+                f"{float(np.median(r['cpu_rounds'])):.2f}")
     met = d["rtf"] >= GOAL_RTF
+    med = float(np.median(d["rounds"]))
     print(f"goal: default >= {GOAL_RTF:g} x real time: {'met' if met else 'NOT met'} "
           f"({d['rtf']:.2f} x wall; {d['cpu_rtf']:.2f} x per CPU second of this process, what "
-          f"an idle core would give if the machine is shared)")
+          f"an idle core would give if the machine is shared); median of {len(d['rounds'])} "
+          f"rounds {med:.2f} x wall ({'met' if med >= GOAL_RTF else 'NOT met'} in the median)")
     return 0 if met else GOAL_NOT_MET
 
 
