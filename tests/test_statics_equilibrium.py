@@ -19,6 +19,7 @@ from xxbot.statics.result import OUTCOMES
 ROBOT = default_robot()
 W = ROBOT.weight
 FLAT = Terrain.flat(4.0)
+STAIRS = Terrain.staircase(0.14, 0.25, 4)
 
 
 @pytest.fixture(scope="module")
@@ -192,6 +193,23 @@ def test_model_derivatives_match_finite_differences():
         Qp, _ = grad_belt(q + e)
         Qm, _ = grad_belt(q - e)
         np.testing.assert_allclose((Qp - Qm) / (2 * h), dQ[:, i], rtol=1e-4, atol=1e-5)
+
+
+@pytest.mark.parametrize("s", [0.45, 0.66, 0.81, 1.07, 1.33])
+def test_energy_constraint_jacobian_matches_finite_differences(s):
+    """The SLSQP fallback's constraint Jacobian (track length, gaps, stops) is exact."""
+    solver = get_solver(ROBOT, STAIRS)
+    q = solver.initial_guess(s)
+    q[1] += 0.003
+    q[2:] += np.array([0.01, -0.02, 0.015, 0.01, -0.01, 0.02, -0.015])
+    val, jac = solver.energy_constraints(q)
+    assert jac.shape == (len(val), N_DOF)
+    h = 1e-7
+    for k in range(N_DOF):
+        e = np.zeros(N_DOF)
+        e[k] = h
+        fd = (solver.energy_constraints(q + e)[0] - solver.energy_constraints(q - e)[0]) / (2 * h)
+        np.testing.assert_allclose(jac[:, k], fd, rtol=1e-5, atol=1e-4)
 
 
 def test_belt_length_matches_the_geometry_module():

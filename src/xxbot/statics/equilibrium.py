@@ -767,6 +767,34 @@ class StationSolver:
         """Candidates at ``q`` (plus those of ``act`` still near)."""
         return self.candidates(self.model.frame(q), act)
 
+    def energy_constraints(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The inequality constraints ``g(q) >= 0`` of the minimum-energy problem (track length,
+        every wheel-chain gap, both spring stops, both hinge stops; scaled) and their Jacobian
+        ``(n, 9)``: the track through the spans' pulls (a pinch's at its lift), each gap along
+        its normal, the spring lengths' gradients, the hinges' constant rows. Used by
+        :meth:`fallback` (SLSQP)."""
+        m = self.model
+        fr = m.frame(q)
+        lp = m.loop(fr)
+        gap, normal, _, _ = m.chain_gaps(fr)
+        finite = np.isfinite(gap)
+        gap = np.where(finite, gap, 1.0)
+        qs, _ = m.span_pulls(fr, lp, hessian=False)
+        g_track = qs.sum(axis=0)
+        if lp.pinch is not None:
+            for j in np.nonzero(lp.pinch)[0]:
+                g_track += m.pinch_terms(fr, lp, int(j))[0] - qs[j]
+        g_gap = np.einsum("wci,wik->wck", normal, fr.jac[m.i_wheel]) * finite[..., None]
+        L, gL, _ = m.springs(fr, hessian=False)
+        rot = m.arm_rotations(q)[m.hinge_arms]
+        g_rot = m.rot_grad[m.hinge_arms]
+        val = np.concatenate([[1e3 * (m.L_nom - lp.length)], 1e3 * gap.ravel(),
+                              1e3 * (m.Lmax - L), 1e3 * (L - m.Lmin),
+                              rot - m.rot_lo[m.hinge_arms], m.rot_hi[m.hinge_arms] - rot])
+        jac = np.concatenate([1e3 * g_track[None], 1e3 * g_gap.reshape(-1, N_DOF),
+                              -1e3 * gL, 1e3 * gL, g_rot, -g_rot])
+        return val, jac
+
     def fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
         """Minimum energy by SLSQP with ``x_A = s`` (a pose to restart Newton from)."""
         from scipy.optimize import minimize
@@ -779,21 +807,23 @@ class StationSolver:
             E, g, _ = m.energy(fr, hessian=False)
             return E, g[1:]
 
-        def cons(z):
-            q = np.concatenate([[s], z])
-            fr = m.frame(q)
-            lp = m.loop(fr)
-            gap = m.chain_gaps(fr)[0]
-            gap = np.where(np.isfinite(gap), gap, 1.0)
-            L, _, _ = m.springs(fr, hessian=False)
-            rot = m.arm_rotations(q)[m.hinge_arms]
-            return np.concatenate([[1e3 * (m.L_nom - lp.length)], 1e3 * gap.ravel(),
-                                   1e3 * (m.Lmax - L), 1e3 * (L - m.Lmin),
-                                   rot - m.rot_lo[m.hinge_arms], m.rot_hi[m.hinge_arms] - rot])
+        def cons_and_jac(z):
+            val, jac = self.energy_constraints(np.concatenate([[s], z]))
+            return val, jac[:, 1:]
+
+        cache: dict = {}
+
+        def cached(z):
+            key = z.tobytes()
+            if key not in cache:
+                cache.clear()
+                cache[key] = cons_and_jac(z)
+            return cache[key]
 
         try:
             res = minimize(fun, q0[1:], jac=True, method="SLSQP",
-                           constraints=[{"type": "ineq", "fun": cons}],
+                           constraints=[{"type": "ineq", "fun": lambda z: cached(z)[0],
+                                         "jac": lambda z: cached(z)[1]}],
                            options={"maxiter": 80, "ftol": 1e-12})
         except (ValueError, RuntimeError, FloatingPointError):
             return None
