@@ -81,13 +81,14 @@ SETTINGS: dict[str, dict] = {
     "midphase on (MuJoCo's default)": {"midphase": True},
     "islands off": {"island": False},
     "dt 20/17 ms (1.18 ms)": {"timestep": 0.02 / 17},
+    "no noslip, elliptic impratio 300": {"noslip_iterations": 0, "impratio": 300.0},
 }
 QUICK = ("default", "reference (dt 0.5 ms)", "previous default (dt 1 ms, noslip 10)",
          "baseline: prototype (60 links nested, pyramidal+noslip)", "dt 2 ms", "30 links",
          "elliptic impratio 10, no noslip", "noslip 3 iterations", "dt 1.5 ms",
          "sparse Jacobian (MuJoCo's auto at 60 DOFs)",
          "dt 1.5 ms, refsafe off (closures stay 2 ms)", "midphase on (MuJoCo's default)",
-         "islands off", "dt 20/17 ms (1.18 ms)")
+         "islands off", "dt 20/17 ms (1.18 ms)", "no noslip, elliptic impratio 300")
 
 
 def _idle_times() -> dict[int, int]:
