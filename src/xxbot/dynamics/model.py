@@ -118,12 +118,12 @@ class SimConfig:
     island, midphase
         MuJoCo's constraint islands (each disjoint group of constraints solved apart) and its
         bounding-volume midphase (the geom pairs of a body pair): both on by default in
-        MuJoCo. The midphase is off here: the same contacts, so the same trajectory (the
-        climbs of ``tests/test_dynamics_statics.py`` and ``xxbot simulate`` measured equal to
-        the last digit), a step 2-5 % faster. Islands stay on: off, a step is 3-4 % faster
-        too, but the solver's round-off changes, and that alone turns the 5 deg/s climb of
-        the statics comparison into a stall at the first riser (measured; docs/dynamics.md,
-        "Speed").
+        MuJoCo. The midphase is off here: the same contacts, so the same trajectory
+        (measured: 70 s of the default climb bit-identical, the events of the 5 deg/s climb
+        of ``tests/test_dynamics_statics.py`` the same), a step 2-5 % faster. Islands stay
+        on: off, a step is 3-4 % faster too, but the solver's round-off changes, and that
+        alone turns the 5 deg/s climb of the statics comparison into a stall at the first
+        riser (measured; docs/dynamics.md, "Speed").
     refsafe
         MuJoCo's ``refsafe`` flag: True clamps every ``solref`` time constant to at least two
         time steps (above 1 ms that softens the 2 ms loop closures and the tension drops).
