@@ -1,6 +1,14 @@
 """Animation of a dynamic run: bodies, springs, the link track and the stairs, one frame per
 ``SimulationResult.frames`` entry, written as a GIF with Pillow (matplotlib and Pillow are
-imported inside the functions)."""
+imported inside the functions).
+
+All frames are drawn into one figure: the terrain, the axes and their labels are drawn once
+(the background, kept as a pixel buffer); per frame only the moving artists (subframe and arm
+outlines, wheels, springs, pivots, centre of gravity, the track and its link hinges, the time
+label) get their new coordinates and are drawn over a copy of that background (matplotlib's
+"blitting"). The picture is the one :func:`xxbot.report.drawing.draw_robot` draws without
+labels, with the track given as the closed polyline of the link hinges.
+"""
 
 from __future__ import annotations
 
@@ -11,54 +19,153 @@ from typing import Any
 import numpy as np
 
 
-def _frame_axes(robot: Any, terrain: Any, frame: dict[str, Any], xlim: tuple[float, float],
-                zlim: tuple[float, float], kin: Any, title: str, size: tuple[float, float],
-                dpi: int) -> Any:
-    import matplotlib
+class _Scene:
+    """One figure with the artists of a frame, created once and moved by :meth:`update`.
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    Parameters
+    ----------
+    robot, terrain
+        The descriptions of the run.
+    kin
+        :class:`xxbot.kinematics.forward.Kinematics` of ``robot``.
+    xlim, zlim
+        Fixed view [m].
+    size, dpi
+        Figure size [in] and resolution: the frames are ``size * dpi`` pixels.
+    """
 
-    from xxbot.report.drawing import draw_robot
+    def __init__(self, robot: Any, terrain: Any, kin: Any, xlim: tuple[float, float],
+                 zlim: tuple[float, float], size: tuple[float, float], dpi: int) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+        from matplotlib.patches import Circle, Polygon
 
-    fig, ax = plt.subplots(figsize=size, dpi=dpi)
-    links = np.asarray(frame["links"], float)
-    loop = np.vstack([links, links[:1]])
-    draw_robot(ax, robot, frame["q"], terrain, track_path=loop, kin=kin, labels=False)
-    ax.plot(loop[:, 0], loop[:, 1], "o", ms=1.5, color="#212529", zorder=6)
-    ax.set_xlim(*xlim)
-    ax.set_ylim(*zlim)
-    ax.set_aspect("equal")
-    ax.set_xlabel("X [m]")
-    ax.set_ylabel("Z [m]")
-    ax.set_title(title, fontsize=9)
-    fig.tight_layout()
-    return fig
+        from xxbot.description.robot import ARM_NAMES, WHEEL_NAMES
+        from xxbot.report.drawing import BODY_COLORS, SPRING_COLOR, TRACK_COLOR, draw_terrain
+
+        self.kin = kin
+        self.fig = Figure(figsize=size, dpi=dpi)
+        self.canvas = FigureCanvasAgg(self.fig)
+        ax = self.fig.add_subplot(1, 1, 1)
+        self.ax = ax
+        # static: the ground over the whole view (draw_robot: around the robot), axes, labels
+        draw_terrain(ax, terrain, x_range=(xlim[0] - 0.5, xlim[1] + 0.5))
+        ax.set_xlim(*xlim)
+        ax.set_ylim(*zlim)
+        ax.set_autoscale_on(False)
+        ax.set_aspect("equal")
+        ax.set_xlabel("X [m]")
+        ax.set_ylabel("Z [m]")
+        self.title = ax.set_title("t = 0.0 s", fontsize=9)
+        # moving: the same styles and z-orders as draw_robot(labels=False)
+        nowhere = np.zeros((3, 2))
+        self.sf = ax.add_patch(Polygon(nowhere, closed=True, fc=BODY_COLORS["SF"],
+                                       ec="#34495e", lw=1.2, alpha=0.85, zorder=2))
+        (self.track,) = ax.plot([], [], color=TRACK_COLOR, lw=2.6, zorder=3,
+                                solid_joinstyle="round")
+        self.wheels = []
+        for w, r in zip(WHEEL_NAMES, kin.wheel_radii, strict=True):
+            drive = w == "W1"
+            rim = ax.add_patch(Circle((0.0, 0.0), r, fc="#495057" if drive else "#f1f3f5",
+                                      ec="#212529", lw=1.2, zorder=4))
+            hub = ax.add_patch(Circle((0.0, 0.0), 0.18 * r,
+                                      fc="#adb5bd" if drive else "#868e96", ec="none",
+                                      zorder=5))
+            self.wheels.append((rim, hub))
+        self.arms = []
+        for arm in ARM_NAMES:
+            if len(kin.outlines[arm][1]) == 0:
+                continue
+            color = BODY_COLORS[arm]
+            fill = ax.add_patch(Polygon(nowhere, closed=True, fc=color, ec=color, lw=1.0,
+                                        alpha=0.35, zorder=6))
+            (edge,) = ax.plot([], [], color=color, lw=2.2, zorder=6, solid_capstyle="round")
+            self.arms.append((arm, fill, edge))
+        (self.hinges,) = ax.plot([], [], "o", ms=1.5, color="#212529", zorder=6)
+        self.springs = []
+        for _ in range(len(kin.spring_index)):
+            (coil,) = ax.plot([], [], color=SPRING_COLOR, lw=1.4, zorder=7)
+            (ends,) = ax.plot([], [], "o", color=SPRING_COLOR, ms=2.5, zorder=7)
+            self.springs.append((coil, ends))
+        self.pivot_index = [kin.index(n) for n in ("A", "D", "F", "V", "E")]
+        (self.pivots,) = ax.plot([], [], "o", ms=4.5, mfc="white", mec="#212529", mew=1.2,
+                                 zorder=8)
+        (self.cog_ring,) = ax.plot([], [], marker="o", ms=7, mfc="white", mec="black",
+                                   zorder=8)
+        (self.cog_cross,) = ax.plot([], [], marker="+", ms=7, color="black", zorder=8)
+        self.moving = [self.sf, self.track, *(a for pair in self.wheels for a in pair),
+                       *(a for _, fill, edge in self.arms for a in (fill, edge)), self.hinges,
+                       *(a for pair in self.springs for a in pair), self.pivots,
+                       self.cog_ring, self.cog_cross, self.title]
+        self.moving.sort(key=lambda a: a.get_zorder())  # stable: draw_robot's order per level
+        for a in self.moving:
+            a.set_animated(True)  # left out of the background, drawn per frame
+        self.fig.tight_layout()
+        self.canvas.draw()
+        self.background = self.canvas.copy_from_bbox(self.fig.bbox)
+
+    def update(self, frame: dict[str, Any], title: str) -> None:
+        """Move the artists to ``frame`` (``q``: 9 DOFs, ``links``: hinge points (n, 2))."""
+        from xxbot.report.drawing import zigzag
+
+        kin = self.kin
+        q = np.asarray(frame["q"], dtype=float)
+        links = np.asarray(frame["links"], dtype=float)
+        loop = np.vstack([links, links[:1]])
+        pts = kin.points(q)
+        self.sf.set_xy(kin.outline(q, "SF"))
+        self.track.set_data(loop.T)
+        for (rim, hub), c in zip(self.wheels, kin.wheel_centers(q), strict=True):
+            rim.set_center(c)
+            hub.set_center(c)
+        for arm, fill, edge in self.arms:
+            out = kin.outline(q, arm)
+            fill.set_xy(out)
+            edge.set_data(np.vstack([out, out[:1]]).T)
+        self.hinges.set_data(loop.T)
+        for (coil, ends), (i, j) in zip(self.springs, kin.spring_index, strict=True):
+            coil.set_data(zigzag(pts[i], pts[j], width=0.01).T)
+            ends.set_data(np.array([pts[i], pts[j]]).T)
+        self.pivots.set_data(pts[self.pivot_index].T)
+        g = kin.cog(q)
+        self.cog_ring.set_data([g[0]], [g[1]])
+        self.cog_cross.set_data([g[0]], [g[1]])
+        self.title.set_text(title)
+
+    def render(self) -> np.ndarray:
+        """The current frame as an RGB array ``(height, width, 3)`` (a copy)."""
+        self.canvas.restore_region(self.background)
+        for a in self.moving:
+            self.fig.draw_artist(a)
+        return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+    def close(self) -> None:
+        self.fig.clear()
 
 
 def draw_frame(robot: Any, terrain: Any, frame: dict[str, Any], path: str | Path, *,
                title: str = "", dpi: int = 110) -> Path:
     """One frame as a PNG (for reports and debugging)."""
-    import matplotlib.pyplot as plt
+    from PIL import Image
 
     from xxbot.kinematics.forward import Kinematics
 
     links = np.asarray(frame["links"], float)
     xlim = (float(links[:, 0].min()) - 0.3, float(links[:, 0].max()) + 0.3)
     zlim = (float(min(links[:, 1].min(), 0.0)) - 0.1, float(links[:, 1].max()) + 0.3)
-    fig = _frame_axes(robot, terrain, frame, xlim, zlim, Kinematics(robot),
-                      title or f"t = {frame['t']:.2f} s", (7.0, 3.5), dpi)
+    scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (7.0, 3.5), dpi)
+    scene.update(frame, title or f"t = {frame['t']:.2f} s")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
+    Image.fromarray(scene.render()).save(path)
+    scene.close()
     return path
 
 
 def write_animation(robot: Any, terrain: Any, frames: Sequence[dict[str, Any]],
                     path: str | Path, *, fps: float = 10.0, max_frames: int = 150,
                     dpi: int = 72, labels: Sequence[str] | None = None) -> Path:
-    """Write the frames as an animated GIF.
+    """Write the frames as an animated GIF (one figure, its artists moved per frame).
 
     Parameters
     ----------
@@ -72,10 +179,16 @@ def write_animation(robot: Any, terrain: Any, frames: Sequence[dict[str, Any]],
         Playback frame rate.
     max_frames
         Frames are sub-sampled evenly down to at most this many.
+    dpi
+        Resolution: the frames are 7 in wide, so ``7 * dpi`` pixels.
     labels
-        Optional per-frame title suffix (e.g. the event name).
+        Optional per-frame title suffix (e.g. the event name), indexed like ``frames``.
+
+    Returns
+    -------
+    Path
+        ``path``.
     """
-    import matplotlib.pyplot as plt
     from PIL import Image
 
     from xxbot.kinematics.forward import Kinematics
@@ -87,21 +200,18 @@ def write_animation(robot: Any, terrain: Any, frames: Sequence[dict[str, Any]],
     allpts = np.concatenate([np.asarray(frames[i]["links"]) for i in idx])
     xlim = (float(allpts[:, 0].min()) - 0.2, float(allpts[:, 0].max()) + 0.2)
     zlim = (float(min(allpts[:, 1].min(), 0.0)) - 0.1, float(allpts[:, 1].max()) + 0.2)
-    kin = Kinematics(robot)
     width = 7.0
     height = max(2.5, width * (zlim[1] - zlim[0]) / (xlim[1] - xlim[0]) + 0.8)
+    scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (width, height), dpi)
     images = []
-    for j, i in enumerate(idx):
+    for i in idx:
         fr = frames[i]
         title = f"t = {fr['t']:.1f} s"
         if labels is not None and labels[i]:
             title += f"  ({labels[i]})"
-        fig = _frame_axes(robot, terrain, fr, xlim, zlim, kin, title, (width, height), dpi)
-        fig.canvas.draw()
-        buf = np.asarray(fig.canvas.buffer_rgba())[..., :3]
-        images.append(Image.fromarray(buf.copy()).convert("P", palette=Image.ADAPTIVE))
-        plt.close(fig)
-        _ = j
+        scene.update(fr, title)
+        images.append(Image.fromarray(scene.render()).convert("P", palette=Image.ADAPTIVE))
+    scene.close()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     images[0].save(path, save_all=True, append_images=images[1:], loop=0,
