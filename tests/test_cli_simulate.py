@@ -3,8 +3,11 @@ consistent; bad input is a one-line error naming the option (exit 2)."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -23,9 +26,12 @@ SCHEMA = next((p / "shared" / "contracts" / "simulate.schema.json"
 @pytest.fixture(scope="module")
 def flat_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("sim")
-    rc = main(["simulate", "--stairs", "140", "250", "0", "--duration", "3", "--links", "30",
-               "--no-statics", "--out", str(out)])
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        rc = main(["simulate", "--stairs", "140", "250", "0", "--duration", "3", "--links", "30",
+                   "--no-statics", "--out", str(out)])
     assert rc == 0
+    (out / "stdout.txt").write_text(printed.getvalue())
     return out
 
 
@@ -52,6 +58,38 @@ def test_summary_matches_the_contract(flat_run):
     snap = data["snapshots"]["flat_ground"]
     total = sum(snap[f"N{i}_N"] for i in range(3, 9)) + snap["N_span_N"]
     assert total == pytest.approx(default_robot().weight, rel=0.05)
+
+
+def test_summary_line_prints_both_real_time_factors(flat_run):
+    """The printed wall and CPU real-time factors are simulate.json's (to the printed digits)."""
+    data = json.loads((flat_run / "simulate.json").read_text())
+    text = (flat_run / "stdout.txt").read_text()
+    m = re.search(r"simulated ([\d.]+) s in ([\d.]+) s wall, ([\d.]+) s CPU "
+                  r"\(real-time factor ([\d.]+) wall, ([\d.]+) CPU\)", text)
+    assert m is not None, text
+    sim, wall, cpu, rtf, rtf_cpu = map(float, m.groups())
+    assert sim == pytest.approx(data["sim_time_s"], abs=0.05)
+    assert wall == pytest.approx(data["wall_time_s"], abs=0.05)
+    assert cpu == pytest.approx(data["cpu_time_s"], abs=0.05)
+    assert rtf == pytest.approx(data["real_time_factor"], abs=0.005)
+    assert rtf_cpu == pytest.approx(data["real_time_factor_cpu"], abs=0.005)
+    assert rtf_cpu == pytest.approx(data["sim_time_s"] / data["cpu_time_s"], abs=0.005)
+
+
+def test_animation_has_a_frame_per_tenth_of_a_second(flat_run):
+    """climb.gif: one frame every 0.1 s simulated (fewer than the 150-frame cap here), 7 in at
+    72 dpi wide, and the picture changes over the run (the time label at least)."""
+    from PIL import Image
+
+    data = json.loads((flat_run / "simulate.json").read_text())
+    im = Image.open(flat_run / "climb.gif")
+    assert im.format == "GIF"
+    assert abs(im.n_frames - (round(data["sim_time_s"] / 0.1) + 1)) <= 1
+    assert im.size[0] == 504
+    im.seek(0)
+    first = np.asarray(im.convert("RGB"))
+    im.seek(im.n_frames - 1)
+    assert np.any(np.asarray(im.convert("RGB")) != first)
 
 
 def test_timeseries_columns(flat_run):

@@ -98,6 +98,8 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
         raise InputError("--duration", f"must be a positive number of seconds, got {duration}")
     cfg = _config(links, timestep_ms, chain_segments, max_torque_nm)
     out_dir.mkdir(parents=True, exist_ok=True)
+    # model.xml keeps the visual outlines (for MuJoCo's viewer); simulate() builds its own
+    # model without them and takes no prebuilt one, so the model is built twice (0.5 s)
     xml, _ = build_model(robot, terrain, cfg)
     (out_dir / "model.xml").write_text(xml, encoding="utf-8")
     click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s "
@@ -129,8 +131,10 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
 
         write_animation(robot, terrain, res.frames, out_dir / "climb.gif")
     click.echo(f"outcome: {res.outcome} - {res.message}")
-    click.echo(f"simulated {res.sim_time:.1f} s in {res.wall_time:.1f} s wall "
-               f"(real-time factor {res.real_time_factor:.2f})")
+    rtf_cpu = res.to_dict()["real_time_factor_cpu"]  # the number simulate.json holds
+    click.echo(f"simulated {res.sim_time:.1f} s in {res.wall_time:.1f} s wall, "
+               f"{res.cpu_time:.1f} s CPU (real-time factor {res.real_time_factor:.2f} wall, "
+               f"{rtf_cpu:.2f} CPU)")
     click.echo(table)
     click.echo(f"results in {out_dir}")
     if strict and res.outcome != "climbed":
