@@ -99,7 +99,8 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     cfg = _config(links, timestep_ms, chain_segments, max_torque_nm)
     out_dir.mkdir(parents=True, exist_ok=True)
     # model.xml keeps the visual outlines (for MuJoCo's viewer); simulate() builds its own
-    # model without them and takes no prebuilt one, so the model is built twice (0.5 s)
+    # model without them and takes no prebuilt one, so the model is built twice (the second
+    # build 0.05 s: most of the first one's 0.47 s is importing scipy.optimize, once)
     xml, _ = build_model(robot, terrain, cfg)
     (out_dir / "model.xml").write_text(xml, encoding="utf-8")
     click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s "
