@@ -36,6 +36,7 @@ import numpy as np
 from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 from xxbot.statics.equilibrium import (
+    ActiveSet,
     StationSolver,
     WarmStart,
     _safe_solve,
@@ -341,6 +342,54 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     return near, f"{NOT_VERIFIED} ({len(tried)} candidates tried)", math.nan, s
 
 
+def _terrain_period(solver: StationSolver) -> tuple[np.ndarray, int] | None:
+    """The translation that maps the terrain's step edges onto the next ones (one step of a
+    staircase: ``(run, +-rise)``) and the shift of the terrain-chain index that goes with it,
+    or None when the edges are not evenly spaced (fewer than two, or not a regular flight)."""
+    m = solver.model
+    c = np.asarray(m.corners, dtype=float)
+    if len(c) < 2:
+        return None
+    d = np.diff(c, axis=0)
+    dc = np.diff(np.asarray(m.corner_chains, dtype=int))
+    if not (np.abs(d - d[0]).max() < 1e-9 and (dc == dc[0]).all() and dc[0] != 0):
+        return None
+    return d[0].copy(), int(dc[0])
+
+
+def _translated(solver: StationSolver, eq: Equilibrium, k: int,
+                period: tuple[np.ndarray, int]) -> WarmStart:
+    """The warm start of ``eq`` moved ``k`` steps along a regular flight (:func:`_terrain_period`):
+    the pose translated by ``k`` times the period (the same angles), and the multipliers of
+    its contacts, step edges and pinches moved to the edges and terrain chains ``k`` steps on
+    (those beyond the flight dropped). Where the terrain under the robot repeats, this is the
+    same equilibrium again, exactly; near a landing it is a warm start."""
+    d, dchain = period
+    m = solver.model
+    w = eq.extras["warm"]
+    q = w.q.copy()
+    q[0] += k * d[0]
+    q[1] += k * d[1]
+    n_ch, n_e = int(m.n_chains), len(m.corners)
+    lam: dict = {}
+    for key, v in w.lam.items():
+        if isinstance(key, tuple) and key[0] == "contact":
+            (wh, ch) = key[1]
+            ch2 = ch + k * dchain
+            if 0 <= ch2 < n_ch:
+                lam[("contact", (wh, ch2))] = v
+        elif isinstance(key, tuple) and key[0] == "lift":
+            (wh, e) = key[1]
+            if 0 <= e + k < n_e:
+                lam[("lift", (wh, e + k))] = v
+        else:
+            lam[key] = v
+    contacts = [c for c in ((wh, ch + k * dchain) for wh, ch in w.active.contacts)
+                if 0 <= c[1] < n_ch]
+    act = ActiveSet(contacts, list(w.active.stops), list(w.active.hinges))
+    return WarmStart(q, act, lam)
+
+
 TIPS = ("tips_forward", "tips_backward")
 
 
@@ -435,6 +484,56 @@ def _jump(end: Equilibrium, new: Equilibrium, s: float, note: str, released: flo
                 energy_released=released, where=where, point=point)
 
 
+#: In a failed stretch, the cold start (:func:`_recover`) is tried on every
+#: RECOVER_COLD_EVERY-th failed station.
+RECOVER_COLD_EVERY = 1
+
+
+def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s: float,
+             step: float, n_failed: int, period: tuple[np.ndarray, int] | None):
+    """A verified equilibrium at ``s`` for a station the branch could not reach (``prev``: the
+    last verified station, ``n_failed`` failed stations in a row before this one): candidates
+
+    1. the verified stations of the sweep ``k`` steps of a regular flight back (``s - k run``,
+       nearest first), moved ``k`` steps on (:func:`_translated`): the robot in the same state
+       one step further down (or up) the stairs;
+    2. a cold start at ``s`` (on every :data:`RECOVER_COLD_EVERY`-th failed station).
+
+    The first with an ``ok`` outcome is taken, else the first verified one. Returns ``(eq,
+    jump)`` (the jump from the branch of ``prev``, its energy compared as for a landing, saying
+    how the state was found and whether it is lower), or None when no candidate is verified."""
+    found: list[tuple[Equilibrium, str]] = []
+    if period is not None and abs(period[0][0]) > 0:
+        by_s = {round(e.s, 6): e for e in out if e.audit.success}
+        d = float(period[0][0])
+        for k in range(1, 1 + len(solver.model.corners)):
+            src = by_s.get(round(s - k * d, 6))
+            if src is None:
+                continue
+            e = solver_solve(solver, s, _translated(solver, src, k, period), allow_fallback=False)
+            if e.audit.success:
+                found.append((e, f"found from the verified state at s = {src.s:.4f} m moved "
+                              f"{k} step(s) along the flight"))
+                if e.success:
+                    break
+    if not any(e.success for e, _ in found) and (n_failed + 1) % RECOVER_COLD_EVERY == 0:
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = solver_solve(solver, s, None)
+        if e.audit.success:
+            found.append((e, "found by a cold start at s"))
+    if not found:
+        return None
+    new, how = next(((e, h) for e, h in found if e.success), found[0])
+    if not prev.audit.success:
+        return new, None
+    released, s_cmp = _compared(solver, None, prev, new, step)
+    note = how
+    if not released > ENERGY_TOL:
+        note += (f"; {NOT_LOWER}: the landing is {-released:.3g} J above the old branch at "
+                 f"s = {s_cmp:.4f} m, not a fall to a lower state")
+    return new, _jump(prev, new, s, note, released, s_cmp, n_failed)
+
+
 def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0.005,
           progress: Callable[[int, int, Equilibrium], None] | None = None, *,
           mu_static: float = 0.9, s_range: tuple[float, float] | None = None) -> ClimbResult:
@@ -490,6 +589,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     n = int(math.floor((s1 - s0) / step + 1e-9)) + 1
     stations_s = s0 + step * np.arange(n)
     solver = get_solver(robot, terrain, mu_static)
+    period = _terrain_period(solver)
     t0 = time.perf_counter()
     out: list[Equilibrium] = []
     prev: Equilibrium | None = None
@@ -503,6 +603,10 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
             before = (out[-2] if len(out) >= 2 and out[-1] is prev and prev.jump is None
                       else None)
             eq, jump = _advance(solver, prev, s, step, n_failed, before)
+            if not eq.audit.success:
+                got = _recover(solver, out, prev, s, step, n_failed, period)
+                if got is not None:
+                    eq, jump = got
         if jump is not None:
             eq = dataclasses.replace(eq, jump=jump)
         out.append(eq)
