@@ -151,3 +151,8 @@ def test_comparison_table_hides_unverified_statics():
     assert "not verified (tips)" in text
     statics["flat_ground"]["_success"] = True
     assert "98765" in comparison_table(res, paper, statics)
+    # a statics station other than the snapshot's (the nearest that verified) is said
+    snap["x_m"] = 0.80
+    statics["flat_ground"]["_x_m"] = 0.805
+    assert "at x_A = 0.805 m, the nearest station that verifies" in comparison_table(
+        res, paper, statics)

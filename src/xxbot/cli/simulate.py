@@ -23,6 +23,9 @@ from xxbot.dynamics.model import SimConfig
 from xxbot.errors import InputError
 
 _DEFAULT = SimConfig()
+#: Stations tried in turn for the quasi-static column of the comparison, relative to each
+#: snapshot's x_A [m]: the first that verifies is shown.
+STATICS_OFFSETS_M = (0.0, -0.005, 0.005, -0.01, 0.01)
 
 
 def _stairs(stairs: tuple[float, float, int] | None):
@@ -111,7 +114,9 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     statics = None
     if not no_statics and res.snapshots:
         try:
-            statics = out.statics_at_snapshots(res)
+            # the statics can fail at an isolated station: the nearest of +-5, +-10 mm that
+            # verifies is used (its x_A is in simulate.json, `_x_m`)
+            statics = out.statics_at_snapshots(res, offsets=STATICS_OFFSETS_M)
             extra["statics_at_snapshots"] = statics
         except Exception as exc:  # the comparison is a report extra; say why it is missing
             extra["statics_at_snapshots"] = {"_error": f"{type(exc).__name__}: {exc}"}

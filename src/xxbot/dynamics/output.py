@@ -178,6 +178,14 @@ def comparison_table(result: SimulationResult, paper: Mapping[str, Mapping[str, 
                  "quasi-static solve_station at the snapshot's x_A")
     for e in EVENTS:
         st = (statics or {}).get(e)
-        if st is not None and st.get("_success") is False:
+        if st is None:
+            continue
+        if st.get("_success") is False:
             lines.append(f"stat {e}: not verified ({st.get('_message', '')})")
+        else:
+            x_snap = (result.snapshots.get(e) or {}).get("x_m")
+            x_stat = st.get("_x_m")
+            if x_snap is not None and x_stat is not None and abs(x_stat - x_snap) > 1e-9:
+                lines.append(f"stat {e}: at x_A = {x_stat:.3f} m, the nearest station that "
+                             f"verifies (snapshot x_A = {x_snap:.3f} m)")
     return "\n".join(lines)
