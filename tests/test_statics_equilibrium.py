@@ -250,3 +250,15 @@ def test_cold_start_with_the_front_wheel_near_the_first_riser(steps):
     assert eq.success, eq.message
     assert abs(math.degrees(eq.q[2])) < 5.0
     assert all(w.contact_point is None or abs(w.contact_point[1]) < 1e-6 for w in eq.wheels)
+
+
+@pytest.mark.parametrize("s", [0.78, 0.80])
+def test_cold_start_where_the_first_taut_path_is_inconsistent(s):
+    """W3 on the first tread, the rear on the floor (the first-step configuration of Table 6):
+    the cold starts converge to poses on which the taut track would wrap W7 the wrong way while
+    W6 crosses it; the other track paths from the energy minimum give a verified equilibrium,
+    leaning onto the stairs as the sweep's branch does there (pitch about 10 deg)."""
+    eq = solve_station(ROBOT, STAIRS, s)
+    assert eq.success, eq.message
+    assert eq.audit.success and eq.audit.max_relative_residual < 1e-6
+    assert 5.0 < math.degrees(eq.q[2]) < 15.0

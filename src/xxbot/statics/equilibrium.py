@@ -958,10 +958,12 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
     polished by Newton; then Newton from the lowered pose itself. The design pose is lowered
     until a ground wheel touches the nearest terrain, then (if that fails) straight down onto
     the profile below (with the front wheel beside a riser the first leaves the robot in the
-    air on the nosing). The first verified solution is taken."""
+    air on the nosing). The first verified solution is taken; when none converges to one, the
+    other track paths from the first start (:func:`solve_other_paths`)."""
     converged = None  # the first converged but not verified solution
     first = None  # the first attempt, reported when nothing converges
     iters = 0
+    cold_starts: list[np.ndarray] = []
     for vertical in (False, True):
         lowered = solver.initial_guess(s, vertical=vertical)
         starts = []
@@ -970,6 +972,7 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
             if qf is not None:
                 starts.append((qf, "fallback"))
         starts.append((lowered, "newton"))
+        cold_starts += [q for q, _ in starts]
         for q0, used in starts:
             x, act2, ev, ok, it, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None)
             iters += it
@@ -981,6 +984,14 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
                 converged = converged or eq
     if converged is not None:
         return converged
+    if audit:
+        # the starts converged to a pose on which the taut track's path is inconsistent (a
+        # wheel wrapped the wrong way, another crossing it): the other track paths from the
+        # first start (the energy minimum when there is one)
+        for q0 in cold_starts[:1]:
+            other = solve_other_paths(solver, s, WarmStart(q0, solver.start_set(q0), {}))
+            if other is not None and other.success:
+                return other
     x, act2, ev, ok, msg, used = first
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
