@@ -262,3 +262,38 @@ def test_cold_start_where_the_first_taut_path_is_inconsistent(s):
     assert eq.success, eq.message
     assert eq.audit.success and eq.audit.max_relative_residual < 1e-6
     assert 5.0 < math.degrees(eq.q[2]) < 15.0
+
+
+def test_track_force_derivative_with_capstan_edges_matches_finite_differences():
+    """The track's generalised force with friction at the step edges it wraps (the capstan
+    factor of each edge) has the exact derivative in q, also where, inside a Newton solve with
+    the track path held fixed, an edge is turned the other way (its wrap angle clamped at 0:
+    that edge passes the tension on unchanged and has no derivative)."""
+    from xxbot.statics.equilibrium import solver_solve
+
+    solver = get_solver(ROBOT, STAIRS)
+    m = solver.model
+    eq = solver_solve(solver, 1.27, None)
+    assert eq.success, eq.message
+    topology = m.loop(m.frame(eq.q)).topology
+    q = eq.q.copy()
+    q[1] += 0.005  # lifted: the last edge of the path turns the track the other way
+    act = eq.extras["warm"].active.copy()
+    lam = np.zeros(act.n)
+    lam[0] = 500.0  # track tension T_up [N]
+
+    def forces(qq, mu):
+        fr = m.frame(qq)
+        lp = m.loop(fr, topology=topology, lift={})
+        qs, dqs = m.span_pulls(fr, lp, True)
+        return lp, solver.track_forces(fr, lp, act, lam, mu, m.chain_gaps(fr), qs, dqs, True, [])
+
+    lp, _ = forces(q, 0.8)
+    wraps = [lp.wrap[j] for j in range(len(lp.kind)) if lp.kind[j] == "E"]
+    assert min(wraps) < 0 < max(wraps)
+    for mu in (0.0, 0.8):
+        dq = forces(q, mu)[1]["dq"]
+        h = 1e-7
+        fd = np.column_stack([(forces(q + h * e, mu)[1]["r"] - forces(q - h * e, mu)[1]["r"])
+                              / (2 * h) for e in np.eye(N_DOF)])
+        np.testing.assert_allclose(dq, fd, rtol=1e-6, atol=1e-3)

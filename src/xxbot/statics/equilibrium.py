@@ -387,7 +387,10 @@ class StationSolver:
                     den = max(1.0 - mu * u, 1e-3)
                     kap = capstan(mu, phi)
                     dk_dmu = 2.0 * u / den ** 2
-                    dk_dphi = mu / den ** 2 * (1.0 + u * u)
+                    # an edge the track turns the other way (phi clamped at 0: it is being
+                    # released, a topology defect checked after the solve) passes the tension
+                    # on unchanged: no derivative in phi
+                    dk_dphi = mu / den ** 2 * (1.0 + u * u) if lp.wrap[j] < 0 else 0.0
                     # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
                     jin, jout = (j - 1) % n, j
                     dphi = np.zeros(N_DOF)
