@@ -3,14 +3,23 @@ state one step up the flight (translation invariance of the equilibrium on a reg
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 from xxbot.description.io import default_robot
-from xxbot.statics.climb import _terrain_period, _translated, default_staircase
+from xxbot.statics.climb import (
+    _continuous,
+    _fill_back,
+    _follow,
+    _terrain_period,
+    _translated,
+    default_staircase,
+)
 from xxbot.statics.equilibrium import get_solver, solver_solve
+from xxbot.statics.result import Jump
 
 ROBOT = default_robot()
 DOWN = default_staircase("descend")
@@ -47,3 +56,30 @@ def test_the_same_state_one_step_further_down_is_an_equilibrium():
     f3 = sorted(round(e.normal_force, 6) for e in e3.edges)
     assert f3 == pytest.approx(f2, abs=1e-5)
     assert math.isclose(e3.stability.margin, e2.stability.margin, abs_tol=1e-8)
+
+
+
+def test_a_failed_station_is_filled_from_the_branch_after_it():
+    """A failed station between two verified ones of one branch (the robot lying on the
+    nosings, x_A 1.32 -> 1.34 m) is solved by following the later station back
+    (:func:`_fill_back`): verified, continuous with both neighbours, and the snap-through the
+    later station carried is gone (the branch went on: no snap-through is left or invented)."""
+    solver = get_solver(ROBOT, DOWN)
+    old = solver_solve(solver, 1.32, None)  # lying on the first two nosings
+    mid = _follow(solver, old, None, 1.33, 0.001, 20)[0]  # the sweep's sub-steps
+    later = _follow(solver, mid, None, 1.34, 0.001, 20)[0]
+    assert old.success and mid is not None and later is not None
+    assert mid.success and later.success
+    failed = dataclasses.replace(mid, audit=dataclasses.replace(mid.audit, success=False))
+    jump = Jump(s_before=old.s, s_after=later.s, pitch_change=later.pitch - old.pitch,
+                energy_released=0.0, where="placeholder")
+    out = [old, failed, dataclasses.replace(later, jump=jump)]
+    _fill_back(solver, out, 0.01)
+    filled = out[1]
+    assert filled is not failed and filled.success
+    assert filled.audit.max_relative_residual < 1e-6
+    assert filled.q[0] == pytest.approx(1.33, abs=1e-9)
+    assert _continuous(old, filled, 0.01) and _continuous(filled, later, 0.01)
+    np.testing.assert_allclose(filled.q, mid.q, atol=1e-7)  # the same equilibrium again
+    assert filled.jump is None and out[2].jump is None
+    assert out[0] is old

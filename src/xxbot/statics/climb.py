@@ -21,7 +21,12 @@ station is reported, with its outcome. After a failed station the sweep follows 
 from the last verified one (a bounded continuation, :data:`RETRY_FAILED`), landing from there on
 every :data:`RETRY_EVERY`-th failed station and trying the energy-minimisation restart now and
 then. Where the robot tips on a verified branch, the sweep looks for the stable equilibrium it
-falls to (:func:`_advance`).
+falls to (:func:`_advance`). A station still failed is recovered, where it can be, from the
+verified state one step of a regular flight back, moved a step on (the same state one step
+further down or up the stairs), or by a cold start (:func:`_recover`); after the sweep, a failed
+(or tipping) station just before a verified one is solved by following that one's branch back
+(:func:`_fill_back`). Each such station is a verified equilibrium reached by a snap-through from
+the last verified station, recorded and compared in energy as a landing.
 """
 
 from __future__ import annotations
@@ -534,6 +539,75 @@ def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s
     return new, _jump(prev, new, s, note, released, s_cmp, n_failed)
 
 
+#: Solves spent following a verified station's branch back to the failed station before it
+#: (:func:`_fill_back`).
+FILL_SOLVES = 12
+
+
+def _replaces(cur: Equilibrium, new: Equilibrium | None) -> bool:
+    """Whether ``new`` (at the same station) may replace ``cur`` after the sweep: ``cur``
+    failed and ``new`` is verified, or ``cur`` is a verified station where the robot tips
+    (balanced on one support: unstable) and ``new`` is a stable one (``ok``) lower in
+    potential energy (the robot falls to it)."""
+    if new is None or not new.audit.success:
+        return False
+    if not cur.audit.success:
+        return True
+    return cur.outcome in TIPS and new.success and new.energy < cur.energy - ENERGY_TOL
+
+
+def _fillable(e: Equilibrium) -> bool:
+    return not e.audit.success or e.outcome in TIPS
+
+
+def _place(solver: StationSolver, out: list[Equilibrium], i: int, new: Equilibrium,
+           how: str, step: float) -> None:
+    """Put ``new`` at ``out[i]`` with the snap-through onto it from the last verified station
+    before it (its energy compared as for a landing; saying ``how`` it was found and whether
+    it is lower); a snap-through the next station carried from the same old branch is dropped
+    when that station is continuous with ``new`` (it now happens at ``i``)."""
+    j = next((k for k in range(i - 1, -1, -1) if out[k].audit.success), None)
+    jump = None
+    if j is not None:
+        end = out[j]
+        before = out[j - 1] if j >= 1 and out[j - 1].audit.success and end.jump is None else None
+        released, s_cmp = _compared(solver, before, end, new, step)
+        note = how
+        if not released > ENERGY_TOL:
+            note += (f"; {NOT_LOWER}: the landing is {-released:.3g} J above the old branch at "
+                     f"s = {s_cmp:.4f} m, not a fall to a lower state")
+        jump = _jump(end, new, new.s, note, released, s_cmp,
+                     sum(not out[k].audit.success for k in range(j + 1, i)))
+    out[i] = dataclasses.replace(new, jump=jump)
+    if i + 1 < len(out):
+        nxt = out[i + 1]
+        if nxt.jump is not None and nxt.audit.success and _continuous(new, nxt, nxt.s - new.s):
+            out[i + 1] = dataclasses.replace(nxt, jump=None)
+
+
+def _fill_back(solver: StationSolver, out: list[Equilibrium], step: float) -> int:
+    """After the sweep: a failed station (or one where the robot tips, :func:`_replaces`)
+    just before a verified one is solved again by following the later station's branch back
+    (:func:`_follow`, :data:`FILL_SOLVES` solves), and so on backwards while that succeeds. A
+    station filled so is a verified equilibrium on the branch the sweep reached after the
+    failed stretch: the snap-through onto it is recorded there (:func:`_place`). In place;
+    returns the number of stations filled."""
+    min_substep = max(MIN_SUBSTEP, step / 16)
+    n = 0
+    for i in range(len(out) - 2, -1, -1):
+        cur, nxt = out[i], out[i + 1]
+        if not _fillable(cur) or not nxt.audit.success or not any(
+                out[k].audit.success for k in range(i)):
+            continue
+        at, _, _ = _follow(solver, nxt, None, cur.s, min_substep, FILL_SOLVES)
+        if not _replaces(cur, at):
+            continue
+        _place(solver, out, i, at, f"found by following the branch of s = {nxt.s:.4f} m back",
+               step)
+        n += 1
+    return n
+
+
 def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0.005,
           progress: Callable[[int, int, Equilibrium], None] | None = None, *,
           mu_static: float = 0.9, s_range: tuple[float, float] | None = None) -> ClimbResult:
@@ -620,6 +694,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
                 prev = anchor
         if progress is not None:
             progress(k, n, eq)
+    _fill_back(solver, out, step)
     wall = time.perf_counter() - t0
     summary = summarize(out)
     msg = str(summary)
