@@ -291,7 +291,10 @@ def test_track_force_derivative_with_capstan_edges_matches_finite_differences():
     lp, _ = forces(q, 0.8)
     wraps = [lp.wrap[j] for j in range(len(lp.kind)) if lp.kind[j] == "E"]
     assert min(wraps) < 0 < max(wraps)
-    for mu in (0.0, 0.8):
+    # mu 3.5: an edge in the self-locking range of an iterate (mu tan(phi/2) > 1, the ratio
+    # clamped), with the clamped ratio's own derivative
+    assert 3.5 * math.tan(-0.5 * min(wraps)) > 1.0
+    for mu in (0.0, 0.8, 3.5):
         dq = forces(q, mu)[1]["dq"]
         h = 1e-7
         fd = np.column_stack([(forces(q + h * e, mu)[1]["r"] - forces(q - h * e, mu)[1]["r"])

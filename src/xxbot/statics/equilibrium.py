@@ -384,13 +384,18 @@ class StationSolver:
                 else:
                     phi = max(-float(lp.wrap[j]), 0.0)
                     u = math.tan(0.5 * phi)
-                    den = max(1.0 - mu * u, 1e-3)
                     kap = capstan(mu, phi)
-                    dk_dmu = 2.0 * u / den ** 2
+                    if 1.0 - mu * u > CAPSTAN_DEN_MIN:
+                        den = 1.0 - mu * u
+                        dk_dmu = 2.0 * u / den ** 2
+                        dk_du = 2.0 * mu / den ** 2
+                    else:  # the self-locking range of an iterate: the clamped ratio's own
+                        dk_dmu = u / CAPSTAN_DEN_MIN
+                        dk_du = mu / CAPSTAN_DEN_MIN
                     # an edge the track turns the other way (phi clamped at 0: it is being
                     # released, a topology defect checked after the solve) passes the tension
                     # on unchanged: no derivative in phi
-                    dk_dphi = mu / den ** 2 * (1.0 + u * u) if lp.wrap[j] < 0 else 0.0
+                    dk_dphi = 0.5 * (1.0 + u * u) * dk_du if lp.wrap[j] < 0 else 0.0
                     # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
                     jin, jout = (j - 1) % n, j
                     dphi = np.zeros(N_DOF)
@@ -835,6 +840,10 @@ class StationSolver:
         return np.concatenate([[s], res.x])
 
 
+#: Smallest denominator ``cos - mu sin`` (over ``cos``) of the capstan ratio: beyond it
+#: (``mu tan(phi/2) >= 1``, a self-locking edge, met only by Newton iterates) the ratio is
+#: clamped.
+CAPSTAN_DEN_MIN = 1e-3
 _ROT = np.array([[0.0, -1.0], [1.0, 0.0]])
 _EYE2 = np.eye(2)
 _DIAG9 = np.arange(N_DOF)
@@ -1253,7 +1262,7 @@ def capstan(mu: float, phi: float) -> float:
     the edge's tangential reaction ``mu`` times its normal one (eqs. 19-20 with friction):
     ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``."""
     u = math.tan(0.5 * phi)
-    return (1.0 + mu * u) / max(1.0 - mu * u, 1e-3)
+    return (1.0 + mu * u) / max(1.0 - mu * u, CAPSTAN_DEN_MIN)
 
 
 def _lift_step(dx: np.ndarray, act: ActiveSet) -> float:
