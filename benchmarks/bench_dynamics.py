@@ -45,6 +45,8 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from _pinning import pin_one_core  # noqa: E402
+
 GOAL_RTF = 10.0
 GOAL_NOT_MET = 3
 
@@ -89,34 +91,6 @@ QUICK = ("default", "reference (dt 0.5 ms)", "previous default (dt 1 ms, noslip 
          "sparse Jacobian (MuJoCo's auto at 60 DOFs)",
          "dt 1.5 ms, refsafe off (closures stay 2 ms)", "midphase on (MuJoCo's default)",
          "islands off", "dt 20/17 ms (1.18 ms)", "no noslip, elliptic impratio 300")
-
-
-def _idle_times() -> dict[int, int]:
-    out = {}
-    with open("/proc/stat") as f:
-        for line in f:
-            if line.startswith("cpu") and line[3].isdigit():
-                name, *vals = line.split()
-                out[int(name[3:])] = int(vals[3]) + int(vals[4])  # idle + iowait
-    return out
-
-
-def _pin_one_core() -> str:
-    """Pin this process to the allowed CPU that was idlest over the last 0.3 s (as
-    bench_statics.py: on a shared machine the other jobs then disturb the timing least)."""
-    try:
-        allowed = sorted(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return "not pinned (no sched_setaffinity)"
-    try:
-        a = _idle_times()
-        time.sleep(0.3)
-        b = _idle_times()
-        cpu = max(allowed, key=lambda c: b.get(c, 0) - a.get(c, 0))
-    except (OSError, ValueError, IndexError):
-        cpu = allowed[-1]
-    os.sched_setaffinity(0, {cpu})
-    return f"pinned to CPU {cpu} of {len(allowed)}"
 
 
 def _run(robot, terrain, cfg, drive_s: float, repeats: int = 2) -> dict:
@@ -197,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated substrings: only the settings whose name contains "
                          "one (the default and the reference always run)")
     args = ap.parse_args(argv)
-    pin = _pin_one_core()
+    pin = pin_one_core()
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
     from dataclasses import replace
 

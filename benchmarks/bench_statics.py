@@ -45,37 +45,11 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
+from _pinning import pin_one_core  # noqa: E402
+
 GOAL_RATE = 1000.0  # verified solves per second, one core
 GOAL_CLIMB_S = 2.0  # whole default climb at 5 mm
 GOAL_NOT_MET = 3  # exit status: ran, but a goal was not met (benchmarks/README.md)
-
-
-def _idle_times() -> dict[int, int]:
-    out = {}
-    with open("/proc/stat") as f:
-        for line in f:
-            if line.startswith("cpu") and line[3].isdigit():
-                name, *vals = line.split()
-                out[int(name[3:])] = int(vals[3]) + int(vals[4])  # idle + iowait
-    return out
-
-
-def _pin_one_core() -> str:
-    """Pin this process to the allowed CPU that was idlest over the last 0.3 s (a shared
-    machine's other jobs then disturb the timing least)."""
-    try:
-        allowed = sorted(os.sched_getaffinity(0))
-    except AttributeError:  # pragma: no cover - not Linux
-        return "not pinned (no sched_setaffinity)"
-    try:
-        a = _idle_times()
-        time.sleep(0.3)
-        b = _idle_times()
-        cpu = max(allowed, key=lambda c: b.get(c, 0) - a.get(c, 0))
-    except (OSError, ValueError, IndexError):
-        cpu = allowed[-1]
-    os.sched_setaffinity(0, {cpu})
-    return f"pinned to CPU {cpu} of {len(allowed)}"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -98,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     from xxbot.statics.paper_system import check_equilibrium, check_solution, infer_active_set
     from xxbot.statics.slsqp_reference import SlsqpReference
 
-    pin = _pin_one_core()
+    pin = pin_one_core()
     robot = default_robot()
     terrain = default_staircase("ascend")
     step = args.step_mm * 1e-3
