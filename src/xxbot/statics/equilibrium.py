@@ -217,26 +217,11 @@ class StationSolver:
         gap, normal, closest, interior = gaps
         K = len(act.contacts)
         if K:
-            # every candidate contact at once (:meth:`StaticsModel.contact_terms` for one)
-            ws = np.fromiter((w for w, _ in act.contacts), dtype=int, count=K)
-            chs = np.fromiter((ch for _, ch in act.contacts), dtype=int, count=K)
-            c[1:1 + K] = gap[ws, chs]
-            nrm = normal[ws, chs]
-            Jw = fr.jac[m.i_wheel[ws]]
-            gc[1:1 + K] = np.einsum("kin,ki->kn", Jw, nrm)
+            lk = np.where(np.abs(lam[1:1 + K]) > hess_tol, lam[1:1 + K], 0.0)
+            c[1:1 + K], gc[1:1 + K], Hd, Hc = m.contact_terms(fr, act.contacts, lk, hessian)
             if hessian:
-                lk = np.where(np.abs(lam[1:1 + K]) > hess_tol, lam[1:1 + K], 0.0)
-                Jq[_DIAG9, _DIAG9] += m.geometric_diagonal(fr, lk[:, None] * nrm,
-                                                           fr.pos[m.i_wheel[ws]],
-                                                           WHEEL_BODY_INDEX[ws])
-                corner = ~interior[ws, chs] & (lk != 0.0)
-                if corner.any():
-                    dist = gap[ws, chs][corner] + m.radii[ws[corner]]
-                    nc_ = nrm[corner]
-                    P = (_EYE2 - nc_[:, :, None] * nc_[:, None, :]) * (lk[corner] / dist)[:, None,
-                                                                                          None]
-                    Jc = Jw[corner]
-                    Jq += np.einsum("kai,kab,kbj->ij", Jc, P, Jc)
+                Jq[_DIAG9, _DIAG9] += Hd
+                Jq += Hc
         k = 1 + K
         if act.stops:
             L, gL, HL = m.springs(fr, hessian)

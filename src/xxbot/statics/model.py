@@ -111,7 +111,7 @@ class Frame:
     jac: np.ndarray  # (P, 2, 9)
     A: np.ndarray  # (2,)
     body_ref: np.ndarray  # (7, 2): A for SF, the pivot for an arm
-    #: quantities computed once per frame (the springs)
+    #: quantities computed once per frame (the springs, the chain gaps)
     cache: dict = field(default_factory=dict, repr=False, compare=False)
 
 
@@ -513,19 +513,25 @@ class StaticsModel:
 
     def geometric_diagonal(self, fr: Frame, f: np.ndarray, p: np.ndarray,
                            body: np.ndarray) -> np.ndarray:
-        """The diagonal (9,) of :meth:`geometric` (its only non-zero entries).
+        """The diagonal (9,) of :meth:`geometric` (its only non-zero entries): the sum of
+        :meth:`geometric_rows`."""
+        dof, own, pitch = self.geometric_rows(fr, f, p, body)
+        out = np.bincount(dof, weights=own, minlength=N_DOF)
+        out[2] += float(pitch.sum())
+        return out
 
-        With ``v = p - ref`` (the point from its body's reference point: A for SF, the pivot
-        for an arm) and ``w = ref - A``: ``-f . v`` on the body's own angle (``theta1`` for SF)
-        and ``-f . w`` on ``theta1`` (the arm's pivot swings with SF)."""
+    def geometric_rows(self, fr: Frame, f: np.ndarray, p: np.ndarray, body: np.ndarray):
+        """Per force ``f_i`` (n, 2) at ``p_i`` on body ``body_i``, its geometric stiffness:
+        ``-f . v`` on the body's own angle (``dof``; ``theta1`` for SF) and ``-f . w`` on
+        ``theta1``, with ``v = p - ref`` (the point from its body's reference point: A for SF,
+        the pivot for an arm) and ``w = ref - A`` (the arm's pivot swings with SF). Returns
+        ``(dof (n,), own (n,), pitch (n, 2))``; ``pitch`` holds the two products of each
+        ``-f . w`` (summed by the caller: per force, or all at once)."""
         f = np.asarray(f, dtype=float).reshape(-1, 2)
         p = np.asarray(p, dtype=float).reshape(-1, 2)
         body = np.asarray(body).reshape(-1)
         ref = fr.body_ref[body]
-        fv = (f * (p - ref)).sum(axis=1)
-        out = np.bincount(self.body_dof[body], weights=-fv, minlength=N_DOF)
-        out[2] -= float((f * (ref - fr.A)).sum())
-        return out
+        return self.body_dof[body], -(f * (p - ref)).sum(axis=1), -(f * (ref - fr.A))
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
@@ -577,10 +583,9 @@ class StaticsModel:
             # the geometric term of the pull u at end b and -u at end a
             ba, bb = self.spring_bodies[:, 0], self.spring_bodies[:, 1]
             for end, body, sign in ((b, bb, 1.0), (a, ba, -1.0)):
-                ref = fr.body_ref[body]
-                fv = sign * (u * (fr.pos[end] - ref)).sum(axis=1)
-                H[_SPRINGS, self.body_dof[body], self.body_dof[body]] -= fv
-                H[:, 2, 2] -= sign * (u * (ref - fr.A)).sum(axis=1)
+                dof, own, pitch = self.geometric_rows(fr, sign * u, fr.pos[end], body)
+                H[_SPRINGS, dof, dof] += own
+                H[:, 2, 2] += pitch.sum(axis=1)
         out = (L, gL, H)
         fr.cache[key] = out
         return out
@@ -727,12 +732,10 @@ class StaticsModel:
             if not w.any():
                 continue
             sp = spans[w]
-            body = WHEEL_BODY_INDEX[idx[el[w]]]
-            f = sign * d[w]
-            ref = fr.body_ref[body]
-            dof = self.body_dof[body]
-            dqs[sp, dof, dof] -= (f * (lp.centers[el[w]] - ref)).sum(axis=1)
-            dqs[sp, 2, 2] -= (f * (ref - fr.A)).sum(axis=1)
+            dof, own, pitch = self.geometric_rows(fr, sign * d[w], lp.centers[el[w]],
+                                                  WHEEL_BODY_INDEX[idx[el[w]]])
+            dqs[sp, dof, dof] += own
+            dqs[sp, 2, 2] += pitch.sum(axis=1)
         return qs, dqs
 
     # ------------------------------------------------------------------ contacts
@@ -776,14 +779,33 @@ class StaticsModel:
         fr.cache["chain_gaps"] = out
         return out
 
-    def contact_terms(self, fr: Frame, w: int, n: np.ndarray, interior: bool, dist: float,
+    def contact_terms(self, fr: Frame, contacts: list[tuple[int, int]], weights: np.ndarray,
                       hessian: bool = True):
-        """Gradient (9,) and Hessian (9, 9) of one wheel-segment gap."""
-        J = fr.jac[self.i_wheel[w]]
-        g = J.T @ n
-        if not hessian:
-            return g, None
-        H = self.geometric(fr, n, fr.pos[self.i_wheel[w]], np.array([WHEEL_BODY_INDEX[w]]))
-        if not interior:
-            H += J.T @ ((np.eye(2) - np.outer(n, n)) / dist) @ J
-        return g, H
+        """Gaps (K,) of the wheel-chain pairs ``contacts``, their gradients (K, 9) and the sum
+        of their Hessians weighted by ``weights`` (K,) (the contact forces), as its diagonal
+        (9,) and the rest (9, 9).
+
+        A gap's Hessian is the geometric stiffness of its normal at the wheel centre (diagonal,
+        :meth:`geometric_diagonal`), plus, where the closest point is a corner (not inside a
+        segment), the normal's turning ``J^T (I - n n^T) J / distance``."""
+        K = len(contacts)
+        ws = np.fromiter((w for w, _ in contacts), dtype=int, count=K)
+        chs = np.fromiter((ch for _, ch in contacts), dtype=int, count=K)
+        gap, normal, _, interior = self.chain_gaps(fr)
+        nrm = normal[ws, chs]
+        Jw = fr.jac[self.i_wheel[ws]]
+        g = np.einsum("kin,ki->kn", Jw, nrm)
+        diag = np.zeros(N_DOF)
+        H = np.zeros((N_DOF, N_DOF))
+        if not hessian or not K:
+            return gap[ws, chs], g, diag, H
+        diag = self.geometric_diagonal(fr, weights[:, None] * nrm, fr.pos[self.i_wheel[ws]],
+                                       WHEEL_BODY_INDEX[ws])
+        corner = ~interior[ws, chs] & (weights != 0.0)
+        if corner.any():
+            dist = gap[ws, chs][corner] + self.radii[ws[corner]]
+            nc = nrm[corner]
+            P = (_EYE2 - nc[:, :, None] * nc[:, None, :]) * (weights[corner] / dist)[:, None, None]
+            Jc = Jw[corner]
+            H = np.einsum("kai,kab,kbj->ij", Jc, P, Jc)
+        return gap[ws, chs], g, diag, H
