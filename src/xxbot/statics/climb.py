@@ -211,6 +211,21 @@ NOT_LOWER = "no lower-energy equilibrium found"
 NOT_VERIFIED = "no verified equilibrium found to land on"
 
 
+def _not_lower(released: float, s_cmp: float) -> str:
+    """Why a landing ``released`` J below the old branch (negative: above it) at ``s_cmp``
+    is not a fall to a lower state."""
+    return (f"the landing is {-released:.3g} J above the old branch at s = {s_cmp:.4f} m, "
+            "not a fall to a lower state")
+
+
+def _landing_note(how: str, released: float, s_cmp: float) -> str:
+    """A snap-through's note: ``how`` the landing was found, and :data:`NOT_LOWER` with
+    :func:`_not_lower` when it is not lower."""
+    if released > ENERGY_TOL:
+        return how
+    return f"{how}; {NOT_LOWER}: " + _not_lower(released, s_cmp)
+
+
 def _compared(solver: StationSolver, before: Equilibrium | None, end: Equilibrium,
               after: Equilibrium, step: float) -> tuple[float, float]:
     """Energy released from the old branch (last station ``end``, the one before it
@@ -341,9 +356,8 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     if verified:
         best = min(verified, key=lambda e: (not e.success, distance(e)))
         de, sc = released[id(best)]
-        return best, (f"{NOT_LOWER} ({len(tried)} candidates tried): the landing is "
-                      f"{-de:.3g} J above the old branch at s = {sc:.4f} m, not a fall to a "
-                      "lower state"), de, sc
+        return best, (f"{NOT_LOWER} ({len(tried)} candidates tried): "
+                      + _not_lower(de, sc)), de, sc
     return near, f"{NOT_VERIFIED} ({len(tried)} candidates tried)", math.nan, s
 
 
@@ -532,11 +546,8 @@ def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s
     if not prev.audit.success:
         return new, None
     released, s_cmp = _compared(solver, None, prev, new, step)
-    note = how
-    if not released > ENERGY_TOL:
-        note += (f"; {NOT_LOWER}: the landing is {-released:.3g} J above the old branch at "
-                 f"s = {s_cmp:.4f} m, not a fall to a lower state")
-    return new, _jump(prev, new, s, note, released, s_cmp, n_failed)
+    return new, _jump(prev, new, s, _landing_note(how, released, s_cmp), released, s_cmp,
+                      n_failed)
 
 
 #: Solves spent following a verified station's branch back to the failed station before it
@@ -572,11 +583,7 @@ def _place(solver: StationSolver, out: list[Equilibrium], i: int, new: Equilibri
         end = out[j]
         before = out[j - 1] if j >= 1 and out[j - 1].audit.success and end.jump is None else None
         released, s_cmp = _compared(solver, before, end, new, step)
-        note = how
-        if not released > ENERGY_TOL:
-            note += (f"; {NOT_LOWER}: the landing is {-released:.3g} J above the old branch at "
-                     f"s = {s_cmp:.4f} m, not a fall to a lower state")
-        jump = _jump(end, new, new.s, note, released, s_cmp,
+        jump = _jump(end, new, new.s, _landing_note(how, released, s_cmp), released, s_cmp,
                      sum(not out[k].audit.success for k in range(j + 1, i)))
     out[i] = dataclasses.replace(new, jump=jump)
     if i + 1 < len(out):
