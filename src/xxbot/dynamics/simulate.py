@@ -475,16 +475,6 @@ def _cog(rd: Any, data: Any) -> tuple[float, float]:
     return float(c[0]), float(c[2])
 
 
-#: Columns of the per-sample rows (the terrain channels come from the batch read-out).
-_ROW_COLUMNS = (["t_s", "x_m", "z_m", "pitch_deg"]
-                + [f"theta{i + 2}_{a}_deg" for i, a in enumerate(ARM_COLUMNS)]
-                + [f"{p}{i}_{u}" for p, u in (("L", "m"), ("F_el", "N"), ("F_damp", "N"))
-                   for i in range(1, 5)]
-                + ["motor_torque_Nm", "sprocket_speed_deg_s",
-                   "speed_m_s", "track_slip", "closure_error_m", "cog_x_m", "cog_z_m",
-                   "W3_x_m", "W8_x_m"])
-
-
 def _columns(rows: list[list[float]], tf: dict[str, np.ndarray],
              tensions: tuple[np.ndarray, np.ndarray], names: list[str],
              n_edges: int) -> dict[str, np.ndarray]:
@@ -516,6 +506,14 @@ def _column_names(n_edges: int) -> list[str]:
               "closure_error_m", "max_penetration_m", "cog_x_m", "cog_z_m", "off_floor_N",
               "W3_x_m", "W8_x_m"]
     return names
+
+
+#: Columns the batch read-outs fill after the loop (the terrain channels, the span tensions;
+#: the step edges' ``N_C..`` too): the others are the per-sample rows, in the same order.
+_BATCH_COLUMNS = frozenset(["N3_N", "N4_N", "N5_N", "N6_N", "N7_N", "N8_N", "N_span_N",
+                            "Fz_total_N", "Fx_total_N", "T_up_N", "T_down_N",
+                            "max_penetration_m", "off_floor_N"])
+_ROW_COLUMNS = tuple(n for n in _column_names(0) if n not in _BATCH_COLUMNS)
 
 
 def _find_events(cols: dict[str, np.ndarray], terrain: Terrain, settle: float,
