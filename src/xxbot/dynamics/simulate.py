@@ -15,7 +15,7 @@ Outcomes (``SimulationResult.outcome``, the ``simulate.schema.json`` enum):
   centimetres, its centre of gravity much less, and the means average the rocking out;
 * ``derailed``: a track hinge lies more than ``DERAIL_DISTANCE`` outside the hull of the
   wheels (the track came off), or the loop closure opened by more than 1 cm;
-* ``diverged``: non-finite state or MuJoCo's bad-acceleration warning;
+* ``diverged``: non-finite state or MuJoCo's bad-acceleration, -position or -velocity warning;
 * ``timeout``: the duration ran out first (on flat ground: the run simply ended).
 
 The four configurations of the paper's Figure 6 are found with the quasi-static climb's
@@ -349,7 +349,8 @@ def simulate(
         if (not math.isfinite(float(data.qpos.sum()))
                 or any(data.warning[w].number for w in mj_bad)):
             outcome = "diverged"
-            message = f"numerical divergence at t = {data.time:.3f} s (bad acceleration)"
+            message = (f"numerical divergence at t = {data.time:.3f} s (non-finite state or "
+                       "MuJoCo's bad acceleration, position or velocity warning)")
             break
         mujoco.mj_rnePostConstraint(model, data)
         q = rd.dofs(data)
