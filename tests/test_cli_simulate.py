@@ -156,3 +156,54 @@ def test_comparison_table_hides_unverified_statics():
     statics["flat_ground"]["_x_m"] = 0.805
     assert "at x_A = 0.805 m, the nearest station that verifies" in comparison_table(
         res, paper, statics)
+
+
+@pytest.fixture
+def no_model(monkeypatch):
+    """Building a model fails the test: bad input must be refused before any model is built."""
+    import xxbot.dynamics.model as model_mod
+    import xxbot.dynamics.simulate as sim_mod
+
+    def refuse(*a, **k):
+        raise AssertionError("a model was built for bad input")
+
+    monkeypatch.setattr(model_mod, "build_model", refuse)
+    monkeypatch.setattr(sim_mod, "build_model", refuse)
+
+
+@pytest.mark.parametrize(("option", "value"), [
+    ("--speed-deg-s", v) for v in ("-5", "0", "-0", "nan", "inf", "-inf", "361")
+] + [
+    ("--duration", v) for v in ("0", "-1", "nan", "inf")
+] + [
+    ("--timestep-ms", v) for v in ("0", "-1", "nan", "inf", "50")
+] + [
+    ("--max-torque-nm", v) for v in ("0", "-1", "nan", "inf")
+] + [
+    ("--links", v) for v in ("0", "-5", "7")
+] + [
+    ("--chain-segments", v) for v in ("0", "-1")
+])
+def test_every_numeric_option_refuses_nonsense(tmp_path, no_model, option, value):
+    """Zero, negative, NaN and infinite values of each numeric option are an InputError naming
+    the option (raised before any model is built or the output folder is made)."""
+    from click.testing import CliRunner
+
+    from xxbot.cli.main import cli
+    from xxbot.errors import InputError
+
+    out = tmp_path / "x"
+    res = CliRunner().invoke(cli, ["simulate", option, value, "--out", str(out)])
+    assert isinstance(res.exception, InputError), res.output
+    assert res.exception.field == option
+    assert value.lstrip("-") in str(res.exception) or "got" in str(res.exception)
+    assert not out.exists()
+
+
+def test_negative_speed_says_why(capsys, tmp_path, no_model):
+    """The one-line message names the option and the reason (the climb drives forward)."""
+    rc = main(["simulate", "--speed-deg-s", "-5", "--out", str(tmp_path / "x")])
+    assert rc == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("Error: --speed-deg-s: ") and "positive" in err and "-5" in err
+    assert len(err.splitlines()) == 1

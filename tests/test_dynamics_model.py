@@ -309,3 +309,63 @@ def test_arm_pushed_beyond_its_stop_stops_there(weightless_models, arm, sign):
     assert abs(rot - stop) < math.radians(0.3)
     free = _push(*weightless_models["free"], arm, sign)
     assert sign * (free - stop) > math.radians(15.0)
+
+
+@pytest.mark.parametrize(("kw", "field"), [
+    ({"n_links": float("nan")}, "n_links"),
+    ({"n_links": float("inf")}, "n_links"),
+    ({"n_links": 42.5}, "n_links"),
+    ({"chain_segments": float("nan")}, "chain_segments"),
+    ({"noslip_iterations": float("nan")}, "noslip_iterations"),
+    ({"noslip_iterations": -1}, "noslip_iterations"),
+    ({"iterations": 0}, "iterations"),
+    ({"max_torque": -1.0}, "max_torque"),
+    ({"joint_damping": -0.5}, "joint_damping"),
+    ({"armature": float("nan")}, "armature"),
+    ({"link_damping": float("inf")}, "link_damping"),
+    ({"spawn_clearance": -0.002}, "spawn_clearance"),
+    ({"lug_height": float("nan")}, "lug_height"),
+    ({"back_bend": -0.1}, "back_bend"),
+    ({"back_bend": float("nan")}, "back_bend"),
+    ({"slope": float("nan")}, "slope"),
+    ({"contact_solref": (0.0, 1.0)}, "contact_solref"),
+    ({"limit_solref": (0.005, float("nan"))}, "limit_solref"),
+    ({"connect_solref": (0.002, -1.0)}, "connect_solref"),
+    ({"connect_solimp": (0.9, 0.95, 0.0)}, "connect_solimp"),
+    ({"connect_solimp": (0.9, 1.5, 0.001)}, "connect_solimp"),
+])
+def test_nonsense_numbers_name_the_field(kw, field):
+    """Zero, negative, NaN and infinite settings are an InputError naming the field (not a
+    bare ValueError from int(nan), nor a model MuJoCo steps with nonsense)."""
+    with pytest.raises(InputError) as exc:
+        SimConfig(**kw)
+    assert exc.value.field == field
+
+
+def test_mujoco_direct_solref_is_accepted():
+    """MuJoCo's direct form (-stiffness, -damping) of a solref is a setting, not nonsense."""
+    assert SimConfig(contact_solref=(-2e4, -100.0)).contact_solref == (-2e4, -100.0)
+
+
+@pytest.mark.parametrize(("kw", "field"), [
+    ({"speed_deg_s": -5.0}, "speed_deg_s"),
+    ({"speed_deg_s": float("nan")}, "speed_deg_s"),
+    ({"duration": 0.0}, "duration"),
+    ({"duration": float("nan")}, "duration"),
+    ({"stop_when_climbed": -1.0}, "stop_when_climbed"),
+    ({"stop_when_climbed": float("nan")}, "stop_when_climbed"),
+    ({"x_front": float("nan")}, "x_front"),
+    ({"settle_time": float("inf")}, "settle_time"),
+])
+def test_simulate_refuses_nonsense_before_building(monkeypatch, kw, field):
+    """simulate() itself refuses a backwards drive and non-finite settings, before any model is
+    built (speed 0, the motor holding, is a valid run: tests/test_dynamics_physics.py)."""
+    import xxbot.dynamics.simulate as sim_mod
+
+    def refuse(*a, **k):
+        raise AssertionError("a model was built for bad input")
+
+    monkeypatch.setattr(sim_mod, "build_model", refuse)
+    with pytest.raises(InputError) as exc:
+        sim_mod.simulate(ROBOT, STAIRS, **kw)
+    assert exc.value.field == field

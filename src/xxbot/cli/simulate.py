@@ -47,8 +47,9 @@ def _config(links: int | None, timestep_ms: float | None, segments: int | None,
     if links is not None:
         kw["n_links"] = links
     if timestep_ms is not None:
-        if not math.isfinite(timestep_ms) or timestep_ms <= 0:
-            raise InputError("--timestep-ms", f"must be a positive number, got {timestep_ms:g}")
+        if not (math.isfinite(timestep_ms) and 0 < timestep_ms <= 10):
+            raise InputError("--timestep-ms", "must be a positive number of ms, at most 10, got "
+                             f"{timestep_ms:g}")
         kw["timestep"] = timestep_ms * 1e-3
     if segments is not None:
         kw["chain_segments"] = segments
@@ -95,10 +96,11 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
 
     robot = get_robot(robot_file)
     terrain = _stairs(stairs)
-    if not math.isfinite(speed_deg_s) or speed_deg_s == 0 or abs(speed_deg_s) > 360:
-        raise InputError("--speed-deg-s", f"must be non-zero and at most 360, got {speed_deg_s}")
-    if duration is not None and (not math.isfinite(duration) or duration <= 0):
-        raise InputError("--duration", f"must be a positive number of seconds, got {duration}")
+    if not (math.isfinite(speed_deg_s) and 0 < speed_deg_s <= 360):
+        raise InputError("--speed-deg-s", "must be a positive number of deg/s, at most 360 (the "
+                         f"climb drives forward), got {speed_deg_s:g}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError("--duration", f"must be a positive number of seconds, got {duration:g}")
     cfg = _config(links, timestep_ms, chain_segments, max_torque_nm)
     out_dir.mkdir(parents=True, exist_ok=True)
     # model.xml keeps the visual outlines (for MuJoCo's viewer); simulate() builds its own

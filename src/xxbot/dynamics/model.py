@@ -38,6 +38,7 @@ Model (docs/dynamics.md has the full account):
 from __future__ import annotations
 
 import math
+import numbers
 import xml.etree.ElementTree as ET
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -153,6 +154,14 @@ class SimConfig:
         the nominal length on its inner face), closed at spawn by turning the rear swing arm
         (the tensioner) in. False: the chain just fits the design configuration (longer, by
         the polygon effect of the links on the wheels: less pretension).
+
+    Raises
+    ------
+    InputError
+        Naming the field: a number that is not finite or out of its range (gains, friction,
+        torque limit, time step, tolerance positive; dampings, armature, clearance, lug height
+        and back-bend >= 0; counts whole numbers; a ``solref`` either ``(timeconst > 0,
+        dampratio > 0)`` or MuJoCo's direct ``(-stiffness, -damping)``), or an unknown name.
     """
 
     timestep: float = 0.02 / 18
@@ -190,20 +199,52 @@ class SimConfig:
     visual_outlines: bool = True
 
     def __post_init__(self) -> None:
+        def number(v: Any) -> bool:
+            return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
         def pos(name: str) -> None:
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            if not (number(v) and v > 0):
                 raise InputError(name, f"must be a positive number, got {v!r}")
+
+        def nonneg(name: str) -> None:
+            v = getattr(self, name)
+            if not (number(v) and v >= 0):
+                raise InputError(name, f"must be a finite number >= 0, got {v!r}")
+
+        def whole(name: str, lo: int, hi: float = math.inf) -> None:
+            v = getattr(self, name)
+            if not (number(v) and v == int(v) and lo <= v <= hi):
+                top = "" if hi == math.inf else f" and <= {hi:g}"
+                raise InputError(name, f"must be an integer >= {lo}{top}, got {v!r}")
 
         for n in ("timestep", "sprocket_friction", "friction", "motor_kp", "motor_kv",
                   "max_torque", "impratio", "tolerance"):
             pos(n)
         if self.timestep > 0.01:
-            raise InputError("timestep", f"{self.timestep:g} s is too long (max 0.01 s)")
-        if int(self.n_links) != self.n_links or self.n_links < 8:
-            raise InputError("n_links", f"must be an integer >= 8, got {self.n_links!r}")
-        if not (1 <= int(self.chain_segments) <= self.n_links):
-            raise InputError("chain_segments", f"must be in 1..n_links, got {self.chain_segments}")
+            raise InputError("timestep", f"must be at most 0.01 s, got {self.timestep:g} s")
+        whole("n_links", 8)
+        whole("chain_segments", 1, self.n_links)
+        whole("iterations", 1)
+        whole("noslip_iterations", 0)
+        for n in ("joint_damping", "armature", "link_damping", "spawn_clearance", "lug_height"):
+            nonneg(n)
+        if self.back_bend is not None and not (number(self.back_bend)
+                                               and self.back_bend >= 0):
+            raise InputError("back_bend", f"must be None or an angle >= 0 [rad], got "
+                             f"{self.back_bend!r}")
+        for n in ("contact_solref", "limit_solref", "connect_solref"):
+            # MuJoCo's two forms: (timeconst > 0, dampratio > 0) or (-stiffness, -damping)
+            ref = tuple(getattr(self, n))
+            if not (len(ref) == 2 and all(number(v) for v in ref)
+                    and ((ref[0] > 0 and ref[1] > 0) or (ref[0] < 0 and ref[1] <= 0))):
+                raise InputError(n, "must be (timeconst > 0, dampratio > 0) or (-stiffness, "
+                                 f"-damping), got {ref!r}")
+        imp = tuple(self.connect_solimp)
+        if not (len(imp) == 3 and all(number(v) for v in imp)
+                and 0 < imp[0] < 1 and 0 < imp[1] < 1 and imp[2] > 0):
+            raise InputError("connect_solimp", "must be (dmin, dmax, width) with dmin and dmax "
+                             f"in (0, 1) and width > 0, got {imp!r}")
         if self.cone not in ("pyramidal", "elliptic"):
             raise InputError("cone", f"must be 'pyramidal' or 'elliptic', got {self.cone!r}")
         if self.solver not in ("Newton", "CG", "PGS"):
@@ -212,10 +253,8 @@ class SimConfig:
             raise InputError("jacobian", f"must be dense, sparse or auto, got {self.jacobian!r}")
         if self.integrator not in ("implicitfast", "implicit", "Euler", "RK4"):
             raise InputError("integrator", f"unknown integrator {self.integrator!r}")
-        if not (math.isfinite(self.slope) and abs(self.slope) < math.pi / 2):
+        if not (number(self.slope) and abs(self.slope) < math.pi / 2):
             raise InputError("slope", f"must be within +-90 deg, got {self.slope!r}")
-        if int(self.noslip_iterations) < 0:
-            raise InputError("noslip_iterations", "must be >= 0")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (for simulate.json)."""

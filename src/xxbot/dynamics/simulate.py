@@ -235,7 +235,8 @@ def simulate(
     robot, terrain
         The descriptions (the robot spawns on the floor before the first step edge).
     speed_deg_s
-        Sprocket speed set-point [deg/s] (the paper: 15).
+        Sprocket speed set-point [deg/s] (the paper: 15), in 0..360: the drive is forward
+        (+X, towards the staircase); 0 holds the motor (a parked robot).
     duration
         Longest simulated time [s], settling included; default: settling plus three times the
         time to travel the staircase at the set speed (at least 20 s).
@@ -269,12 +270,18 @@ def simulate(
     import scipy.spatial  # noqa: F401  (used by the derailment check: imported before timing)
 
     cfg = config or SimConfig()
-    if not math.isfinite(speed_deg_s) or abs(speed_deg_s) > 360:
-        raise InputError("speed_deg_s", f"must be finite and at most 360, got {speed_deg_s!r}")
+    # the scenario drives forward (+X, towards the staircase); 0 holds the motor (parked)
+    if not (math.isfinite(speed_deg_s) and 0 <= speed_deg_s <= 360):
+        raise InputError("speed_deg_s", "must be a number of deg/s in 0..360 (the climb drives "
+                         f"forward, +X; 0 holds the motor), got {speed_deg_s!r}")
     for name, v in (("settle_time", settle_time), ("sample_dt", sample_dt),
-                    ("frame_dt", frame_dt)):
+                    ("frame_dt", frame_dt), ("stop_when_climbed", stop_when_climbed)):
         if not (math.isfinite(v) and v >= 0):
             raise InputError(name, f"must be >= 0, got {v!r}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a positive number of seconds, got {duration!r}")
+    if x_front is not None and not math.isfinite(x_front):
+        raise InputError("x_front", f"must be a finite X [m], got {x_front!r}")
     if sample_dt < cfg.timestep:
         raise InputError("sample_dt", "must be at least one time step")
     if not (math.isfinite(snapshot_window) and snapshot_window >= 0):
