@@ -97,6 +97,16 @@ def test_descent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     poly = data["terrain"]["polyline_m"]
     assert poly[0][1] > poly[-1][1]  # starts on the top landing
     assert "Verdict:" in text and "DESCENDED" in text
+    # the Stations line says what it counts: ok stations and, apart, the verified equilibria
+    # (audit passed), which include stations that would tip or have a spring on its bump stop
+    st = data["stations"]
+    n_ok = sum(s["success"] for s in st)
+    n_verified = sum(s["audit"]["success"] for s in st)
+    assert f"Stations: {n_ok}/{len(st)} ok ({n_verified} verified equilibria)." in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert (summary["n_ok"], summary["n_verified"]) == (n_ok, n_verified)
+    if n_ok < len(st):
+        assert f"{len(st) - n_ok} station(s) not ok" in text
 
 
 def test_too_steep_is_a_verdict_not_a_crash(tmp_path: Path,
@@ -119,3 +129,14 @@ def test_too_steep_is_a_verdict_not_a_crash(tmp_path: Path,
     for s in failed:
         assert (s.get("outcome") or s["message"]) in text
     assert (out / "summary.txt").read_text().startswith("Verdict: NOT CLIMBED")
+
+
+def test_summary_line_counts_ok_and_verified_apart() -> None:
+    """A verified equilibrium that is not ok (tips, spring on its bump stop) counts as verified
+    but not as ok; a station without a passed audit counts as neither."""
+    from xxbot.report.tables import ClimbSummary
+
+    text = ClimbSummary(direction="descend", n_stations=202, n_ok=135, n_verified=181,
+                        climbed=False, mu_s=0.9).to_text()
+    assert "Stations: 135/202 ok (181 verified equilibria)." in text.splitlines()
+    assert "67 station(s) not ok" in text

@@ -233,7 +233,8 @@ def test_summary_agrees_with_the_stations(climb_data: dict) -> None:
     summ = climb_summary(climb_data, mu_s=0.9)
     st = climb_data["stations"]
     ok = [s for s in st if s["success"]]
-    assert summ.n_stations == len(st) and summ.n_verified == len(ok)
+    assert summ.n_stations == len(st) and summ.n_ok == len(ok)
+    assert summ.n_verified == sum(1 for s in st if s["audit"]["success"])
     assert summ.worst_margin_m == pytest.approx(min(s["stability_margin_m"] for s in ok))
     peak = max(sp["force_N"] for s in ok for sp in s["springs"])
     assert summ.peak_spring_N == pytest.approx(peak)

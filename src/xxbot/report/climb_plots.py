@@ -62,7 +62,7 @@ def _decorate(axes: Sequence[Any], data: Mapping[str, Any], cols: Mapping[str, n
         first = k == 0 and label_top
         for j, (a, b) in enumerate(failed):
             ax.axvspan(s[a] - ds / 2, s[b - 1] + ds / 2, color="tab:red", alpha=0.15, lw=0,
-                       label="not verified" if first and j == 0 else None)
+                       label="not ok" if first and j == 0 else None)
         for j, i in enumerate(jumps):
             ax.axvline(s[i], color="tab:orange", ls=":", lw=1.2,
                        label="snap-through" if first and j == 0 else None)
@@ -80,14 +80,14 @@ def _decorate(axes: Sequence[Any], data: Mapping[str, Any], cols: Mapping[str, n
 
 
 def _ok(cols: Mapping[str, np.ndarray], key: str) -> np.ndarray:
-    """Column ``key`` with the unverified stations masked (NaN)."""
+    """Column ``key`` with the stations that are not ``ok`` (``success``) masked (NaN)."""
     v = np.array(cols[key], dtype=float)
     v[~cols["success"]] = np.nan
     return v
 
 
 def _line(ax: Any, s: np.ndarray, v: np.ndarray, **kw: Any) -> None:
-    """Plot ``v(s)`` as a line; stations with no verified neighbour get a marker (a line
+    """Plot ``v(s)`` as a line; stations with no ``ok`` neighbour get a marker (a line
     through one point is invisible)."""
     (ln,) = ax.plot(s, v, **kw)
     ok = np.isfinite(v)
@@ -105,7 +105,7 @@ def _title(data: Mapping[str, Any]) -> str:
     ok = sum(1 for st in data["stations"] if st["success"])
     return (f"Quasi-static {'ascent' if direction == 'ascend' else 'descent'}, "
             f"{len(corners)} step edges, weight {data['weight_N']:.0f} N, "
-            f"{ok}/{n} stations verified")
+            f"{ok}/{n} stations ok")
 
 
 def plot_angles(data: Mapping[str, Any], path: str | Path,

@@ -1,10 +1,13 @@
 """The end-of-climb summary (``xxbot climb``): the verdict and the extremes of a climb, read from
 a ``climb.json`` dictionary.
 
-Verdict: the robot **climbs** (or descends) the staircase when every station is a verified
-equilibrium (``success``), with a positive static stability margin, and needs no more friction
-than ``mu_s`` (the static friction coefficient, 0.9 in the paper's Table 4). Otherwise the
-summary names the stations that fail and why.
+Verdict: the robot **climbs** (or descends) the staircase when every station is ``ok``
+(``success``: a verified equilibrium with every body clear of the terrain and no spring on its
+bump stop), with a positive static stability margin, and needs no more friction than ``mu_s``
+(the static friction coefficient, 0.9 in the paper's Table 4). Otherwise the summary names the
+stations that fail and why. The line ``Stations: N/M ok (K verified equilibria)`` counts both:
+a verified equilibrium (its audit passed) in which the robot would tip or a spring sits on its
+bump stop is not ``ok``.
 """
 
 from __future__ import annotations
@@ -51,17 +54,22 @@ class ClimbSummary:
     ----------
     direction
         ``"ascend"`` or ``"descend"``.
-    n_stations, n_verified
-        Stations swept and stations verified (``success``).
+    n_stations, n_ok, n_verified
+        Stations swept; stations that are ``ok`` (``success``: a verified equilibrium with
+        every body clear of the terrain, no spring on its bump stop and a positive stability
+        margin); verified equilibria (the independent audit passed, ``audit.success``,
+        whatever the outcome: a station that would tip or has a spring on its bump stop is a
+        verified equilibrium that is not ``ok``).
     climbed
         The verdict (module docstring).
     failures
-        ``{outcome: [(s_first, s_last), ...]}`` of the unverified stations (the station's
-        ``outcome``, or its message where the station has none).
+        ``{outcome: [(s_first, s_last), ...]}`` of the stations that are not ``ok`` (the
+        station's ``outcome``, or its message where the station has none).
     failure_examples
         ``{outcome: message of its first station}``.
     worst_margin_m, worst_margin_s
-        Smallest stability margin over the verified stations and where.
+        Smallest stability margin over the ``ok`` stations and where (the peaks below are
+        taken over the ``ok`` stations too).
     peak_spring_N, peak_spring_name, peak_spring_s
         Largest spring force and where.
     peak_torque_Nm, peak_torque_s
@@ -71,13 +79,14 @@ class ClimbSummary:
     slip_ranges
         Runs of stations needing friction above ``mu_s``.
     tip_ranges
-        Runs of verified stations with a non-positive margin.
+        Runs of ``ok`` stations with a non-positive margin.
     snap_throughs
         ``[(s, jump dict), ...]``.
     """
 
     direction: str
     n_stations: int
+    n_ok: int
     n_verified: int
     climbed: bool
     mu_s: float
@@ -114,14 +123,15 @@ class ClimbSummary:
                          f"<= {self.mu_s:g}.")
         else:
             why = []
-            if self.n_verified < self.n_stations:
-                why.append(f"{self.n_stations - self.n_verified} unverified station(s)")
+            if self.n_ok < self.n_stations:
+                why.append(f"{self.n_stations - self.n_ok} station(s) not ok")
             if self.tip_ranges:
                 why.append("non-positive stability margin")
             if self.slip_ranges:
                 why.append(f"friction needed above mu_s = {self.mu_s:g}")
             lines.append(f"Verdict: NOT {verb} ({'; '.join(why) or 'no verified station'}).")
-        lines.append(f"Stations: {self.n_verified}/{self.n_stations} verified.")
+        lines.append(f"Stations: {self.n_ok}/{self.n_stations} ok "
+                     f"({self.n_verified} verified equilibria).")
         for outcome, rng in self.failures.items():
             example = self.failure_examples.get(outcome, "")
             lines.append(f"  {outcome} at s = {format_ranges(rng)}"
@@ -185,8 +195,8 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
     direction = str(data.get("direction", "ascend"))
     n = len(data["stations"])
     if n == 0:
-        return ClimbSummary(direction=direction, n_stations=0, n_verified=0, climbed=False,
-                            mu_s=mu_s)
+        return ClimbSummary(direction=direction, n_stations=0, n_ok=0, n_verified=0,
+                            climbed=False, mu_s=mu_s)
     s = cols["s_m"]
     ok = cols["success"]
     msgs = cols["message"]
@@ -198,8 +208,13 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
         sel = (~ok) & (kinds == kind)
         failures[str(kind)] = _ranges(s, sel)
         examples[str(kind)] = str(msgs[np.nonzero(sel)[0][0]])
-    out = ClimbSummary(direction=direction, n_stations=n, n_verified=int(ok.sum()),
-                       climbed=False, mu_s=mu_s, failures=failures, failure_examples=examples)
+    # an ok station (success) is a verified equilibrium; any other is verified where its audit
+    # passed (a station without an audit record counts as unverified)
+    verified = [bool(st.get("success")) or bool((st.get("audit") or {}).get("success"))
+                for st in data["stations"]]
+    out = ClimbSummary(direction=direction, n_stations=n, n_ok=int(ok.sum()),
+                       n_verified=int(sum(verified)), climbed=False, mu_s=mu_s,
+                       failures=failures, failure_examples=examples)
     if ok.any():
         idx = np.nonzero(ok)[0]
         m = cols["stability_margin_m"]
