@@ -87,6 +87,15 @@ SMOOTHING_LEVELS = (1e-1, 1e-2, 1e-3, 1e-5, 0.0)
 #: Residual (x weight) below which a stalled full Newton step is taken with the mean of the
 #: last two Jacobians (a solution on a kink).
 KINK_RES = 1e-2
+#: The damped iteration gives up when its line search needs a step shorter than
+#: LINE_SEARCH_MIN of the Newton step, or when STALL_ITERATIONS steps in a row were shorter
+#: than STALL_STEP: it is creeping along a kink of the merit (a contact switching), where it
+#: does not converge. Measured on the default climb at 10 mm (13 Dec): the damped iterations
+#: that converged never took a step shorter than 2^-7; those that failed spent ~150 residual
+#: evaluations creeping to 1e-8 (most of the sweep's time).
+LINE_SEARCH_MIN = 2.0 ** -12
+STALL_STEP = 2.0 ** -9
+STALL_ITERATIONS = 3
 #: Smallest stability margin of a stable station [m]: a robot balanced on one support point
 #: (margin 0) is in unstable equilibrium.
 MIN_MARGIN = 1e-4
@@ -503,9 +512,12 @@ class StationSolver:
         x = x0.copy()
         ev = self.evaluate(x, act, s, smoothing=smoothing)
         phi = float(np.sum((ev.F / ev.scale) ** 2))
+        short = 0  # steps in a row shorter than STALL_STEP
         for it in range(1, max_iter + 1):
             if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
                 return x, ev, True, it - 1
+            if short >= STALL_ITERATIONS:
+                return x, ev, False, it
             try:
                 dx = np.linalg.solve(ev.J, -ev.F)
             except np.linalg.LinAlgError:
@@ -527,8 +539,9 @@ class StationSolver:
                 if np.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi:
                     break
                 alpha *= 0.5
-                if alpha < 1e-8:
+                if alpha < LINE_SEARCH_MIN:
                     return x, ev, False, it
+            short = short + 1 if alpha < STALL_STEP else 0
             x, ev, phi = xn, self.evaluate(xn, act, s, smoothing=smoothing), phin
         return x, ev, bool(np.abs(ev.F / ev.scale).max() < FORCE_TOL), max_iter
 
