@@ -114,3 +114,28 @@ def test_import_is_lazy():
     code = ("import sys, xxbot.report.animation; "
             "sys.exit(any(m in sys.modules for m in ('matplotlib', 'PIL')))")
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
+
+
+def test_animation_draws_the_robot_with_draw_robot(scene, tmp_path, monkeypatch):
+    """The robot of every frame is drawn by draw_robot (once, without labels, the track given
+    as the link hinges) and moved by move_robot: the styles have one definition."""
+    import xxbot.report.drawing as drawing
+
+    calls = {"draw": [], "move": 0}
+    draw, move = drawing.draw_robot, drawing.move_robot
+
+    def draw_spy(*a, **k):
+        calls["draw"].append(k)
+        return draw(*a, **k)
+
+    def move_spy(*a, **k):
+        calls["move"] += 1
+        return move(*a, **k)
+
+    monkeypatch.setattr(drawing, "draw_robot", draw_spy)
+    monkeypatch.setattr(drawing, "move_robot", move_spy)
+    robot, terrain, frames = scene
+    write_animation(robot, terrain, frames[:4], tmp_path / "s.gif", dpi=30)
+    assert len(calls["draw"]) == 1 and calls["draw"][0]["labels"] is False
+    assert np.array_equal(calls["draw"][0]["track_path"], frames[0]["links"])
+    assert calls["move"] == 4

@@ -6,8 +6,9 @@ All frames are drawn into one figure: the terrain, the axes and their labels are
 (the background, kept as a pixel buffer); per frame only the moving artists (subframe and arm
 outlines, wheels, springs, pivots, centre of gravity, the track and its link hinges, the time
 label) get their new coordinates and are drawn over a copy of that background (matplotlib's
-"blitting"). The picture is the one :func:`xxbot.report.drawing.draw_robot` draws without
-labels, with the track given as the closed polyline of the link hinges.
+"blitting"). The robot is drawn by :func:`xxbot.report.drawing.draw_robot` (without labels,
+the track given as the closed polyline of the link hinges) and moved by
+:func:`xxbot.report.drawing.move_robot`: the styles are defined there only.
 """
 
 from __future__ import annotations
@@ -32,16 +33,17 @@ class _Scene:
         Fixed view [m].
     size, dpi
         Figure size [in] and resolution: the frames are ``size * dpi`` pixels.
+    frame
+        A frame to create the artists at (``q``, ``links``); :meth:`update` moves them.
     """
 
     def __init__(self, robot: Any, terrain: Any, kin: Any, xlim: tuple[float, float],
-                 zlim: tuple[float, float], size: tuple[float, float], dpi: int) -> None:
+                 zlim: tuple[float, float], size: tuple[float, float], dpi: int,
+                 frame: dict[str, Any]) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
-        from matplotlib.patches import Circle, Polygon
 
-        from xxbot.description.robot import ARM_NAMES, WHEEL_NAMES
-        from xxbot.report.drawing import BODY_COLORS, SPRING_COLOR, TRACK_COLOR, draw_terrain
+        from xxbot.report.drawing import TRACK_COLOR, draw_robot, draw_terrain
 
         self.kin = kin
         self.fig = Figure(figsize=size, dpi=dpi)
@@ -57,46 +59,12 @@ class _Scene:
         ax.set_xlabel("X [m]")
         ax.set_ylabel("Z [m]")
         self.title = ax.set_title("t = 0.0 s", fontsize=9)
-        # moving: the same styles and z-orders as draw_robot(labels=False)
-        nowhere = np.zeros((3, 2))
-        self.sf = ax.add_patch(Polygon(nowhere, closed=True, fc=BODY_COLORS["SF"],
-                                       ec="#34495e", lw=1.2, alpha=0.85, zorder=2))
-        (self.track,) = ax.plot([], [], color=TRACK_COLOR, lw=2.6, zorder=3,
-                                solid_joinstyle="round")
-        self.wheels = []
-        for w, r in zip(WHEEL_NAMES, kin.wheel_radii, strict=True):
-            drive = w == "W1"
-            rim = ax.add_patch(Circle((0.0, 0.0), r, fc="#495057" if drive else "#f1f3f5",
-                                      ec="#212529", lw=1.2, zorder=4))
-            hub = ax.add_patch(Circle((0.0, 0.0), 0.18 * r,
-                                      fc="#adb5bd" if drive else "#868e96", ec="none",
-                                      zorder=5))
-            self.wheels.append((rim, hub))
-        self.arms = []
-        for arm in ARM_NAMES:
-            if len(kin.outlines[arm][1]) == 0:
-                continue
-            color = BODY_COLORS[arm]
-            fill = ax.add_patch(Polygon(nowhere, closed=True, fc=color, ec=color, lw=1.0,
-                                        alpha=0.35, zorder=6))
-            (edge,) = ax.plot([], [], color=color, lw=2.2, zorder=6, solid_capstyle="round")
-            self.arms.append((arm, fill, edge))
-        (self.hinges,) = ax.plot([], [], "o", ms=1.5, color="#212529", zorder=6)
-        self.springs = []
-        for _ in range(len(kin.spring_index)):
-            (coil,) = ax.plot([], [], color=SPRING_COLOR, lw=1.4, zorder=7)
-            (ends,) = ax.plot([], [], "o", color=SPRING_COLOR, ms=2.5, zorder=7)
-            self.springs.append((coil, ends))
-        self.pivot_index = [kin.index(n) for n in ("A", "D", "F", "V", "E")]
-        (self.pivots,) = ax.plot([], [], "o", ms=4.5, mfc="white", mec="#212529", mew=1.2,
-                                 zorder=8)
-        (self.cog_ring,) = ax.plot([], [], marker="o", ms=7, mfc="white", mec="black",
-                                   zorder=8)
-        (self.cog_cross,) = ax.plot([], [], marker="+", ms=7, color="black", zorder=8)
-        self.moving = [self.sf, self.track, *(a for pair in self.wheels for a in pair),
-                       *(a for _, fill, edge in self.arms for a in (fill, edge)), self.hinges,
-                       *(a for pair in self.springs for a in pair), self.pivots,
-                       self.cog_ring, self.cog_cross, self.title]
+        # moving: the robot as draw_robot draws it (no labels; the track is the frame's link
+        # hinges), and the hinges as dots over the arms
+        self.robot = draw_robot(ax, robot, frame["q"], track_path=frame["links"], kin=kin,
+                                labels=False)["artists"]
+        (self.hinges,) = ax.plot([], [], "o", ms=1.5, color=TRACK_COLOR, zorder=6)
+        self.moving = [*self.robot.all(), self.hinges, self.title]
         self.moving.sort(key=lambda a: a.get_zorder())  # stable: draw_robot's order per level
         for a in self.moving:
             a.set_animated(True)  # left out of the background, drawn per frame
@@ -106,30 +74,11 @@ class _Scene:
 
     def update(self, frame: dict[str, Any], title: str) -> None:
         """Move the artists to ``frame`` (``q``: 9 DOFs, ``links``: hinge points (n, 2))."""
-        from xxbot.report.drawing import zigzag
+        from xxbot.report.drawing import move_robot
 
-        kin = self.kin
-        q = np.asarray(frame["q"], dtype=float)
         links = np.asarray(frame["links"], dtype=float)
-        loop = np.vstack([links, links[:1]])
-        pts = kin.points(q)
-        self.sf.set_xy(kin.outline(q, "SF"))
-        self.track.set_data(loop.T)
-        for (rim, hub), c in zip(self.wheels, kin.wheel_centers(q), strict=True):
-            rim.set_center(c)
-            hub.set_center(c)
-        for arm, fill, edge in self.arms:
-            out = kin.outline(q, arm)
-            fill.set_xy(out)
-            edge.set_data(np.vstack([out, out[:1]]).T)
-        self.hinges.set_data(loop.T)
-        for (coil, ends), (i, j) in zip(self.springs, kin.spring_index, strict=True):
-            coil.set_data(zigzag(pts[i], pts[j], width=0.01).T)
-            ends.set_data(np.array([pts[i], pts[j]]).T)
-        self.pivots.set_data(pts[self.pivot_index].T)
-        g = kin.cog(q)
-        self.cog_ring.set_data([g[0]], [g[1]])
-        self.cog_cross.set_data([g[0]], [g[1]])
+        move_robot(self.robot, self.kin, frame["q"], links)
+        self.hinges.set_data(np.vstack([links, links[:1]]).T)
         self.title.set_text(title)
 
     def render(self) -> np.ndarray:
@@ -153,7 +102,7 @@ def draw_frame(robot: Any, terrain: Any, frame: dict[str, Any], path: str | Path
     links = np.asarray(frame["links"], float)
     xlim = (float(links[:, 0].min()) - 0.3, float(links[:, 0].max()) + 0.3)
     zlim = (float(min(links[:, 1].min(), 0.0)) - 0.1, float(links[:, 1].max()) + 0.3)
-    scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (7.0, 3.5), dpi)
+    scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (7.0, 3.5), dpi, frame)
     scene.update(frame, title or f"t = {frame['t']:.2f} s")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -202,7 +151,8 @@ def write_animation(robot: Any, terrain: Any, frames: Sequence[dict[str, Any]],
     zlim = (float(min(allpts[:, 1].min(), 0.0)) - 0.1, float(allpts[:, 1].max()) + 0.2)
     width = 7.0
     height = max(2.5, width * (zlim[1] - zlim[0]) / (xlim[1] - xlim[0]) + 0.8)
-    scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (width, height), dpi)
+    scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (width, height), dpi,
+                   frames[idx[0]])
     images = []
     for i in idx:
         fr = frames[i]

@@ -3,13 +3,17 @@
 :func:`draw_robot` draws, on a matplotlib ``Axes``, the terrain, the track, the bodies (outline
 polygons), the wheels, the springs (zig-zags), the pivots and the labels W1..W8, S1..S4,
 A, D, F, V, E, and optionally force arrows. It is the one drawing used by ``xxbot show``, the
-statics snapshots and the dynamics animation. matplotlib is imported inside the functions (no
-import cost for the other stages); use the Agg backend for files.
+statics snapshots and the dynamics animation: it returns the artists it made
+(:class:`RobotArtists`), and :func:`move_robot` moves them to another configuration (the
+animation draws the robot once and moves it per frame), so how the robot looks is defined here
+only. matplotlib is imported inside the functions (no import cost for the other stages); use
+the Agg backend for files.
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -131,6 +135,131 @@ def draw_terrain(ax: Any, terrain: Terrain, *, x_range: tuple[float, float] | No
     ax.plot(s[:, 0], s[:, 1], color="#495057", lw=1.2, zorder=1)
 
 
+PIVOT_NAMES = ("A", "D", "F", "V", "E")
+
+
+@dataclass
+class RobotArtists:
+    """The matplotlib artists :func:`draw_robot` made, by part, in drawing order;
+    :func:`move_robot` moves them to another configuration (the animation draws the robot once
+    and moves it frame by frame). Parts not drawn are ``None`` or empty.
+
+    Attributes
+    ----------
+    subframe
+        The subframe outline (``Polygon``).
+    track
+        The closed track polyline (``Line2D``).
+    wheels
+        ``(rim, hub)`` circles per wheel, W1..W8.
+    arms
+        ``(body, fill, edge)`` per arm outline (``Polygon``, ``Line2D``), ARM_NAMES order.
+    springs
+        ``(coil, ends)`` per spring (zig-zag and end points, ``Line2D``), S1..S4.
+    pivots
+        One marker (``Line2D``) per pivot A, D, F, V, E.
+    cog
+        ``(ring, cross)`` markers of the centre of gravity.
+    wheel_labels, spring_labels, pivot_labels, cog_label
+        The label texts (``labels=True``).
+    """
+
+    subframe: Any = None
+    track: Any = None
+    wheels: list[tuple[Any, Any]] = field(default_factory=list)
+    arms: list[tuple[str, Any, Any]] = field(default_factory=list)
+    springs: list[tuple[Any, Any]] = field(default_factory=list)
+    pivots: list[Any] = field(default_factory=list)
+    cog: tuple[Any, Any] | None = None
+    wheel_labels: list[Any] = field(default_factory=list)
+    spring_labels: list[Any] = field(default_factory=list)
+    pivot_labels: list[Any] = field(default_factory=list)
+    cog_label: Any = None
+
+    def all(self) -> list[Any]:
+        """Every artist (labels last)."""
+        out = [a for a in (self.subframe, self.track) if a is not None]
+        out += [a for pair in self.wheels for a in pair]
+        out += [a for _, fill, edge in self.arms for a in (fill, edge)]
+        out += [a for pair in self.springs for a in pair]
+        out += self.pivots + list(self.cog or ())
+        out += self.wheel_labels + self.spring_labels + self.pivot_labels
+        return out + ([self.cog_label] if self.cog_label is not None else [])
+
+
+def _geometry(kin: Kinematics, q: np.ndarray, labels: bool) -> dict[str, Any]:
+    """What :func:`draw_robot` draws of the robot in ``q``, as coordinates [m] (the one place
+    both :func:`draw_robot` and :func:`move_robot` take them from)."""
+    pts = kin.points(q)
+    centers = kin.wheel_centers(q)
+    radii = kin.wheel_radii
+    springs = []
+    for i, j in kin.spring_index:
+        a, b = pts[i], pts[j]
+        springs.append((zigzag(a, b, width=0.01), np.array([a, b])))
+    g = {"points": pts, "sf": kin.outline(q, "SF"), "centers": centers, "radii": radii,
+         "arms": {arm: kin.outline(q, arm) for arm in ARM_NAMES}, "springs": springs,
+         "pivots": pts[[kin.index(n) for n in PIVOT_NAMES]], "cog": kin.cog(q)}
+    if labels:
+        g["wheel_labels"] = [(c[0], c[1] - 0.55 * r) for c, r in zip(centers, radii,
+                                                                        strict=True)]
+        spring_at = []
+        for _, (a, b) in springs:
+            d = b - a
+            n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12)
+            spring_at.append(tuple(0.5 * (a + b) + 0.028 * (-n if n[1] < 0 else n)))
+        g["spring_labels"] = spring_at
+        g["pivot_labels"] = [(p[0] + 0.014, p[1] + 0.016) for p in g["pivots"]]
+        g["cog_label"] = (g["cog"][0] + 0.014, g["cog"][1] - 0.02)
+    return g
+
+
+def _closed(line: np.ndarray) -> np.ndarray:
+    return np.vstack([line, line[:1]])
+
+
+def move_robot(artists: RobotArtists, kin: Kinematics, q: Any,
+               track: Any = None) -> None:
+    """Move the artists of :func:`draw_robot` to configuration ``q``.
+
+    Parameters
+    ----------
+    artists
+        ``draw_robot(...)["artists"]``.
+    kin
+        Compiled kinematics of the robot drawn.
+    q
+        DOF vector ``(9,)``.
+    track
+        The track as an ``(N, 2)`` polyline [m] (closed here); ``None`` leaves it where it is.
+    """
+    g = _geometry(kin, np.asarray(q, dtype=float), bool(artists.wheel_labels))
+    if artists.subframe is not None:
+        artists.subframe.set_xy(g["sf"])
+    if artists.track is not None and track is not None:
+        artists.track.set_data(_closed(np.asarray(track, dtype=float)).T)
+    for (rim, hub), c in zip(artists.wheels, g["centers"], strict=True):
+        rim.set_center(c)
+        hub.set_center(c)
+    for arm, fill, edge in artists.arms:
+        out = g["arms"][arm]
+        fill.set_xy(out)
+        edge.set_data(_closed(out).T)
+    for (coil, ends), (z, ab) in zip(artists.springs, g["springs"], strict=True):
+        coil.set_data(z.T)
+        ends.set_data(ab.T)
+    for marker, p in zip(artists.pivots, g["pivots"], strict=True):
+        marker.set_data([p[0]], [p[1]])
+    if artists.cog is not None:
+        for marker in artists.cog:
+            marker.set_data([g["cog"][0]], [g["cog"][1]])
+    for key in ("wheel_labels", "spring_labels", "pivot_labels"):
+        for text, xy in zip(getattr(artists, key), g.get(key, ()), strict=True):
+            text.set_position(xy)
+    if artists.cog_label is not None:
+        artists.cog_label.set_position(g["cog_label"])
+
+
 def draw_robot(
     ax: Any,
     robot: Robot,
@@ -173,7 +302,8 @@ def draw_robot(
     Returns
     -------
     dict
-        ``{"track": how the track was drawn, "points": the (P, 2) named points}``.
+        ``{"track": how the track was drawn, "points": the (P, 2) named points, "artists":
+        the robot's artists (:class:`RobotArtists`; :func:`move_robot` moves them)}``.
     """
     from matplotlib.patches import Circle, Polygon
 
@@ -181,19 +311,18 @@ def draw_robot(
 
     kin = kin or Kinematics(robot)
     q = np.asarray(q, dtype=float)
-    pts = kin.points(q)
-    centers = kin.wheel_centers(q)
-    radii = kin.wheel_radii
-    info: dict[str, Any] = {"points": pts, "track": None}
+    g = _geometry(kin, q, labels)
+    centers, radii = g["centers"], g["radii"]
+    art = RobotArtists()
+    info: dict[str, Any] = {"points": g["points"], "track": None, "artists": art}
     if terrain is not None:
         x0 = float((centers[:, 0] - radii).min()) - 0.5
         x1 = float((centers[:, 0] + radii).max()) + 0.5
         draw_terrain(ax, terrain, x_range=(x0, x1))
     # subframe first (behind), then the arms
-    sf = kin.outline(q, "SF")
-    if len(sf):
-        ax.add_patch(Polygon(sf, closed=True, fc=BODY_COLORS["SF"], ec="#34495e", lw=1.2,
-                             alpha=0.85 * alpha, zorder=2))
+    if len(g["sf"]):
+        art.subframe = ax.add_patch(Polygon(g["sf"], closed=True, fc=BODY_COLORS["SF"],
+                                            ec="#34495e", lw=1.2, alpha=0.85 * alpha, zorder=2))
     if draw_track:
         if track_path is None:
             line, how = track_polyline(robot, q, terrain, kin)
@@ -201,54 +330,55 @@ def draw_robot(
             line, how = np.asarray(track_path.sample(0.005)), "given track path"
         else:
             line, how = np.asarray(track_path, dtype=float), "given track polyline"
-        closed = np.vstack([line, line[:1]])
-        ax.plot(closed[:, 0], closed[:, 1], color=TRACK_COLOR, lw=2.6, alpha=alpha, zorder=3,
-                solid_joinstyle="round")
+        closed = _closed(line)
+        (art.track,) = ax.plot(closed[:, 0], closed[:, 1], color=TRACK_COLOR, lw=2.6,
+                               alpha=alpha, zorder=3, solid_joinstyle="round")
         info["track"] = how
-    for w, c, r in zip(WHEEL_NAMES, centers, radii, strict=True):
+    for k, (w, c, r) in enumerate(zip(WHEEL_NAMES, centers, radii, strict=True)):
         drive = w == "W1"
-        ax.add_patch(Circle(c, r, fc="#495057" if drive else "#f1f3f5", ec="#212529",
-                            lw=1.2, alpha=alpha, zorder=4))
-        ax.add_patch(Circle(c, 0.18 * r, fc="#adb5bd" if drive else "#868e96", ec="none",
-                            alpha=alpha, zorder=5))
+        rim = ax.add_patch(Circle(c, r, fc="#495057" if drive else "#f1f3f5", ec="#212529",
+                                  lw=1.2, alpha=alpha, zorder=4))
+        hub = ax.add_patch(Circle(c, 0.18 * r, fc="#adb5bd" if drive else "#868e96",
+                                  ec="none", alpha=alpha, zorder=5))
+        art.wheels.append((rim, hub))
         if labels:
-            ax.text(c[0], c[1] - 0.55 * r, w, fontsize=7, ha="center", va="center",
-                    color="white" if drive else "#212529", zorder=9)
+            art.wheel_labels.append(ax.text(*g["wheel_labels"][k], w, fontsize=7,
+                                            ha="center", va="center",
+                                            color="white" if drive else "#212529", zorder=9))
     for arm in ARM_NAMES:
-        out = kin.outline(q, arm)
+        out = g["arms"][arm]
         if len(out) == 0:
             continue
         color = BODY_COLORS[arm]
-        ax.add_patch(Polygon(out, closed=True, fc=color, ec=color, lw=1.0, alpha=0.35 * alpha,
-                             zorder=6))
-        ax.plot(np.append(out[:, 0], out[0, 0]), np.append(out[:, 1], out[0, 1]), color=color,
-                lw=2.2, alpha=alpha, zorder=6, solid_capstyle="round")
-    for i, s in enumerate(SPRING_NAMES):
-        a = pts[kin.spring_index[i, 0]]
-        b = pts[kin.spring_index[i, 1]]
-        z = zigzag(a, b, width=0.01)
-        ax.plot(z[:, 0], z[:, 1], color=SPRING_COLOR, lw=1.4, alpha=alpha, zorder=7)
-        ax.plot(*np.array([a, b]).T, "o", color=SPRING_COLOR, ms=2.5, alpha=alpha, zorder=7)
+        fill = ax.add_patch(Polygon(out, closed=True, fc=color, ec=color, lw=1.0,
+                                    alpha=0.35 * alpha, zorder=6))
+        ring = _closed(out)
+        (edge,) = ax.plot(ring[:, 0], ring[:, 1], color=color, lw=2.2, alpha=alpha, zorder=6,
+                          solid_capstyle="round")
+        art.arms.append((arm, fill, edge))
+    for k, (s, (z, ab)) in enumerate(zip(SPRING_NAMES, g["springs"], strict=True)):
+        (coil,) = ax.plot(z[:, 0], z[:, 1], color=SPRING_COLOR, lw=1.4, alpha=alpha, zorder=7)
+        (ends,) = ax.plot(*ab.T, "o", color=SPRING_COLOR, ms=2.5, alpha=alpha, zorder=7)
+        art.springs.append((coil, ends))
         if labels:
-            m = 0.5 * (a + b)
-            d = b - a
-            n = np.array([-d[1], d[0]]) / max(float(np.hypot(*d)), 1e-12)
-            if n[1] < 0:
-                n = -n
-            ax.text(*(m + 0.028 * n), s, fontsize=7, color=SPRING_COLOR, ha="center",
-                    va="center", zorder=9, fontweight="bold")
-    for name in ("A", "D", "F", "V", "E"):
-        p = pts[kin.index(name)]
-        ax.plot(*p, "o", ms=4.5, mfc="white", mec="#212529", mew=1.2, alpha=alpha, zorder=8)
+            art.spring_labels.append(ax.text(*g["spring_labels"][k], s, fontsize=7,
+                                             color=SPRING_COLOR, ha="center", va="center",
+                                             zorder=9, fontweight="bold"))
+    for k, (name, p) in enumerate(zip(PIVOT_NAMES, g["pivots"], strict=True)):
+        (marker,) = ax.plot(*p, "o", ms=4.5, mfc="white", mec="#212529", mew=1.2, alpha=alpha,
+                            zorder=8)
+        art.pivots.append(marker)
         if labels:
-            ax.text(p[0] + 0.014, p[1] + 0.016, name, fontsize=7, color="#1c7ed6", zorder=9,
-                    fontweight="bold", bbox={"boxstyle": "round,pad=0.1", "fc": "white",
-                                             "ec": "none", "alpha": 0.75})
-    g = kin.cog(q)
-    ax.plot(*g, marker="o", ms=7, mfc="white", mec="black", zorder=8, alpha=alpha)
-    ax.plot(*g, marker="+", ms=7, color="black", zorder=8, alpha=alpha)
+            art.pivot_labels.append(ax.text(
+                *g["pivot_labels"][k], name, fontsize=7, color="#1c7ed6", zorder=9,
+                fontweight="bold", bbox={"boxstyle": "round,pad=0.1", "fc": "white",
+                                         "ec": "none", "alpha": 0.75}))
+    cog = g["cog"]
+    (ring,) = ax.plot(*cog, marker="o", ms=7, mfc="white", mec="black", zorder=8, alpha=alpha)
+    (cross,) = ax.plot(*cog, marker="+", ms=7, color="black", zorder=8, alpha=alpha)
+    art.cog = (ring, cross)
     if labels:
-        ax.text(g[0] + 0.014, g[1] - 0.02, "G", fontsize=7, zorder=9)
+        art.cog_label = ax.text(*g["cog_label"], "G", fontsize=7, zorder=9)
     if forces is not None:
         items = forces.items() if isinstance(forces, Mapping) else ((None, f) for f in forces)
         for name, (p, f) in items:
@@ -294,5 +424,5 @@ def robot_figure(robot: Robot, q: Any, terrain: Terrain | None = None, *,
     return fig, ax, info
 
 
-__all__ = ["convex_belt", "draw_robot", "draw_terrain", "robot_figure", "track_polyline",
-           "zigzag"]
+__all__ = ["RobotArtists", "convex_belt", "draw_robot", "draw_terrain", "move_robot",
+           "robot_figure", "track_polyline", "zigzag"]
