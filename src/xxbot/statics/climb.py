@@ -258,9 +258,129 @@ def _minimum_from(solver: StationSolver, q: np.ndarray, s: float,
     return build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
 
 
+#: A branch that ends with a stability margin below this [m] ends where the robot is about to
+#: tip: its landing is also looked for where the robot comes to rest tipping over its support
+#: (:func:`_tip_candidates`).
+TIP_NEAR = 0.01
+#: Largest rigid rotation [rad] of the robot about the support it tips over that
+#: :func:`_tip_pose` searches for the next contact, and the step of the search (then bisected).
+TIP_MAX_ROTATION = math.radians(40.0)
+TIP_ROTATION_STEP = math.radians(0.5)
+#: A wheel nearer the terrain than this [m] at the start of the rotation is already touching it
+#: (it rolls on the support, its gap is not a new contact).
+TIP_TOUCHING = 1e-3
+
+
+def _about_to_tip(e: Equilibrium) -> bool:
+    """Whether the robot at ``e`` is about to tip (stability margin below :data:`TIP_NEAR`;
+    False where ``e`` carries no stability, as a stand-in station of a test does)."""
+    st = getattr(e, "stability", None)
+    return st is not None and st.margin < TIP_NEAR
+
+
+def _rotated(q: np.ndarray, point: np.ndarray, phi: float) -> np.ndarray:
+    """The pose ``q`` rotated rigidly by ``phi`` [rad] (counter-clockwise: nose up) about
+    ``point``: the sprocket centre A turned about it and every body angle ``theta1..theta7``
+    increased by ``phi`` (the DOFs' angles are absolute), so the suspension is unchanged."""
+    q = np.array(q, dtype=float)
+    c, sn = math.cos(phi), math.sin(phi)
+    a = q[:2] - point
+    q[:2] = point + np.array([c * a[0] - sn * a[1], sn * a[0] + c * a[1]])
+    q[2:] += phi
+    return q
+
+
+def _tip_pose(solver: StationSolver, eq: Equilibrium, direction: str
+              ) -> tuple[np.ndarray, float] | None:
+    """Where the robot tipping over a support comes to rest against the terrain: the pose of
+    ``eq`` rotated rigidly about its front support (``direction`` "forward": nose down) or its
+    rear one ("backward": nose up) until another part of it touches the terrain: a wheel that
+    did not touch it comes onto a terrain chain (gap 0), the track's taut path wraps a step edge
+    it did not wrap, or the subframe's outline meets the terrain. The track is held on the
+    support as the robot falls (the fall is fast, the drive does not turn): the sprocket centre
+    moves with the rotation, so the pose is at another station ``x_A``. Searched in steps of
+    :data:`TIP_ROTATION_STEP` up to :data:`TIP_MAX_ROTATION`, then bisected to 1e-7 rad.
+
+    Returns
+    -------
+    (np.ndarray, float) | None
+        The pose at the first contact and the rotation [rad]; None when the robot touches
+        nothing within :data:`TIP_MAX_ROTATION` (or the support is not known)."""
+    from xxbot.statics.equilibrium import body_clearance
+
+    st = eq.stability
+    point = st.front_support if direction == "forward" else st.rear_support
+    if point is None:
+        return None
+    point = np.asarray(point, dtype=float)
+    sign = -1.0 if direction == "forward" else 1.0
+    m = solver.model
+
+    def state(q: np.ndarray):
+        fr = m.frame(q)
+        gap = np.min(m.chain_gaps(fr)[0], axis=1)
+        wrapped = {i for k, i in m.loop(fr).signature if k == "E"}
+        return fr, gap, wrapped
+
+    _, gap0, wrapped0 = state(eq.q)
+    free = gap0 > TIP_TOUCHING
+
+    def touches(phi: float) -> bool:
+        fr, gap, wrapped = state(_rotated(eq.q, point, phi))
+        return bool((gap[free] < 0).any() or (wrapped - wrapped0)
+                    or body_clearance(m, fr) < 0)
+
+    lo = 0.0
+    for k in range(1, int(round(TIP_MAX_ROTATION / TIP_ROTATION_STEP)) + 1):
+        hi = sign * k * TIP_ROTATION_STEP
+        if touches(hi):
+            while abs(hi - lo) > 1e-7:
+                mid = 0.5 * (lo + hi)
+                if touches(mid):
+                    hi = mid
+                else:
+                    lo = mid
+            return _rotated(eq.q, point, hi), hi
+        lo = hi
+    return None
+
+
+def _tip_candidates(solver: StationSolver, end: Equilibrium, s: float, step: float,
+                    ahead: list[Equilibrium] | None = None):
+    """Landings at ``s`` from the pose the robot reaches tipping over its support
+    (:func:`_tip_pose`, the direction it tips in first, then the other): Newton at the
+    station of that pose, followed from there to ``s`` (:func:`_follow`), Newton at ``s`` from
+    that pose moved to ``x_A = s``, and the energy minimum reached from it at ``s``. A verified
+    equilibrium at the pose's station that does not reach ``s`` (the robot falls beyond ``s``)
+    is appended to ``ahead``. Yields candidates (None where a solve gives nothing)."""
+    st = end.stability
+    first = st.tipping_direction
+    min_substep = max(MIN_SUBSTEP, step / 16)
+    for direction in (first, "backward" if first == "forward" else "forward"):
+        got = _tip_pose(solver, end, direction)
+        if got is None:
+            continue
+        q, _ = got
+        x = float(q[0])
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = solver_solve(solver, x, q, allow_fallback=False)
+        if e.audit.success:
+            if abs(x - s) < 1e-12:
+                yield e
+            else:
+                at, _, _ = _follow(solver, e, None, s, min_substep, 2 * BACK_SOLVES)
+                if at is not None:
+                    yield at
+                elif ahead is not None and (x - s) * (s - end.s) > 0:
+                    ahead.append(e)
+        with np.errstate(over="ignore", invalid="ignore"):
+            yield solver_solve(solver, s, q, allow_fallback=False)
+        yield _minimum_from(solver, q, s, None)
+
+
 def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
-          s: float, step: float, seen: list[Equilibrium] | tuple = (), *, fall: bool = False
-          ) -> tuple[Equilibrium, str, float, float]:
+          s: float, step: float, seen: list[Equilibrium] | tuple = (), *, fall: bool = False,
+          ahead: list[Equilibrium] | None = None) -> tuple[Equilibrium, str, float, float]:
     """The equilibrium the robot falls to at ``s`` when the branch of ``end`` has ended.
 
     Candidates, tried in this order until a verified one below the old branch with an ``ok``
@@ -271,6 +391,10 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
        ``end`` means the branch goes on (taken at once, no snap-through);
     2. the verified solutions off the branch that following it met (``seen``, nearest to
        ``end.s`` first, at most two), followed on to ``s``;
+    2a. where the robot tips (``fall``) or was about to (the old branch's stability margin
+       below :data:`TIP_NEAR`): the pose it reaches rotating rigidly about the support it tips
+       over until it touches the terrain again (:func:`_tip_candidates`; a verified
+       equilibrium found there beyond ``s`` is appended to ``ahead``);
     3. the other track paths from the last pose
        (:func:`~xxbot.statics.equilibrium.solve_other_paths`: wheels near the terrain put in or
        out of the loop);
@@ -329,6 +453,8 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
                 at, _, _ = _follow(solver, e, None, s, min_substep, BACK_SOLVES)
                 if at is not None:
                     yield at
+        if fall or _about_to_tip(end):
+            yield from _tip_candidates(solver, end, s, step, ahead)
         yield solve_other_paths(solver, s, warm)
         yield _minimum_from(solver, end.q, s, None)
         yield _minimum_from(solver, end.q, s, warm.lam)
@@ -413,18 +539,21 @@ TIPS = ("tips_forward", "tips_backward")
 
 
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
-             n_failed: int = 0, before: Equilibrium | None = None):
+             n_failed: int = 0, before: Equilibrium | None = None,
+             ahead: list[Equilibrium] | None = None):
     """Solve at ``s`` following the branch of ``prev``; returns (eq, jump or None).
 
     Where the branch goes on, verified, but the robot tips on it (its stability margin below
     zero: it balances on one support or leans over it), the stable branch has ended: the robot
     falls, and the sweep lands on a stable equilibrium below it at ``s`` if one is found
     (:func:`_land` with ``fall=True``; a snap-through "the robot tips ..."); otherwise the
-    tipping station is reported as it is. See :func:`_advance_branch` for the rest."""
-    eq, jump = _advance_branch(solver, prev, s, step, n_failed, before)
+    tipping station is reported as it is. See :func:`_advance_branch` for the rest.
+    ``ahead``: where a landing is found only beyond ``s`` (the robot falls further than the
+    station), it is appended there (:func:`_land`)."""
+    eq, jump = _advance_branch(solver, prev, s, step, n_failed, before, ahead)
     if jump is not None or not eq.audit.success or eq.outcome not in TIPS:
         return eq, jump
-    new, note, released, _ = _land(solver, eq, prev, s, step, fall=True)
+    new, note, released, _ = _land(solver, eq, prev, s, step, fall=True, ahead=ahead)
     if new is eq or not (new.success and released > ENERGY_TOL):
         return eq, None
     text, point = _describe(eq, new)
@@ -436,7 +565,8 @@ def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
 
 
 def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: float,
-                    n_failed: int = 0, before: Equilibrium | None = None):
+                    n_failed: int = 0, before: Equilibrium | None = None,
+                    ahead: list[Equilibrium] | None = None):
     """Solve at ``s`` following the branch of ``prev``; returns (eq, jump or None).
 
     ``n_failed`` consecutive stations before this one failed: the branch is followed again
@@ -464,7 +594,8 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
     if n_failed > 0:
         if n_failed % RETRY_EVERY == 0:
             # a long failed stretch: land from the last verified station, as where a branch ends
-            new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen)
+            new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen,
+                                               ahead=ahead)
             if new.audit.success:
                 return new, _jump(a_eq, new, s, note, released, s_cmp, n_failed)
         if n_failed % (2 * RETRY_EVERY) == 0:
@@ -474,7 +605,7 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
             eq.extras["anchor"] = a_eq
         return eq, None
     # the branch ends at a_eq.s: land on the new one at s
-    new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen)
+    new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen, ahead=ahead)
     if not new.audit.success:
         # no verified landing: a failed station, not a snap-through (the branch may go on
         # where the solver could not follow it)
@@ -488,10 +619,11 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
 
 
 def _jump(end: Equilibrium, new: Equilibrium, s: float, note: str, released: float,
-          s_cmp: float, n_failed: int = 0) -> Jump | None:
+          s_cmp: float, n_failed: int = 0, always: bool = False) -> Jump | None:
     """The snap-through from the branch of ``end`` to ``new`` at ``s`` (None if ``new`` is
-    continuous with ``end``: the branch went on)."""
-    if _continuous(end, new, s - end.s):
+    continuous with ``end``: the branch went on; ``always``: ``new`` is known to be another
+    branch, a fall, however near it is)."""
+    if not always and _continuous(end, new, s - end.s):
         return None
     where, point = _describe(end, new)
     if n_failed:
@@ -503,16 +635,51 @@ def _jump(end: Equilibrium, new: Equilibrium, s: float, note: str, released: flo
                 energy_released=released, where=where, point=point)
 
 
+#: A landing found beyond its station (:func:`_tip_candidates`) is tried at this many failed
+#: stations at or after it (:func:`_recover`).
+AHEAD_TRIES = 3
 #: In a failed stretch, the cold start (:func:`_recover`) is tried on every
 #: RECOVER_COLD_EVERY-th failed station.
 RECOVER_COLD_EVERY = 1
 
 
+def _from_ahead(solver: StationSolver, ahead: list[Equilibrium] | None, prev: Equilibrium,
+                s: float, step: float) -> list[tuple[Equilibrium, str]]:
+    """The verified landings at ``s`` from those found beyond an earlier station where the
+    robot tipped (``ahead``, :func:`_tip_candidates`) at or before ``s`` in the direction of
+    the sweep (from ``prev``), nearest first, each followed on to ``s``; an ``ok`` one ends the
+    search. Each is tried at :data:`AHEAD_TRIES` stations, then dropped from ``ahead`` (as is
+    one that gave an ``ok`` station: the sweep follows that branch from there). Returns
+    ``(equilibrium, how it was found)`` pairs."""
+    found: list[tuple[Equilibrium, str]] = []
+    if not ahead:
+        return found
+    sign = 1.0 if s >= prev.s else -1.0
+    due = sorted((e for e in ahead if sign * (s - e.s) >= -1e-12), key=lambda e: abs(s - e.s))
+    for e in due:
+        e.extras["ahead_tries"] = e.extras.get("ahead_tries", 0) + 1
+        at = e if abs(e.s - s) < 1e-12 else _follow(
+            solver, e, None, s, max(MIN_SUBSTEP, step / 16), 2 * BACK_SOLVES)[0]
+        ok = at is not None and at.success
+        if ok or e.extras["ahead_tries"] >= AHEAD_TRIES:
+            ahead.remove(e)
+        if at is not None and at.audit.success:
+            found.append((at, "found where the robot comes to rest tipping over its support "
+                          f"(verified at s = {e.s:.4f} m, followed to s)"))
+            if ok:
+                break
+    return found
+
+
 def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s: float,
-             step: float, n_failed: int, period: tuple[np.ndarray, int] | None):
+             step: float, n_failed: int, period: tuple[np.ndarray, int] | None,
+             ahead: list[Equilibrium] | None = None):
     """A verified equilibrium at ``s`` for a station the branch could not reach (``prev``: the
     last verified station, ``n_failed`` failed stations in a row before this one): candidates
 
+    0. the verified landings found beyond an earlier station where the robot tipped
+       (``ahead``, see :func:`_tip_candidates`) at or before ``s`` (nearest first), followed
+       on to ``s``; each is tried at :data:`AHEAD_TRIES` stations, then dropped;
     1. the verified stations of the sweep ``k`` steps of a regular flight back (``s - k run``,
        nearest first), moved ``k`` steps on (:func:`_translated`): the robot in the same state
        one step further down (or up) the stairs;
@@ -521,8 +688,8 @@ def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s
     The first with an ``ok`` outcome is taken, else the first verified one. Returns ``(eq,
     jump)`` (the jump from the branch of ``prev``, its energy compared as for a landing, saying
     how the state was found and whether it is lower), or None when no candidate is verified."""
-    found: list[tuple[Equilibrium, str]] = []
-    if period is not None and abs(period[0][0]) > 0:
+    found: list[tuple[Equilibrium, str]] = _from_ahead(solver, ahead, prev, s, step)
+    if period is not None and abs(period[0][0]) > 0 and not any(e.success for e, _ in found):
         by_s = {round(e.s, 6): e for e in out if e.audit.success}
         d = float(period[0][0])
         for k in range(1, 1 + len(solver.model.corners)):
@@ -572,11 +739,13 @@ def _fillable(e: Equilibrium) -> bool:
 
 
 def _place(solver: StationSolver, out: list[Equilibrium], i: int, new: Equilibrium,
-           how: str, step: float) -> None:
+           how: str, step: float, fall: bool = False) -> None:
     """Put ``new`` at ``out[i]`` with the snap-through onto it from the last verified station
     before it (its energy compared as for a landing; saying ``how`` it was found and whether
-    it is lower); a snap-through the next station carried from the same old branch is dropped
-    when that station is continuous with ``new`` (it now happens at ``i``)."""
+    it is lower; ``fall``: ``new`` is the state the robot falls to, a snap-through even when
+    it lies near the old branch across a long failed stretch); a snap-through the next
+    station carried from the same old branch is dropped when that station is continuous with
+    ``new`` (it now happens at ``i``)."""
     j = next((k for k in range(i - 1, -1, -1) if out[k].audit.success), None)
     jump = None
     if j is not None:
@@ -584,7 +753,7 @@ def _place(solver: StationSolver, out: list[Equilibrium], i: int, new: Equilibri
         before = out[j - 1] if j >= 1 and out[j - 1].audit.success and end.jump is None else None
         released, s_cmp = _compared(solver, before, end, new, step)
         jump = _jump(end, new, new.s, _landing_note(how, released, s_cmp), released, s_cmp,
-                     sum(not out[k].audit.success for k in range(j + 1, i)))
+                     sum(not out[k].audit.success for k in range(j + 1, i)), always=fall)
     out[i] = dataclasses.replace(new, jump=jump)
     if i + 1 < len(out):
         nxt = out[i + 1]
@@ -612,6 +781,43 @@ def _fill_back(solver: StationSolver, out: list[Equilibrium], step: float) -> in
         _place(solver, out, i, at, f"found by following the branch of s = {nxt.s:.4f} m back",
                step)
         n += 1
+    return n
+
+
+def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
+                        landings: list[Equilibrium], step: float) -> int:
+    """After the sweep: the stations next to each landing found beyond the station where the
+    robot tipped (:func:`_tip_candidates`: a verified equilibrium at the station of the pose
+    where it comes to rest, off the grid) that failed, or where the robot tips
+    (:func:`_replaces`), are solved by following the landing's branch to them, back and on
+    (:func:`_follow`, :data:`FILL_SOLVES` solves each), station after station while that
+    succeeds; each is placed with the snap-through onto it (:func:`_place`). In place; returns
+    the number of stations filled."""
+    min_substep = max(MIN_SUBSTEP, step / 16)
+    grid = np.array([e.s for e in out])
+    n = 0
+    mine: list[Equilibrium] = []  # the stations filled here
+    for land in sorted(landings, key=lambda e: e.s):
+        how = ("found by following the stable state where the robot comes to rest tipping "
+               f"over its support (verified at s = {land.s:.4f} m)")
+        below = int(np.searchsorted(grid, land.s - 1e-12)) - 1
+        above = int(np.searchsorted(grid, land.s + 1e-12))
+        for idx in (range(below, -1, -1), range(above, len(out))):
+            cur = land
+            for i in idx:
+                if not _fillable(out[i]) or not any(out[k].audit.success for k in range(i)):
+                    break
+                at, _, _ = _follow(solver, cur, None, out[i].s, min_substep, FILL_SOLVES)
+                if not _replaces(out[i], at):
+                    break
+                j = next((k for k in range(i - 1, -1, -1) if out[k].audit.success), None)
+                # a snap-through from the old branch (before the tip), not between two
+                # stations of the landing's branch
+                _place(solver, out, i, at, how, step,
+                       fall=j is not None and all(out[j] is not x for x in mine))
+                mine.append(out[i])
+                cur = at
+                n += 1
     return n
 
 
@@ -675,6 +881,8 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     out: list[Equilibrium] = []
     prev: Equilibrium | None = None
     n_failed = 0
+    ahead: list[Equilibrium] = []  # landings found beyond the station a robot tipped at
+    landings: list[Equilibrium] = []  # all of them, for the fill after the sweep
     for k, s in enumerate(stations_s):
         s = float(s)
         if prev is None:
@@ -683,14 +891,24 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
         else:
             before = (out[-2] if len(out) >= 2 and out[-1] is prev and prev.jump is None
                       else None)
-            eq, jump = _advance(solver, prev, s, step, n_failed, before)
+            eq, jump = _advance(solver, prev, s, step, n_failed, before, ahead)
             if not eq.audit.success:
-                got = _recover(solver, out, prev, s, step, n_failed, period)
+                got = _recover(solver, out, prev, s, step, n_failed, period, ahead)
                 if got is not None:
                     eq, jump = got
+            elif eq.outcome in TIPS and jump is None and ahead:
+                # the robot tips here: the stable state it falls to, found beyond an earlier
+                # station where it tipped, followed on to here, if lower
+                new, how = next(((e, h) for e, h in _from_ahead(solver, ahead, prev, s, step)
+                                 if _replaces(eq, e)), (None, ""))
+                if new is not None:
+                    released, s_cmp = _compared(solver, None, prev, new, step)
+                    eq, jump = new, _jump(prev, new, s, _landing_note(how, released, s_cmp),
+                                          released, s_cmp)
         if jump is not None:
             eq = dataclasses.replace(eq, jump=jump)
         out.append(eq)
+        landings += [e for e in ahead if all(e is not x for x in landings)]
         if eq.audit.success or prev is None:
             prev = eq
             n_failed = 0
@@ -701,6 +919,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
                 prev = anchor
         if progress is not None:
             progress(k, n, eq)
+    _fill_from_landings(solver, out, landings, step)
     _fill_back(solver, out, step)
     wall = time.perf_counter() - t0
     summary = summarize(out)
