@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ import pytest
 from xxbot.description.io import default_robot
 from xxbot.statics.climb import (
     TIP_NEAR,
+    _annotate_falls,
     _continuous,
     _fill_back,
     _fill_from_landings,
@@ -165,7 +167,8 @@ def test_stations_the_robot_falls_past_are_filled_from_its_landing_with_the_jump
     """The stations after the tip (failed here) that the landing's branch reaches when followed
     back are filled from it (:func:`_fill_from_landings`): verified, stable equilibria; the
     first one carries the snap-through from the last verified station before the tip (energy
-    released positive, saying how it was found), the next none (continuous with it)."""
+    released positive, saying how it was found), the next none (continuous with it). The
+    stations left failed before the landing are named as fallen past (:func:`_annotate_falls`)."""
     solver, before, last = _over_the_last_nosing()
     end = _follow(solver, last, None, 1.97, 0.000625, 40)[1]
     ahead: list = []
@@ -190,3 +193,16 @@ def test_stations_the_robot_falls_past_are_filled_from_its_landing_with_the_jump
     assert first.jump.energy_released > 0
     assert "comes to rest tipping over its support" in first.jump.where
     assert all(e.jump is None for e in filled[1:])
+    # the stations still failed are those the robot falls past, and they say so (where it
+    # touches the terrain again); the outcome stays a failure, the ok ones are untouched
+    n_fall = _annotate_falls(solver, out)
+    left = [e for e in out[2:] if not e.success]
+    assert n_fall == len(left) >= 1
+    for e in left:
+        assert not e.success and e.outcome == "no_equilibrium"
+        assert "falls past this station" in e.message
+        # it touches the terrain again where the landing was found (from the grid station
+        # before the tip instead of the branch's last sub-station: within a millimetre)
+        x_touch = float(re.search(r"terrain again at x_A = ([0-9.]+) m", e.message).group(1))
+        assert x_touch == pytest.approx(land.s, abs=1e-3)
+    assert all(e.message == "ok" for e in filled)

@@ -821,6 +821,55 @@ def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
     return n
 
 
+def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
+    """After the sweep: in each stretch of stations that are not ``ok`` after the robot was
+    about to tip (the last verified station before the stretch, or its first verified ones,
+    with a stability margin in [0, :data:`TIP_NEAR`)), the stations it falls past are named
+    in their message: those before the station of the pose where, rotating rigidly about the
+    support it tips over, it first touches the terrain again (:func:`_tip_pose`). Outcomes are
+    not changed. In place; returns the number of stations annotated."""
+    n = 0
+    i = 0
+    while i < len(out):
+        if out[i].success:
+            i += 1
+            continue
+        j = i
+        while j < len(out) and not out[j].success:
+            j += 1
+        # the stretch out[i:j]; the state the robot tips from
+        src = None
+        for k in [i - 1] + list(range(i, j)):
+            if k < 0:
+                continue
+            e = out[k]
+            if not e.audit.success:
+                if k >= i:
+                    break
+                continue
+            if 0 <= e.stability.margin < TIP_NEAR:
+                src = e
+        if src is not None:
+            got = _tip_pose(solver, src, src.stability.tipping_direction)
+            if got is not None:
+                q, phi = got
+                x = float(q[0])
+                sup = (src.stability.front_support
+                       if src.stability.tipping_direction == "forward"
+                       else src.stability.rear_support)
+                note = (f"the robot falls past this station: from s = {src.s:.4f} m it tips "
+                        f"{src.stability.tipping_direction} over the support at "
+                        f"({sup[0]:.3f}, {sup[1]:.3f}) m and first touches the terrain again "
+                        f"at x_A = {x:.4f} m, rotated {math.degrees(phi):+.1f} deg")
+                for k in range(i, j):
+                    e = out[k]
+                    if src.s < e.s < x:
+                        out[k] = dataclasses.replace(e, message=f"{e.message}; {note}")
+                        n += 1
+        i = j
+    return n
+
+
 def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0.005,
           progress: Callable[[int, int, Equilibrium], None] | None = None, *,
           mu_static: float = 0.9, s_range: tuple[float, float] | None = None) -> ClimbResult:
@@ -921,6 +970,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
             progress(k, n, eq)
     _fill_from_landings(solver, out, landings, step)
     _fill_back(solver, out, step)
+    _annotate_falls(solver, out)
     wall = time.perf_counter() - t0
     summary = summarize(out)
     msg = str(summary)
