@@ -76,6 +76,12 @@ SPAN_CURVATURE_MIN = 2e-3
 CORNER_RIM_TOL = 1e-9
 #: A wheel outside the loop whose rim crosses a span by more than this goes into the loop [m].
 CROSS_TOL = 1e-9
+#: A solved loop is still the track's taut path when a wheel outside it touches a span within
+#: this depth [m]: the audit's penetration tolerance (``statics.audit.PENETRATION_TOL``, which
+#: checks the same cut). A wheel tangent to a span is met where it is about to come onto the
+#: track (measured: the 1 mm default ascent at x_A = 1.262 m, W6 8.6e-9 m through the span,
+#: was rejected as "no consistent track path" by :data:`CROSS_TOL`).
+CROSS_ACCEPT_TOL = 1e-7
 #: A wheel and a step edge next to each other in the loop, closer than this, start a solve as a
 #: pinch (:func:`fixed_loop`) [m].
 PINCH_GAP = 2e-3
@@ -611,15 +617,21 @@ class StaticsModel:
                 out.append(f"W{i + 1} wrapped the wrong way")
             if kind == "E" and lp.wrap[k] > tol:
                 out.append(f"edge {i} released")
-        for w, _, depth in wheel_crossings(lp, fr.pos[self.i_wheel], self.radii):
-            out.append(f"W{w + 1} crosses the track by {depth:.3g} m")
+        # the deepest cut of every wheel outside the loop into one of its spans
+        depth = {w: d for w, _, d in wheel_crossings(lp, fr.pos[self.i_wheel], self.radii,
+                                                     -1.0)}
+        for w, d in depth.items():
+            if d > CROSS_ACCEPT_TOL:
+                out.append(f"W{w + 1} crosses the track by {d:.3g} m")
         for w, e in self.pinches_off_corner(fr, lp):
             out.append(f"pinch W{w + 1}-E{e} off its corner")
         free = self.loop(fr)
         present = set(lp.signature)
         for kind, i in free.signature:
-            if (kind, i) not in present:
-                out.append(f"{kind}{i} missing")
+            # a wheel that only touches a span (within CROSS_ACCEPT_TOL) may be left out
+            if (kind, i) not in present and not (kind == "W" and depth.get(i, 1.0)
+                                                 <= CROSS_ACCEPT_TOL):
+                out.append(f"W{i + 1} missing" if kind == "W" else f"edge {i} missing")
         return out
 
     def corner_chain(self, e: int) -> int:
