@@ -300,3 +300,28 @@ def test_track_force_derivative_with_capstan_edges_matches_finite_differences():
         fd = np.column_stack([(forces(q + h * e, mu)[1]["r"] - forces(q - h * e, mu)[1]["r"])
                               / (2 * h) for e in np.eye(N_DOF)])
         np.testing.assert_allclose(dq, fd, rtol=1e-6, atol=1e-3)
+
+
+def test_the_loop_check_accepts_what_the_audit_accepts():
+    """A wheel outside the loop that touches a span within the audit's penetration tolerance
+    does not make the loop inconsistent (both check the same cut of a wheel through the
+    track)."""
+    from xxbot.statics import audit as audit_module
+    from xxbot.statics import model as model_module
+
+    assert model_module.CROSS_ACCEPT_TOL == audit_module.PENETRATION_TOL
+
+
+@pytest.mark.parametrize("s_range", [(1.20, 1.27), (1.64, 1.69)])
+def test_a_1_mm_sweep_verifies_where_a_wheel_meets_the_track(s_range):
+    """Two stretches of the default ascent where the 1 mm sweep used to fail (13 Dec): at
+    x_A = 1.262 m W6 touches the track's span 8.6e-9 m deep, which the loop check rejected
+    although the audit accepts it; at 1.678 m W7 leaves the terrain and Newton from the pose
+    moved rigidly to the station does not converge, from the previous pose itself it does.
+    Every station after the cold start is a verified, stable equilibrium."""
+    from xxbot.statics.climb import climb
+
+    res = climb(ROBOT, STAIRS, step=0.001, s_range=s_range)
+    for st in res.stations[1:]:
+        assert st.success, (st.s, st.outcome, st.message)
+        assert st.audit.success and st.audit.max_relative_residual < 1e-6

@@ -930,6 +930,11 @@ def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback:
         act = solver.start_set(q0)
     x, act2, ev, ok, iters, msg = _safe_solve(solver, q0, act, s, lam0)
     used = "newton"
+    if not ok and isinstance(guess, WarmStart) and guess.q[0] != s:
+        out = _from_warm_pose(solver, guess, s)
+        if out is not None:
+            x, act2, ev, ok, it2, msg = out
+            iters += it2
     if not ok and allow_fallback:
         qf = solver.fallback(q0, s)
         if qf is not None:
@@ -940,6 +945,27 @@ def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback:
                 x, act2, ev, ok, msg = xf, actf, evf, okf, msgf
                 used = "fallback"
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
+
+
+def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
+    """Full Newton steps (:meth:`StationSolver.solve` with ``quick``) at ``s`` from the warm
+    start's own pose, not moved to ``x_A = s``: there every residual but the station's
+    (``x_A - s``) vanishes, so the first step is the branch's tangent predictor, where the
+    rigid move of the pose to ``s`` may push a wheel into a riser or off a nosing. Tried when
+    the moved start fails (measured, 13 Dec: it verifies x_A = 1.678 m of the 1 mm default
+    ascent, where the moved start did not converge, and the 25 mm sweep's 0.68 m; the 5 mm
+    ascent never needs it). Returns :meth:`~StationSolver.solve`'s tuple when it converged
+    to a sane pose, else None."""
+    q = warm.q.copy()
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            out = solver.solve(q, solver.start_set(q, warm.active), s, dict(warm.lam),
+                               quick=True)
+    except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
+        return None
+    if not out[3] or not _sane(solver, out[0], q):
+        return None
+    return out
 
 
 def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
