@@ -86,6 +86,19 @@ def test_climb_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[s
     assert len(rows) == len(data["stations"]) + 1
 
 
+def test_descent_front_first(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "down"
+    rc = main(["climb", "--descend", "--front-first", "--stairs", "140", "250", "1",
+               "--step-mm", "50", "--no-figures", "--no-progress", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert rc == 0
+    data = json.loads((out / "climb.json").read_text())
+    assert (data["direction"], data["travel"]) == ("descend", "front_first")
+    poly = data["terrain"]["polyline_m"]
+    assert poly[0][1] > poly[-1][1]  # the travelled staircase: starts on the top landing
+    assert "Verdict:" in text and "DESCENDED" in text and "rear first" not in text
+
+
 def test_descent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "down"
     rc = main(["climb", "--descend", "--stairs", "140", "250", "1", "--step-mm", "50",
@@ -94,9 +107,14 @@ def test_descent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert rc == 0
     data = json.loads((out / "climb.json").read_text())
     assert data["direction"] == "descend"
+    # rear first by default, in the robot's frame: the staircase goes up in +X and the
+    # stations run down it from the top landing
+    assert data["travel"] == "rear_first"
     poly = data["terrain"]["polyline_m"]
-    assert poly[0][1] > poly[-1][1]  # starts on the top landing
-    assert "Verdict:" in text and "DESCENDED" in text
+    assert poly[0][1] < poly[-1][1]
+    z = [st["dofs"]["z_A_m"] for st in data["stations"]]
+    assert z[0] > z[-1]  # starts on the top landing
+    assert "Verdict:" in text and "DESCENDED (rear first)" in text
     # the Stations line says what it counts: ok stations and, apart, the verified equilibria
     # (audit passed), which include stations that would tip or have a spring on its bump stop
     st = data["stations"]

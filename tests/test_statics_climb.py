@@ -73,11 +73,26 @@ def test_sweep_range_covers_the_stairs():
 
 
 def test_descent_runs_with_named_outcomes():
-    res = climb(ROBOT, direction="descend", step=0.01, s_range=(0.38, 0.42))
-    assert res.direction == "descend"
+    res = climb(ROBOT, direction="descend", step=0.01, s_range=(0.38, 0.42), rear_first=False)
+    assert res.direction == "descend" and not res.rear_first
     assert res.terrain.direction == "down"
+    assert [st.s for st in res.stations] == pytest.approx([0.38, 0.39, 0.40, 0.41, 0.42])
     assert all(st.outcome in OUTCOMES for st in res.stations)
     assert res.stations[0].audit.success
+    assert res.to_dict()["travel"] == "front_first"
+
+
+def test_a_rear_first_sweep_runs_from_the_end_of_its_range_in_the_robot_frame():
+    """Rear first (the default descent) the travelled terrain is mirrored into the robot's
+    frame and the stations run from high s to low s."""
+    res = climb(ROBOT, direction="descend", step=0.01, s_range=(2.30, 2.34))
+    assert res.direction == "descend" and res.rear_first
+    assert res.terrain.direction == "up"
+    assert [st.s for st in res.stations] == pytest.approx([2.34, 2.33, 2.32, 2.31, 2.30])
+    assert all(st.success for st in res.stations)  # on the top landing
+    assert res.to_dict()["travel"] == "rear_first"
+    with pytest.raises(InputError, match="rear_first"):
+        climb(ROBOT, direction="descend", step=0.01, s_range=(2.30, 2.34), rear_first="yes")
 
 
 def test_too_steep_stairs_give_an_honest_verdict():

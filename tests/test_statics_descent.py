@@ -117,7 +117,7 @@ def _over_the_last_nosing():
     """The robot balancing on its front bogie over the last nosing (x_A = 1.96 m, margin
     below 1 mm): the state of the sweep at 1.19 m over the top nosing (a sweep from the top
     landing) moved three steps down the flight, then followed to 1.96 m."""
-    r = climb(ROBOT, DOWN, "descend", 0.01, s_range=(0.79, 1.19))
+    r = climb(ROBOT, DOWN, "descend", 0.01, s_range=(0.79, 1.19), rear_first=False)
     top = r.stations[-1]
     assert top.success and top.s == pytest.approx(1.19)
     solver = get_solver(ROBOT, DOWN)

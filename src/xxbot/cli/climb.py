@@ -73,6 +73,9 @@ def _progress_bar(enabled: bool):
 @stairs_option((140.0, 250.0, 4), "Staircase: rise and run of each step [mm] and number of "
                "steps (the paper's 140 x 250 mm, 4 steps).")
 @click.option("--descend", is_flag=True, help="Go down the staircase (start on the top landing).")
+@click.option("--rear-first/--front-first", "rear_first", default=None,
+              help="Travel rear first (in reverse) or front first. Default: front first up, "
+                   "rear first down (the robot faces up the stairs both ways).")
 @click.option("--step-mm", type=Number("--step-mm", "the step"), default=5.0,
               show_default=True,
               help="Sweep step of the station s (X of the sprocket centre) [mm].")
@@ -89,8 +92,9 @@ def _progress_bar(enabled: bool):
 @click.option("--strict", is_flag=True,
               help="Exit with status 1 when the robot does not climb (default: 0).")
 def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bool,
-          step_mm: float, mu_s: float, out_dir: Path, no_figures: bool, no_progress: bool,
-          paper_tables: Path | None, strict: bool) -> None:
+          rear_first: bool | None, step_mm: float, mu_s: float, out_dir: Path,
+          no_figures: bool, no_progress: bool, paper_tables: Path | None,
+          strict: bool) -> None:
     """Quasi-static climb (or descent) of a staircase: every station's equilibrium, the
     figures, the comparison with the paper's Tables 5-8 and a verdict."""
     rise, run, count = check_stairs(stairs)
@@ -114,16 +118,21 @@ def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bo
     )
 
     direction = "descend" if descend else "ascend"
+    if rear_first is None:
+        rear_first = descend
     terrain = Terrain.staircase(rise, run, count, direction="down" if descend else "up")
     out_dir.mkdir(parents=True, exist_ok=True)
     click.echo(f"xxbot climb: {robot.name} {'down' if descend else 'up'} {count} step(s) of "
-               f"{rise * 1e3:g} mm rise x {run * 1e3:g} mm run, step {step_mm:g} mm", err=True)
+               f"{rise * 1e3:g} mm rise x {run * 1e3:g} mm run, "
+               f"{'rear' if rear_first else 'front'} first, step {step_mm:g} mm", err=True)
 
     bar, callback = _progress_bar(not no_progress)
     try:
-        result = run_climb(robot, terrain, direction, step, progress=callback, mu_static=mu_s)
+        result = run_climb(robot, terrain, direction, step, progress=callback, mu_static=mu_s,
+                           rear_first=rear_first)
     finally:
         bar.close()
+    terrain = result.terrain  # rear first: mirrored into the robot's frame, as the stations
     data = climb_dict(result)
 
     written = [write_climb_json(data, out_dir / "climb.json"),

@@ -26,6 +26,9 @@ def _common(f: Any) -> Any:
         click.option("--step-mm", type=float, default=10.0, show_default=True,
                      help="Sweep step of the station s (X of the sprocket centre) [mm]."),
         click.option("--descend", is_flag=True, help="Go down the staircases."),
+        click.option("--rear-first/--front-first", "rear_first", default=None,
+                     help="Travel rear first (in reverse) or front first. Default: front "
+                          "first up, rear first down (facing up the stairs both ways)."),
         click.option("--jobs", type=int, default=None,
                      help="Local worker processes (default: every core)."),
         click.option("--scheduler", default=None, metavar="ADDRESS",
@@ -39,13 +42,17 @@ def _common(f: Any) -> Any:
     return f
 
 
-def _settings(count: int, step_mm: float, descend: bool) -> dict[str, Any]:
+def _settings(count: int, step_mm: float, descend: bool,
+              rear_first: bool | None = None) -> dict[str, Any]:
     from xxbot.design.envelope import check_settings
 
     if not math.isfinite(step_mm) or step_mm <= 0:
         raise InputError("--step-mm", f"must be a positive number of mm, got {step_mm:g}")
-    return check_settings({"step_m": step_mm * MM, "count": count,
-                           "direction": "descend" if descend else "ascend"})
+    settings: dict[str, Any] = {"step_m": step_mm * MM, "count": count,
+                                "direction": "descend" if descend else "ascend"}
+    if rear_first is not None:
+        settings["rear_first"] = rear_first
+    return check_settings(settings)
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -80,7 +87,8 @@ stairs_multi = click.option(
 @_common
 @click.option("--no-figures", is_flag=True, help="Skip the heat maps.")
 def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, step_mm: float,
-             descend: bool, jobs: int | None, scheduler: str | None, no_progress: bool,
+             descend: bool, rear_first: bool | None,
+             jobs: int | None, scheduler: str | None, no_progress: bool,
              out_dir: Path, no_figures: bool) -> None:
     """Climbability envelope: the quasi-static climb of every staircase of a rise x run grid.
 
@@ -95,7 +103,7 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
     robot = get_robot(robot_file)
     rises = parse_range(rise_mm, "--rise-mm")
     runs = parse_range(run_mm, "--run-mm")
-    settings = _settings(count, step_mm, descend)
+    settings = _settings(count, step_mm, descend, rear_first)
     click.echo(f"xxbot envelope: {robot.name}, {len(rises)} rises x {len(runs)} runs, "
                f"{settings['count']} steps each, {settings['direction']}, step "
                f"{step_mm:g} mm -> {out_dir}")
@@ -168,7 +176,8 @@ def _print_envelope(res: Any) -> None:
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
 def study(robot_file: Path | None, params: tuple[str, ...],
           stairs: tuple[tuple[float, float], ...], metric: str, rel_step: float, count: int,
-          step_mm: float, descend: bool, jobs: int | None, scheduler: str | None,
+          step_mm: float, descend: bool, rear_first: bool | None,
+          jobs: int | None, scheduler: str | None,
           no_progress: bool, out_dir: Path, no_figures: bool) -> None:
     """Parameter study: the metrics against each parameter (one at a time, the others at the
     base design) and a sensitivity ranking of which parameters matter most for --metric."""
@@ -185,7 +194,7 @@ def study(robot_file: Path | None, params: tuple[str, ...],
         values[name] = parse_range(spec, f"--param {name}")
     check_names(robot, list(values))
     col, _ = metric_info(metric)
-    settings = _settings(count, step_mm, descend)
+    settings = _settings(count, step_mm, descend, rear_first)
     st = _stairs(stairs)
     click.echo(f"xxbot study: {robot.name}, {len(values)} parameter(s), {len(st)} staircase(s), "
                f"metric {col} -> {out_dir}")
@@ -239,7 +248,8 @@ def study(robot_file: Path | None, params: tuple[str, ...],
 def optimize(robot_file: Path | None, objective: str, params: tuple[str, ...],
              constraints: tuple[str, ...], stairs: tuple[tuple[float, float], ...], method: str,
              maxiter: int, popsize: int, seed: int, validate_dynamics: bool, count: int,
-             step_mm: float, descend: bool, jobs: int | None, scheduler: str | None,
+             step_mm: float, descend: bool, rear_first: bool | None,
+             jobs: int | None, scheduler: str | None,
              no_progress: bool, out_dir: Path, no_figures: bool) -> None:
     """Optimise robot-file fields for an objective under constraints (scipy differential
     evolution or Nelder-Mead); writes the optimised robot file and before/after figures."""
@@ -263,7 +273,7 @@ def optimize(robot_file: Path | None, objective: str, params: tuple[str, ...],
     check_names(robot, list(bounds))
     col, _ = metric_info(objective)
     cons = [Constraint.parse(c) for c in constraints]
-    settings = _settings(count, step_mm, descend)
+    settings = _settings(count, step_mm, descend, rear_first)
     st = _stairs(stairs)
     click.echo(f"xxbot optimize: {robot.name}, {col} over {len(st)} staircase(s), "
                f"{len(bounds)} parameter(s), {method} -> {out_dir}")

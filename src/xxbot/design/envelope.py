@@ -156,7 +156,8 @@ def climb_row(robot: Robot, rise: float, run: float, settings: Mapping[str, Any]
     count = int(settings.get("count", DEFAULT_SETTINGS["count"]))
     terrain = staircase_terrain(rise, run, count, direction)
     result = climb(robot, terrain, direction=direction,
-                   step=float(settings.get("step_m", DEFAULT_SETTINGS["step_m"])))
+                   step=float(settings.get("step_m", DEFAULT_SETTINGS["step_m"])),
+                   rear_first=settings.get("rear_first"))
     geo = staircase_geometry(robot, rise, run)
     row = climb_metrics(result, robot)
     row.update(slope_deg=geo["slope_deg"], nosings_spanned=geo["nosings_spanned"],
@@ -222,7 +223,7 @@ class EnvelopeResult:
     rows
         One row per staircase, rise-major order (see :data:`COLUMNS`).
     settings
-        Climb settings (``step_m``, ``count``, ``direction``).
+        Climb settings (``step_m``, ``count``, ``direction``, optionally ``rear_first``).
     sweep
         The :class:`~xxbot.design.sweep.SweepResult`.
     """
@@ -277,6 +278,9 @@ def check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
         raise InputError("steps", f"must be an integer from 1 to 50, got {count!r}")
     if out["direction"] not in ("ascend", "descend"):
         raise InputError("direction", f"must be 'ascend' or 'descend', got {out['direction']!r}")
+    if out.get("rear_first") not in (None, True, False):
+        raise InputError("rear_first", f"must be true, false or absent (the climb's default: "
+                         f"rear first down), got {out['rear_first']!r}")
     out["step_m"], out["count"] = step, int(count)
     return out
 

@@ -103,7 +103,8 @@ def _title(data: Mapping[str, Any]) -> str:
     direction = data.get("direction", "ascend")
     n = len(data["stations"])
     ok = sum(1 for st in data["stations"] if st["success"])
-    return (f"Quasi-static {'ascent' if direction == 'ascend' else 'descent'}, "
+    rear = " rear first" if data.get("travel") == "rear_first" else ""
+    return (f"Quasi-static {'ascent' if direction == 'ascend' else 'descent'}{rear}, "
             f"{len(corners)} step edges, weight {data['weight_N']:.0f} N, "
             f"{ok}/{n} stations ok")
 

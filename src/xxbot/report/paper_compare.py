@@ -66,13 +66,14 @@ def _w3_x(station: Mapping[str, Any]) -> float:
     raise InputError("stations.wheels", "no wheel W3 in the station")
 
 
-def _on_floor(station: Mapping[str, Any], floor_z: float, x_first_riser: float) -> bool:
+def _on_floor(station: Mapping[str, Any], floor_z: float, x_first_riser: float,
+              sign: float = 1.0) -> bool:
     for w in station["wheels"]:
         f = w["ground_force_N"]
         if math.hypot(f[0], f[1]) <= LOAD_TOL or w.get("contact_point_m") is None:
             continue
         x, z = w["contact_point_m"]
-        if abs(z - floor_z) > FLOOR_TOL or x > x_first_riser - FLOOR_TOL:
+        if abs(z - floor_z) > FLOOR_TOL or sign * x > x_first_riser - FLOOR_TOL:
             return False
     return all(math.hypot(*e["force_N"]) <= LOAD_TOL for e in station.get("edges", []))
 
@@ -99,6 +100,11 @@ def find_events(data: Mapping[str, Any], verified_only: bool = True) -> dict[str
     """
     stations = data["stations"]
     poly = np.asarray(data["terrain"]["polyline_m"], dtype=float)
+    # rear first, X is the robot's forward, against the travel: the events are found with X
+    # reflected (sign -1), so that "after the starting floor" is in the direction of travel
+    sign = -1.0 if data.get("travel") == "rear_first" else 1.0
+    if sign < 0:
+        poly = poly[::-1] * np.array([-1.0, 1.0])
     out: dict[str, int | None] = dict.fromkeys(EVENTS)
     if not stations:
         return out
@@ -109,14 +115,14 @@ def find_events(data: Mapping[str, Any], verified_only: bool = True) -> dict[str
     x_first_riser = float(poly[off[0] - 1, 0]) if len(off) else math.inf
     flat = None
     for i, st in enumerate(stations):
-        if _on_floor(st, floor_z, x_first_riser):
+        if _on_floor(st, floor_z, x_first_riser, sign):
             if ok[i]:
                 flat = i
         else:
             break
     out["flat_ground"] = flat
     tr = treads(poly)
-    xs = np.array([_w3_x(st) for st in stations])
+    xs = sign * np.array([_w3_x(st) for st in stations])
     for k, name in enumerate(EVENTS[1:]):
         xm = tread_middle(tr, k)
         if xm is None:

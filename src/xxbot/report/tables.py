@@ -54,6 +54,8 @@ class ClimbSummary:
     ----------
     direction
         ``"ascend"`` or ``"descend"``.
+    travel
+        ``"front_first"`` or ``"rear_first"`` (``climb.json``'s ``travel``).
     n_stations, n_ok, n_verified
         Stations swept; stations that are ``ok`` (``success``: a verified equilibrium with
         every body clear of the terrain, no spring on its bump stop and a positive stability
@@ -104,6 +106,7 @@ class ClimbSummary:
     slip_ranges: list[tuple[float, float]] = field(default_factory=list)
     tip_ranges: list[tuple[float, float]] = field(default_factory=list)
     snap_throughs: list[tuple[float, dict[str, Any]]] = field(default_factory=list)
+    travel: str = "front_first"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (NaN as ``None``)."""
@@ -116,6 +119,8 @@ class ClimbSummary:
         """The summary as printed at the end of ``xxbot climb``."""
         what = "ascent" if self.direction == "ascend" else "descent"
         verb = "CLIMBED" if self.direction == "ascend" else "DESCENDED"
+        if self.travel == "rear_first":
+            verb += " (rear first)"
         lines = []
         if self.climbed:
             lines.append(f"Verdict: {verb} - every station of the {what} is a verified "
@@ -193,10 +198,11 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
     """
     cols = climb_columns(data)
     direction = str(data.get("direction", "ascend"))
+    travel = str(data.get("travel", "front_first"))
     n = len(data["stations"])
     if n == 0:
         return ClimbSummary(direction=direction, n_stations=0, n_ok=0, n_verified=0,
-                            climbed=False, mu_s=mu_s)
+                            climbed=False, mu_s=mu_s, travel=travel)
     s = cols["s_m"]
     ok = cols["success"]
     msgs = cols["message"]
@@ -214,7 +220,7 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
                 for st in data["stations"]]
     out = ClimbSummary(direction=direction, n_stations=n, n_ok=int(ok.sum()),
                        n_verified=int(sum(verified)), climbed=False, mu_s=mu_s,
-                       failures=failures, failure_examples=examples)
+                       failures=failures, failure_examples=examples, travel=travel)
     if ok.any():
         idx = np.nonzero(ok)[0]
         m = cols["stability_margin_m"]

@@ -681,8 +681,9 @@ def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s
        (``ahead``, see :func:`_tip_candidates`) at or before ``s`` (nearest first), followed
        on to ``s``; each is tried at :data:`AHEAD_TRIES` stations, then dropped;
     1. the verified stations of the sweep ``k`` steps of a regular flight back (``s - k run``,
-       nearest first), moved ``k`` steps on (:func:`_translated`): the robot in the same state
-       one step further down (or up) the stairs;
+       nearest first; ``s + k run`` on a sweep towards -X), moved ``k`` steps on
+       (:func:`_translated`): the robot in the same state one step further down (or up) the
+       stairs;
     2. a cold start at ``s`` (on every :data:`RECOVER_COLD_EVERY`-th failed station).
 
     The first with an ``ok`` outcome is taken, else the first verified one. Returns ``(eq,
@@ -692,11 +693,13 @@ def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s
     if period is not None and abs(period[0][0]) > 0 and not any(e.success for e, _ in found):
         by_s = {round(e.s, 6): e for e in out if e.audit.success}
         d = float(period[0][0])
+        sign = 1 if s >= prev.s else -1  # the sweep's direction: the stations done lie behind
         for k in range(1, 1 + len(solver.model.corners)):
-            src = by_s.get(round(s - k * d, 6))
+            src = by_s.get(round(s - sign * k * d, 6))
             if src is None:
                 continue
-            e = solver_solve(solver, s, _translated(solver, src, k, period), allow_fallback=False)
+            e = solver_solve(solver, s, _translated(solver, src, sign * k, period),
+                             allow_fallback=False)
             if e.audit.success:
                 found.append((e, f"found from the verified state at s = {src.s:.4f} m moved "
                               f"{k} step(s) along the flight"))
@@ -715,6 +718,11 @@ def _recover(solver: StationSolver, out: list[Equilibrium], prev: Equilibrium, s
     released, s_cmp = _compared(solver, None, prev, new, step)
     return new, _jump(prev, new, s, _landing_note(how, released, s_cmp), released, s_cmp,
                       n_failed)
+
+
+def _sweep_sign(out: list[Equilibrium]) -> float:
+    """+1 for a sweep towards +X (``s`` increasing), -1 for one towards -X (rear first)."""
+    return -1.0 if len(out) >= 2 and out[-1].s < out[0].s else 1.0
 
 
 #: Solves spent following a verified station's branch back to the failed station before it
@@ -794,14 +802,15 @@ def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
     succeeds; each is placed with the snap-through onto it (:func:`_place`). In place; returns
     the number of stations filled."""
     min_substep = max(MIN_SUBSTEP, step / 16)
-    grid = np.array([e.s for e in out])
+    sign = _sweep_sign(out)
+    grid = sign * np.array([e.s for e in out])  # increasing in the sweep's order
     n = 0
     mine: list[Equilibrium] = []  # the stations filled here
-    for land in sorted(landings, key=lambda e: e.s):
+    for land in sorted(landings, key=lambda e: sign * e.s):
         how = ("found by following the stable state where the robot comes to rest tipping "
                f"over its support (verified at s = {land.s:.4f} m)")
-        below = int(np.searchsorted(grid, land.s - 1e-12)) - 1
-        above = int(np.searchsorted(grid, land.s + 1e-12))
+        below = int(np.searchsorted(grid, sign * land.s - 1e-12)) - 1
+        above = int(np.searchsorted(grid, sign * land.s + 1e-12))
         for idx in (range(below, -1, -1), range(above, len(out))):
             cur = land
             for i in idx:
@@ -830,6 +839,7 @@ def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
     not changed. In place; returns the number of stations annotated."""
     n = 0
     i = 0
+    sign = _sweep_sign(out)
     while i < len(out):
         if out[i].success:
             i += 1
@@ -863,7 +873,7 @@ def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
                         f"at x_A = {x:.4f} m, rotated {math.degrees(phi):+.1f} deg")
                 for k in range(i, j):
                     e = out[k]
-                    if src.s < e.s < x:
+                    if sign * src.s < sign * e.s < sign * x:
                         out[k] = dataclasses.replace(e, message=f"{e.message}; {note}")
                         n += 1
         i = j
@@ -872,7 +882,8 @@ def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
 
 def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0.005,
           progress: Callable[[int, int, Equilibrium], None] | None = None, *,
-          mu_static: float = 0.9, s_range: tuple[float, float] | None = None) -> ClimbResult:
+          mu_static: float = 0.9, s_range: tuple[float, float] | None = None,
+          rear_first: bool | None = None) -> ClimbResult:
     """Sweep the quasi-static equilibrium over a terrain.
 
     Parameters
@@ -880,11 +891,22 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     robot
         The half-vehicle.
     terrain
-        A :class:`~xxbot.description.terrain.Terrain` (sharp nosings); default the paper's
-        staircase (140 mm x 250 mm, 4 steps), up or down with ``direction``. A staircase built
-        going up is mirrored for ``direction="descend"``.
+        A :class:`~xxbot.description.terrain.Terrain` (sharp nosings) as it is travelled (X in
+        the direction of travel); default the paper's staircase (140 mm x 250 mm, 4 steps), up
+        or down with ``direction``. A staircase built going up is mirrored for
+        ``direction="descend"``.
     direction
-        ``"ascend"`` or ``"descend"`` (the robot always travels towards +X).
+        ``"ascend"`` or ``"descend"``.
+    rear_first
+        Whether the robot travels rear first (in reverse: its sprocket end leading). Default:
+        front first on an ascent, rear first on a descent, so that the robot keeps the same
+        orientation on the stairs both ways (facing up them), as stair-climbing wheelchairs
+        do; the default XXbot, with its centre of gravity over the front bogie, tips forward
+        over every nosing descending front first (docs/climb.md, "The descent"). Rear first,
+        the equilibria are computed in the robot's frame (X forward of the robot): the terrain
+        is mirrored (:attr:`ClimbResult.terrain` is the mirrored one, ``terrain_polyline`` its
+        vertices) and the stations run from high ``s`` to low ``s``, in the order the robot
+        meets them.
     step
         Sweep step in ``s`` [m] (0.005 by default).
     progress
@@ -892,7 +914,8 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     mu_static
         Static friction coefficient for the ``friction_exceeded`` flag (Table 4: 0.9).
     s_range
-        ``(s_start, s_end)`` [m] instead of :func:`sweep_range`.
+        ``(s_start, s_end)`` [m], ``s_start < s_end``, instead of :func:`sweep_range` (in the
+        robot's frame; a rear-first sweep runs it from ``s_end`` down to ``s_start``).
 
     Returns
     -------
@@ -902,10 +925,16 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     Raises
     ------
     InputError
-        Unknown direction, non-positive or non-finite step, bad range.
+        Unknown direction, non-positive or non-finite step, bad range, ``rear_first`` not a
+        bool.
     """
     if direction not in ("ascend", "descend"):
         raise InputError("direction", f"must be 'ascend' or 'descend', got {direction!r}")
+    if rear_first is None:
+        rear_first = direction == "descend"
+    if not isinstance(rear_first, (bool, np.bool_)):
+        raise InputError("rear_first", f"must be True, False or None, got {rear_first!r}")
+    rear_first = bool(rear_first)
     try:
         step = float(step)
     except (TypeError, ValueError):
@@ -916,6 +945,8 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
         terrain = default_staircase(direction)
     elif direction == "descend" and getattr(terrain, "direction", None) == "up":
         terrain = terrain.mirrored()
+    if rear_first:
+        terrain = terrain.mirrored()  # into the robot's frame: it travels towards -X
     if s_range is None:
         s0, s1 = sweep_range(robot, terrain)
     else:
@@ -923,7 +954,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
         if not (math.isfinite(s0) and math.isfinite(s1) and s1 > s0):
             raise InputError("s_range", f"must be two finite numbers, start < end, got {s_range}")
     n = int(math.floor((s1 - s0) / step + 1e-9)) + 1
-    stations_s = s0 + step * np.arange(n)
+    stations_s = s1 - step * np.arange(n) if rear_first else s0 + step * np.arange(n)
     solver = get_solver(robot, terrain, mu_static)
     period = _terrain_period(solver)
     t0 = time.perf_counter()
@@ -977,7 +1008,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     return ClimbResult(robot=robot, terrain=terrain, direction=direction, step=step,
                        stations=tuple(out), success=summary.climbed, message=msg,
                        summary=summary, terrain_polyline=np.asarray(terrain.polyline).copy(),
-                       wall_time=wall, mu_static=mu_static)
+                       wall_time=wall, mu_static=mu_static, rear_first=rear_first)
 
 
 def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...]) -> ClimbSummary:

@@ -9,7 +9,10 @@ track length, penetration; :mod:`xxbot.statics.audit`), its :class:`Stability`
 Conventions (see also ``shared/contracts/climb.schema.json`` and docs/architecture.md):
 
 * X horizontal in the direction of travel, Z up; forces are forces ON the robot (terrain on
-  track, ...); spring forces compression positive (eq. 10).
+  track, ...); spring forces compression positive (eq. 10). A robot travelling rear first
+  (:attr:`ClimbResult.rear_first`, the default descent) is described in its own frame, X
+  forward of the robot, so against the direction of travel (``climb.json``: ``travel``,
+  ``frame``).
 * The station ``s`` is the X of the sprocket centre A (the DOF ``x_A``): it grows steadily as the
   robot drives, whereas the paper's eq. 2 coordinate (X of the W3 centre) stops at a riser.
 * ``tension_down`` is the tight side when driving up: the span from W8 into the sprocket W1
@@ -679,6 +682,10 @@ class ClimbResult:
         Seconds the sweep took.
     mu_static
         Static friction coefficient used for ``friction_exceeded``.
+    rear_first
+        The robot travelled rear first (towards -X of ``terrain``, which is then the travelled
+        terrain mirrored into the robot's frame; the stations in the order it met them, ``s``
+        decreasing).
     """
 
     robot: Any
@@ -692,6 +699,7 @@ class ClimbResult:
     terrain_polyline: np.ndarray
     wall_time: float = float("nan")
     mu_static: float = 0.9
+    rear_first: bool = False
 
     @property
     def s(self) -> np.ndarray:
@@ -713,6 +721,11 @@ class ClimbResult:
             "step_m": float(self.step),
             "mu_static": float(self.mu_static),
             "station_coordinate": "s_m is the X of the sprocket centre A (the DOF x_A)",
+            "travel": "rear_first" if self.rear_first else "front_first",
+            "frame": ("the robot's: X forward of the robot, against the direction of travel "
+                      "(the robot travels rear first, towards -X; the terrain is the travelled "
+                      "one mirrored; the stations in the order of travel, s_m decreasing)"
+                      if self.rear_first else "X horizontal in the direction of travel, Z up"),
             "robot": {
                 "name": r.name,
                 "mass_kg": float(r.mass),
