@@ -176,11 +176,11 @@ def no_model(monkeypatch):
 ] + [
     ("--duration", v) for v in ("0", "-1", "nan", "inf")
 ] + [
-    ("--timestep-ms", v) for v in ("0", "-1", "nan", "inf", "50")
+    ("--timestep-ms", v) for v in ("0", "-1", "nan", "inf", "50", "1e-9")
 ] + [
     ("--max-torque-nm", v) for v in ("0", "-1", "nan", "inf")
 ] + [
-    ("--links", v) for v in ("0", "-5", "7")
+    ("--links", v) for v in ("0", "-5", "7", "1000000")
 ] + [
     ("--chain-segments", v) for v in ("0", "-1")
 ])

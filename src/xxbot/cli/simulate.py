@@ -47,8 +47,8 @@ def _config(links: int | None, timestep_ms: float | None, segments: int | None,
     if links is not None:
         kw["n_links"] = links
     if timestep_ms is not None:
-        if not (math.isfinite(timestep_ms) and 0 < timestep_ms <= 10):
-            raise InputError("--timestep-ms", "must be a positive number of ms, at most 10, got "
+        if not (math.isfinite(timestep_ms) and 0.01 <= timestep_ms <= 10):
+            raise InputError("--timestep-ms", "must be a number of ms from 0.01 to 10, got "
                              f"{timestep_ms:g}")
         kw["timestep"] = timestep_ms * 1e-3
     if segments is not None:
@@ -61,6 +61,15 @@ def _config(links: int | None, timestep_ms: float | None, segments: int | None,
         opt = {"n_links": "--links", "timestep": "--timestep-ms", "chain_segments":
                "--chain-segments", "max_torque": "--max-torque-nm"}.get(exc.field, exc.field)
         raise InputError(opt, exc.reason) from None
+
+
+def _check_links(robot, cfg) -> None:
+    from xxbot.dynamics.model import check_links
+
+    try:
+        check_links(robot, cfg)
+    except InputError as exc:
+        raise InputError("--links", exc.reason) from None
 
 
 @click.command("simulate")
@@ -102,6 +111,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise InputError("--duration", f"must be a positive number of seconds, got {duration:g}")
     cfg = _config(links, timestep_ms, chain_segments, max_torque_nm)
+    _check_links(robot, cfg)
     out_dir.mkdir(parents=True, exist_ok=True)
     # model.xml keeps the visual outlines (for MuJoCo's viewer); simulate() builds its own
     # model without them and takes no prebuilt one, so the model is built twice (the second
@@ -165,6 +175,7 @@ def export_mjcf(robot_file: Path | None, stairs: tuple[float, float, int] | None
     robot = get_robot(robot_file)
     terrain = _stairs(stairs)
     cfg = _config(links, None, None, None)
+    _check_links(robot, cfg)
     xml, info = build_model(robot, terrain, cfg)
     compile_model(xml)  # fail here, not in the user's viewer
     out_file.parent.mkdir(parents=True, exist_ok=True)

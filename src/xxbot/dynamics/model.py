@@ -84,6 +84,22 @@ def _tooth_angles(points: np.ndarray, centre: np.ndarray, radius: float,
     return np.array([start + k * pitch for k in range(n_t)])
 
 
+#: The smallest time step SimConfig accepts [s].
+MIN_TIMESTEP = 1e-5
+
+
+def check_links(robot: Robot, cfg: SimConfig) -> None:
+    """Refuse more track links than the track has room for: a link must be at least as long
+    as the track is thick (a shorter capsule is a bead, not a link; a million of them is a
+    model MuJoCo cannot step). Raises InputError(``track_links``)."""
+    tr = robot.track
+    max_links = int((tr.nominal_length + math.pi * tr.thickness) / tr.thickness)
+    if cfg.n_links > max_links:
+        raise InputError("track_links", f"must be at most {max_links} for this track (a link "
+                         f"at least as long as the track is thick, {tr.thickness * 1e3:g} mm), "
+                         f"got {cfg.n_links}")
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """Numerical and modelling settings of the dynamic model (SI units).
@@ -223,6 +239,10 @@ class SimConfig:
             pos(n)
         if self.timestep > 0.01:
             raise InputError("timestep", f"must be at most 0.01 s, got {self.timestep:g} s")
+        if self.timestep < MIN_TIMESTEP:
+            raise InputError("timestep", f"must be at least {MIN_TIMESTEP:g} s (a climb of "
+                             f"90 s would take {90 / MIN_TIMESTEP:.0e} steps), got "
+                             f"{self.timestep:g} s")
         whole("n_links", 8)
         whole("chain_segments", 1, self.n_links)
         whole("iterations", 1)
@@ -515,6 +535,7 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
         else:
             q0 = spawn_dofs(robot, terrain, x_A=float(terrain.polyline[0, 0]) + 0.5)
     q0 = np.asarray(q0, float).copy()
+    check_links(robot, cfg)
     tr = robot.track
     half_t = 0.5 * tr.thickness
     # Track at the design pose relative to A, then lifted to clear the terrain.

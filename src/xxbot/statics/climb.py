@@ -52,8 +52,16 @@ from xxbot.statics.equilibrium import (
 )
 from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
 
-#: Smallest sub-step used to follow a branch to its end [m] (and at least step / 16).
+#: Smallest sub-step used to follow a branch to its end [m] (and at least
+#: ``SUBSTEP_FRACTION`` of the sweep step).
 MIN_SUBSTEP = 1e-4
+SUBSTEP_FRACTION = 1 / 16
+
+
+def _min_substep(step: float) -> float:
+    """The smallest sub-step [m] with which a branch is followed, for a sweep step ``step``."""
+    return max(MIN_SUBSTEP, abs(step) * SUBSTEP_FRACTION)
+
 #: After a failed station the branch is followed again from the last verified one (a bounded
 #: continuation) for this many failed stations, then on every RETRY_EVERY-th only, with a
 #: landing (as where a branch ends) on every RETRY_EVERY-th and the energy-minimisation restart
@@ -235,7 +243,7 @@ def _compared(solver: StationSolver, before: Equilibrium | None, end: Equilibriu
     ``end.s``). Returns ``(energy released [J], station compared at [m])``."""
     if not after.audit.success:
         return math.nan, after.s
-    at, reached, _ = _follow(solver, after, None, end.s, max(MIN_SUBSTEP, step / 16),
+    at, reached, _ = _follow(solver, after, None, end.s, _min_substep(step),
                              BACK_SOLVES)
     back = at if at is not None else reached
     return _energy_released(before, end, back), back.s
@@ -355,7 +363,7 @@ def _tip_candidates(solver: StationSolver, end: Equilibrium, s: float, step: flo
     is appended to ``ahead``. Yields candidates (None where a solve gives nothing)."""
     st = end.stability
     first = st.tipping_direction
-    min_substep = max(MIN_SUBSTEP, step / 16)
+    min_substep = _min_substep(step)
     for direction in (first, "backward" if first == "forward" else "forward"):
         got = _tip_pose(solver, end, direction)
         if got is None:
@@ -422,7 +430,7 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
         energy released [J] and the station the energies were compared at [m].
     """
     warm = end.extras["warm"]
-    min_substep = max(MIN_SUBSTEP, step / 16)
+    min_substep = _min_substep(step)
 
     def distance(e: Equilibrium) -> float:
         return float(np.abs(e.q[1:] - end.q[1:]).max())
@@ -587,7 +595,7 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
     else:
         budget = 0
     seen = [eq] if eq.audit.success else []  # verified at s, but off the branch
-    at, a_eq, b_eq = _follow(solver, prev, before, s, max(MIN_SUBSTEP, step / 16), budget,
+    at, a_eq, b_eq = _follow(solver, prev, before, s, _min_substep(step), budget,
                              seen)
     if at is not None:
         return at, None
@@ -659,7 +667,7 @@ def _from_ahead(solver: StationSolver, ahead: list[Equilibrium] | None, prev: Eq
     for e in due:
         e.extras["ahead_tries"] = e.extras.get("ahead_tries", 0) + 1
         at = e if abs(e.s - s) < 1e-12 else _follow(
-            solver, e, None, s, max(MIN_SUBSTEP, step / 16), 2 * BACK_SOLVES)[0]
+            solver, e, None, s, _min_substep(step), 2 * BACK_SOLVES)[0]
         ok = at is not None and at.success
         if ok or e.extras["ahead_tries"] >= AHEAD_TRIES:
             ahead.remove(e)
@@ -776,7 +784,7 @@ def _fill_back(solver: StationSolver, out: list[Equilibrium], step: float) -> in
     station filled so is a verified equilibrium on the branch the sweep reached after the
     failed stretch: the snap-through onto it is recorded there (:func:`_place`). In place;
     returns the number of stations filled."""
-    min_substep = max(MIN_SUBSTEP, step / 16)
+    min_substep = _min_substep(step)
     n = 0
     for i in range(len(out) - 2, -1, -1):
         cur, nxt = out[i], out[i + 1]
@@ -801,7 +809,7 @@ def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
     (:func:`_follow`, :data:`FILL_SOLVES` solves each), station after station while that
     succeeds; each is placed with the snap-through onto it (:func:`_place`). In place; returns
     the number of stations filled."""
-    min_substep = max(MIN_SUBSTEP, step / 16)
+    min_substep = _min_substep(step)
     sign = _sweep_sign(out)
     grid = sign * np.array([e.s for e in out])  # increasing in the sweep's order
     n = 0
