@@ -149,6 +149,10 @@ def test_comparison_table_hides_unverified_statics():
     line = next(ln for ln in text.splitlines() if ln.startswith("F_el1"))
     assert "111" in line and "265" in line and "98765" not in line
     assert "not verified (tips)" in text
+    # a verified equilibrium that is not ok (the robot tips there) is not called unverified
+    statics["flat_ground"]["_verified"] = True
+    assert "verified, but not ok (tips)" in comparison_table(res, paper, statics)
+    del statics["flat_ground"]["_verified"]
     statics["flat_ground"]["_success"] = True
     assert "98765" in comparison_table(res, paper, statics)
     # a statics station other than the snapshot's (the nearest that verified) is said

@@ -62,7 +62,8 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
                          by_configuration: bool = False) -> dict[str, dict[str, float | None]]:
     """The quasi-static solution at each snapshot's station (``x_A`` of the snapshot), in the
     quantities of Tables 5-8: ``{event: {quantity: value}}`` (``station_quantities``), plus
-    ``_success`` (the equilibrium verified), ``_message``, ``_pitch_deg``, the spring lengths
+    ``_success`` (an ``ok`` equilibrium, or a verified one with a spring on its bump stop:
+    comparable), ``_verified`` (the audit passed), ``_message``, ``_pitch_deg``, the spring lengths
     ``_L1_m..`` and stop reactions ``_stop_force1_N..`` (0 off the stops), the vertical terrain
     force on the ground wheels ``_N_wheels_N``, at every step edge ``_N_edges_N`` (the top
     nosing too) and in all ``_Fz_N``.
@@ -126,6 +127,7 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
         # a wrong equilibrium: its forces are still comparable)
         vals["_success"] = bool(eq.success or (eq.audit.success and eq.outcome
                                                == "spring_bottomed_out"))
+        vals["_verified"] = bool(eq.audit.success)
         vals["_message"] = str(eq.message)
         vals["_pitch_deg"] = math.degrees(float(eq.q[2]))
         vals["_x_m"] = x
@@ -181,7 +183,9 @@ def comparison_table(result: SimulationResult, paper: Mapping[str, Mapping[str, 
         if st is None:
             continue
         if st.get("_success") is False:
-            lines.append(f"stat {e}: not verified ({st.get('_message', '')})")
+            # a verified equilibrium the robot would not stay in (it tips) is not compared
+            why = "verified, but not ok" if st.get("_verified") else "not verified"
+            lines.append(f"stat {e}: {why} ({st.get('_message', '')})")
         else:
             x_snap = (result.snapshots.get(e) or {}).get("x_m")
             x_stat = st.get("_x_m")
