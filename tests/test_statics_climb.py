@@ -91,6 +91,7 @@ def test_a_rear_first_sweep_runs_from_the_end_of_its_range_in_the_robot_frame():
     assert [st.s for st in res.stations] == pytest.approx([2.34, 2.33, 2.32, 2.31, 2.30])
     assert all(st.success for st in res.stations)  # on the top landing
     assert res.to_dict()["travel"] == "rear_first"
+    assert res.message.startswith("descended:")
     with pytest.raises(InputError, match="rear_first"):
         climb(ROBOT, direction="descend", step=0.01, s_range=(2.30, 2.34), rear_first="yes")
 

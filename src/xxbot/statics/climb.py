@@ -1011,7 +1011,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     _fill_back(solver, out, step)
     _annotate_falls(solver, out)
     wall = time.perf_counter() - t0
-    summary = summarize(out)
+    summary = summarize(out, direction)
     msg = str(summary)
     return ClimbResult(robot=robot, terrain=terrain, direction=direction, step=step,
                        stations=tuple(out), success=summary.climbed, message=msg,
@@ -1019,7 +1019,8 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
                        wall_time=wall, mu_static=mu_static, rear_first=rear_first)
 
 
-def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...]) -> ClimbSummary:
+def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
+              direction: str = "ascend") -> ClimbSummary:
     """Verdict and extremes of a sweep (extremes over the audited equilibria only; the margin
     over every station, as a failed station has no equilibrium to be stable in)."""
     allst = list(stations)
@@ -1045,4 +1046,5 @@ def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...]) -> ClimbSum
         peak_friction_s=float(st[kf].s), min_clearance=float(cl[kc]),
         min_clearance_s=float(st[kc].s), n_jumps=sum(e.jump is not None for e in allst),
         failures=tuple((float(e.s), e.outcome, e.message) for e in failed),
+        direction=direction,
     )

@@ -604,6 +604,8 @@ class ClimbSummary:
         Snap-throughs.
     failures
         ``(s, outcome, message)`` of each failed station.
+    direction
+        ``"ascend"`` or ``"descend"`` (the verb of the one-line summary).
     """
 
     climbed: bool
@@ -622,6 +624,7 @@ class ClimbSummary:
     min_clearance_s: float
     n_jumps: int
     failures: tuple[tuple[float, str, str], ...] = ()
+    direction: str = "ascend"
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
@@ -645,7 +648,9 @@ class ClimbSummary:
         }
 
     def __str__(self) -> str:
-        verdict = "climbed" if self.climbed else f"did NOT climb ({self.n_failed} stations failed)"
+        verb = "descend" if self.direction == "descend" else "climb"
+        verdict = (f"{verb}ed" if self.climbed
+                   else f"did NOT {verb} ({self.n_failed} stations failed)")
         return (
             f"{verdict}: {self.n_stations} stations, {self.n_jumps} snap-through(s); "
             f"worst margin {self.worst_margin * 1e3:.1f} mm at s = {self.worst_margin_s:.3f} m; "
