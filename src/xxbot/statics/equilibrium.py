@@ -170,6 +170,37 @@ class StationSolver:
         self.terrain = terrain
         self.mu_static = float(mu_static)
         self.W = self.model.weight
+        #: per list of stop (hinge) candidates: their springs (arms), signs and bounds
+        self._stop_rows: dict = {}
+        self._hinge_rows: dict = {}
+
+    def _stop_arrays(self, stops: list[tuple[int, str]]):
+        """Springs, signs (-1 on the upper stop) and bounds of the stop candidates ``stops``
+        (``c = sign (L - bound)``)."""
+        key = tuple(stops)
+        rows = self._stop_rows.get(key)
+        if rows is None:
+            m = self.model
+            rows = self._stop_rows[key] = (
+                np.array([sp for sp, _ in stops], dtype=int),
+                np.array([-1.0 if side == "max" else 1.0 for _, side in stops]),
+                np.array([m.Lmax[sp] if side == "max" else m.Lmin[sp] for sp, side in stops]))
+        return rows
+
+    def _hinge_arrays(self, hinges: list[tuple[int, str]]):
+        """Arms, signs, bounds and constraint gradients (constant) of the hinge-stop candidates
+        ``hinges`` (``c = sign (rot - bound)``)."""
+        key = tuple(hinges)
+        rows = self._hinge_rows.get(key)
+        if rows is None:
+            m = self.model
+            arms = np.array([a for a, _ in hinges], dtype=int)
+            signs = np.array([-1.0 if side == "max" else 1.0 for _, side in hinges])
+            bounds = np.array([m.rot_hi[a] if side == "max" else m.rot_lo[a]
+                               for a, side in hinges])
+            grads = np.array([sg * m.rot_grad[a] for a, sg in zip(arms, signs, strict=True)])
+            rows = self._hinge_rows[key] = (arms, signs, bounds, grads.reshape(-1, N_DOF))
+        return rows
 
     # ------------------------------------------------------------------ residual
     def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True,
@@ -193,7 +224,7 @@ class StationSolver:
         Ft = x[N_DOF + nc]
         c = np.zeros(nc)
         gc = np.zeros((nc, N_DOF))
-        Jq = -HE.copy() if hessian else None
+        Jq = -HE if hessian else None
         hess_tol = 1e-14 * self.W
         qs, dqs = m.span_pulls(fr, lp, hessian)
         c[0] = m.L_nom - lp.length
@@ -233,22 +264,25 @@ class StationSolver:
                 Jq += Hc
         k = 1 + K
         if act.stops:
+            # spring stops: c = Lmax - L (max) or L - Lmin (min)
             L, gL, HL = m.springs(fr, hessian)
-            for sp, side in act.stops:
-                sign = -1.0 if side == "max" else 1.0
-                c[k] = sign * (L[sp] - (m.Lmax[sp] if side == "max" else m.Lmin[sp]))
-                gc[k] = sign * gL[sp]
-                if hessian:
-                    Jq += lam[k] * sign * HL[sp]
-                k += 1
+            sps, signs, bounds = self._stop_arrays(act.stops)
+            k1 = k + len(sps)
+            c[k:k1] = signs * (L[sps] - bounds)
+            gc[k:k1] = signs[:, None] * gL[sps]
+            if hessian:
+                weights = lam[k:k1] * signs
+                for i, sp in enumerate(sps):
+                    Jq += weights[i] * HL[sp]
+            k = k1
         if act.hinges:
             # hinge stops: c = hi - rot (max) or rot - lo (min), linear in q (no Hessian)
             rot = m.arm_rotations(q)
-            for arm, side in act.hinges:
-                sign = -1.0 if side == "max" else 1.0
-                c[k] = sign * (rot[arm] - (m.rot_hi[arm] if side == "max" else m.rot_lo[arm]))
-                gc[k] = sign * m.rot_grad[arm]
-                k += 1
+            arms, signs, bounds, grads = self._hinge_arrays(act.hinges)
+            k1 = k + len(arms)
+            c[k:k1] = signs * (rot[arms] - bounds)
+            gc[k:k1] = grads
+            k = k1
         # the track: span tensions stepped by the traction mu N_k at each wheel contact and
         # multiplied by the capstan factor at each step edge (eqs. 11-20 with friction)
         mu = Ft
@@ -277,7 +311,7 @@ class StationSolver:
                 J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += tf["dlam"].T
             J[:N_DOF, N_DOF + nc] = tf["dmu"]
             J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
-            J[N_DOF:N_DOF + nc, N_DOF:N_DOF + nc] = np.diag(db)
+            J[N_DOF + _DIAG_ROWS[:nc], N_DOF + _DIAG_ROWS[:nc]] = db  # diag(db)
             J[N_DOF + nc, 0] = KAPPA
             if n_pin:
                 J[:N_DOF, y0:] = tf["dy"]
@@ -287,7 +321,7 @@ class StationSolver:
                     J[row, :N_DOF] = 0.0
                     J[row, y0 + i] = da[1 + kc] * KAPPA * m.radii[pinches[i][0]]
                 J[y0:, :N_DOF] = KAPPA * ident_q
-                J[y0:, y0:] = np.diag(KAPPA * ident_y)
+                J[y0 + _DIAG_ROWS[:n_pin], y0 + _DIAG_ROWS[:n_pin]] = KAPPA * ident_y
         F = np.concatenate([r, phi, [KAPPA * (q[0] - s)], KAPPA * ident])
         scale = np.full(n_unk, self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
@@ -323,6 +357,7 @@ class StationSolver:
         dq = np.zeros((N_DOF, N_DOF))
         dmu = np.zeros(N_DOF)
         dlam = np.zeros((K, N_DOF))
+        body_ref, A = fr.body_ref, fr.A
         # the traction at each contact loads its wheel at the axle (the wheel turns freely);
         # a wheel outside the loop presses the track onto a wrapped edge: the friction of
         # that extra normal force steps the tension there, the wheel gets none
@@ -337,20 +372,31 @@ class StationSolver:
                 continue
             at_pos.setdefault(pos, []).append(k)
             nrm = normal[w, ch]
-            t = -perp(nrm)
+            n0, n1 = float(nrm[0]), float(nrm[1])
+            t = np.array((n1, -n0))  # -perp(n): the terrain's tangent
             J = fr.jac[m.i_wheel[w]]
             gt = J.T @ t
-            r += mu * lam_c[k] * gt
-            dmu += lam_c[k] * gt
+            lk = lam_c[k]
+            r += mu * lk * gt
+            dmu += lk * gt
             dlam[k] += mu * gt
-            if hessian and mu * lam_c[k] != 0.0:
+            if hessian and mu * lk != 0.0:
+                # the geometric stiffness of t at the axle (m.geometric_diagonal, written out
+                # for one force): -t . (c - ref) on the wheel's DOF, -t . (ref - A) on theta1
                 cw = fr.pos[m.i_wheel[w]]
-                dgt = np.diag(m.geometric_diagonal(fr, t, cw, WHEEL_BODY_INDEX[w:w + 1]))
+                b = WHEEL_BODY_INDEX[w]
+                ref = body_ref[b]
+                own = -(n1 * float(cw[0] - ref[0]) + -n0 * float(cw[1] - ref[1]))
+                pitch = (-(n1 * float(ref[0] - A[0])), -(-n0 * float(ref[1] - A[1])))
+                dgt = np.zeros((N_DOF, N_DOF))
+                dof = m.body_dof[b]
+                dgt[dof, dof] = 0.0 + own
+                dgt[2, 2] += pitch[0] + pitch[1]
                 if not interior[w, ch]:
                     dist = gap[w, ch] + m.radii[w]
-                    dn = (_EYE2 - np.outer(nrm, nrm)) / dist
+                    dn = (_EYE2 - nrm[:, None] * nrm[None, :]) / dist
                     dgt += J.T @ (-(_ROT @ dn)) @ J
-                dq += mu * lam_c[k] * dgt
+                dq += mu * lk * dgt
         pull_dy = pull_dy or []
         n_pin = len(pull_dy)
         pin_at = {j: i for i, (j, _) in enumerate(pull_dy)}
@@ -367,16 +413,17 @@ class StationSolver:
         T_lam = np.zeros((n, K))
         T_q = np.zeros((n, N_DOF))
         T_y = np.zeros((n, n_pin))
+        kinds, wrap = lp.kind, lp.wrap.tolist()
         for i in range(n):
             j = (p1 + i) % n
             if i > 0:
-                if lp.kind[j] == "W":
+                if kinds[j] == "W":
                     for k in at_pos.get(j, ()):
                         T += mu * lam_c[k]
                         dT_mu += lam_c[k]
                         dT_lam[k] += mu
                 else:
-                    phi = max(-float(lp.wrap[j]), 0.0)
+                    phi = max(-wrap[j], 0.0)
                     u = math.tan(0.5 * phi)
                     kap = capstan(mu, phi)
                     if 1.0 - mu * u > CAPSTAN_DEN_MIN:
@@ -389,15 +436,15 @@ class StationSolver:
                     # an edge the track turns the other way (phi clamped at 0: it is being
                     # released, a topology defect checked after the solve) passes the tension
                     # on unchanged: no derivative in phi
-                    dk_dphi = 0.5 * (1.0 + u * u) * dk_du if lp.wrap[j] < 0 else 0.0
+                    dk_dphi = 0.5 * (1.0 + u * u) * dk_du if wrap[j] < 0 else 0.0
                     # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
                     jin, jout = (j - 1) % n, j
                     dphi = np.zeros(N_DOF)
                     a_el = jin
-                    if lp.kind[a_el] == "W":
+                    if kinds[a_el] == "W":
                         dphi += m.heading_gradient(lp, jin) @ fr.jac[m.i_wheel[lp.index[a_el]]]
                     b_el = (j + 1) % n
-                    if lp.kind[b_el] == "W":
+                    if kinds[b_el] == "W":
                         dphi += m.heading_gradient(lp, jout) @ fr.jac[m.i_wheel[lp.index[b_el]]]
                     Tp = T
                     T = kap * Tp
@@ -428,18 +475,20 @@ class StationSolver:
         for j, i in pin_at.items():
             dy[:, i] += tensions[j] * pull_dy[i][1]
         if hessian:
-            dq += np.tensordot(tensions, dqs, axes=1) + qs.T @ T_q
+            # sum_j T_j dqs_j (np.tensordot(tensions, dqs, axes=1), without its checks)
+            tdq = np.dot(tensions.reshape(1, n), dqs.reshape(n, N_DOF * N_DOF))
+            dq += tdq.reshape(N_DOF, N_DOF) + qs.T @ T_q
         r1e = np.zeros(N_DOF)
         r1e[2] = m.radii[0]
         # motor couple on SF: r1 (T_down - T_up)
         r += (T - tau) * r1e
         dtau += (dT_tau - 1.0) * r1e
         dmu += dT_mu * r1e
-        dlam += np.outer(dT_lam, r1e)
+        dlam += dT_lam[:, None] * r1e[None, :]
         if n_pin:
-            dy += np.outer(r1e, dT_y)
+            dy += r1e[:, None] * dT_y[None, :]
         if hessian:
-            dq += np.outer(r1e, dT_q)
+            dq += r1e[:, None] * dT_q[None, :]
         return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "dy": dy,
                 "T": tensions}
 
@@ -845,6 +894,7 @@ CAPSTAN_DEN_MIN = 1e-3
 _ROT = np.array([[0.0, -1.0], [1.0, 0.0]])
 _EYE2 = np.eye(2)
 _DIAG9 = np.arange(N_DOF)
+_DIAG_ROWS = np.arange(256)
 
 
 # ---------------------------------------------------------------------- public API

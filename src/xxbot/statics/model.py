@@ -146,11 +146,15 @@ class Loop:
     dist: np.ndarray | None = None
     #: (n,) lift angle ``y`` of each pinch [rad] (0 elsewhere).
     lift: np.ndarray | None = None
+    #: The index arrays of this topology (:class:`_Topology`, shared by every loop of it).
+    topo: _Topology | None = field(default=None, repr=False, compare=False)
 
     def pinch_spans(self) -> dict[int, tuple[int, int]]:
         """Span index -> its (wheel 0..7, corner) pinch."""
         if self.pinch is None:
             return {}
+        if self.topo is not None:
+            return dict(self.topo.pinch_spans)
         return {int(j): wheel_edge_pair(self.signature, int(j))
                 for j in np.nonzero(self.pinch)[0]}
 
@@ -177,10 +181,73 @@ class Loop:
 
     def element_position(self, kind: str, index: int) -> int:
         """Position of an element in the loop, -1 if absent."""
+        if self.topo is not None:
+            return self.topo.position.get((kind, index), -1)
         for k, (a, b) in enumerate(zip(self.kind, self.index, strict=True)):
             if a == kind and b == index:
                 return k
         return -1
+
+
+class _Topology:
+    """Index arrays of one loop topology (signature and pinches), built once and shared by
+    every :class:`Loop` of it: the evaluation of a Newton iterate holds its topology fixed."""
+
+    def __init__(self, signature: tuple[tuple[str, int], ...],
+                 pinch: frozenset[tuple[int, int]]) -> None:
+        n = len(signature)
+        self.kind = [k for k, _ in signature]
+        self.index = [i for _, i in signature]
+        self.n = n
+        is_w = np.array([k == "W" for k in self.kind], dtype=bool)
+        idx = np.asarray(self.index, dtype=int)
+        self.is_w = is_w
+        self.idx = idx
+        self.w_pos = np.nonzero(is_w)[0]  # loop positions of the wheels
+        self.w_idx = idx[is_w]  # their wheel numbers 0..7
+        self.e_pos = np.nonzero(~is_w)[0]  # loop positions of the step edges
+        self.e_idx = idx[~is_w]  # their corner numbers
+        self.spans = np.arange(n)
+        self.nxt = (np.arange(n) + 1) % n
+        self.prv = np.arange(-1, n - 1) % n
+        #: first position of each element
+        self.position: dict[tuple[str, int], int] = {}
+        for k, el in enumerate(signature):
+            self.position.setdefault(el, k)
+        #: the spans that are pinches, with their (wheel, corner) pair
+        self.pin = np.zeros(n, dtype=bool)
+        self.pin_pairs: list[tuple[int, tuple[int, int]]] = []
+        if pinch:
+            for j in range(n):
+                pair = wheel_edge_pair(signature, j)
+                if pair is not None and pair in pinch:
+                    self.pin[j] = True
+                    self.pin_pairs.append((j, pair))
+        self.pinch_spans = {int(j): wheel_edge_pair(signature, int(j))
+                            for j in np.nonzero(self.pin)[0]}
+        #: the wheels that start (``el = spans``) and end (``el = nxt``) a span, for the
+        #: geometric stiffness of the spans' pulls (:meth:`StaticsModel.span_pulls`)
+        self.pull_ends = []
+        for el, sign in ((self.spans, 1.0), (self.nxt, -1.0)):
+            w = is_w[el]
+            if w.any():
+                self.pull_ends.append((w, sign, self.spans[w], el[w],
+                                       WHEEL_BODY_INDEX[idx[el[w]]]))
+
+
+#: Topologies met so far (a climb meets a few hundred).
+_TOPOLOGIES: dict = {}
+
+
+def _topology(signature: tuple[tuple[str, int], ...],
+              pinch: frozenset[tuple[int, int]]) -> _Topology:
+    key = (tuple(signature), frozenset(pinch))
+    topo = _TOPOLOGIES.get(key)
+    if topo is None:
+        if len(_TOPOLOGIES) > 100000:
+            _TOPOLOGIES.clear()
+        topo = _TOPOLOGIES[key] = _Topology(*key)
+    return topo
 
 
 def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int, int] | None:
@@ -195,13 +262,15 @@ def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int
 
 
 def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
-           lift: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+           lift: np.ndarray | None = None, nxt: np.ndarray | None = None,
+           prv: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     n = len(c)
-    nxt = np.arange(1, n + 1) % n
-    prv = np.arange(-1, n - 1) % n
+    if nxt is None:
+        nxt = np.arange(1, n + 1) % n
+        prv = np.arange(-1, n - 1) % n
     D = c[nxt] - c
     dr = rho[nxt] - rho
-    D2 = np.einsum("ij,ij->i", D, D)
+    D2 = D[:, 0] * D[:, 0] + D[:, 1] * D[:, 1]
     ell2 = np.maximum(D2 - dr * dr, 1e-24)
     ell = np.sqrt(ell2)
     d = (ell[:, None] * D + dr[:, None] * perp(D)) / D2[:, None]
@@ -381,24 +450,21 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     an unbounded curvature there, on which Newton stalls: a wheel pressing a nosing that the
     track wraps). ``y = 0`` is the wheel pressing the edge through the track.
     """
-    kind = [k for k, _ in topology]
-    index = [i for _, i in topology]
-    c = np.array([wheel_centers[i] if k == "W" else corners[i]
-                  for k, i in zip(kind, index, strict=True)])
-    rho = np.array([wheel_radii[i] if k == "W" else 0.0 for k, i in zip(kind, index,
-                                                                         strict=True)])
-    n = len(kind)
-    pin = np.zeros(n, dtype=bool)
+    tp = _topology(topology, pinch)
+    n = tp.n
+    c = np.empty((n, 2))
+    c[tp.w_pos] = wheel_centers[tp.w_idx]
+    c[tp.e_pos] = corners[tp.e_idx]
+    rho = np.zeros(n)
+    rho[tp.w_pos] = wheel_radii[tp.w_idx]
+    pin = tp.pin.copy()
     y = np.zeros(n)
-    if pinch:
-        for j in range(n):
-            pair = wheel_edge_pair(topology, j)
-            if pair is not None and pair in pinch:
-                pin[j] = True
-                y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
-    d, ell, start, end, wrap, dist = _spans(c, rho, pin, y)
+    for j, pair in tp.pin_pairs:
+        y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
+    d, ell, start, end, wrap, dist = _spans(c, rho, pin, y, tp.nxt, tp.prv)
     length = float(ell.sum() + (rho * wrap).sum())
-    return Loop(kind, index, c, rho, d, ell, start, end, wrap, length, pin, dist, y)
+    return Loop(list(tp.kind), list(tp.index), c, rho, d, ell, start, end, wrap, length, pin,
+                dist, y, tp)
 
 
 class StaticsModel:
@@ -491,6 +557,16 @@ class StaticsModel:
         for i, a in enumerate(ARM_NAMES):
             self.rot_grad[i, BODY_DOF[a]] = 1.0
             self.rot_grad[i, 2] = -1.0
+        # constants of the hot path: the weights of the bodies (a force (0, m g) at each CoG),
+        # index arrays of the chain gaps, and the index arrays of each contact list
+        self._w_grav = self.masses * self.g
+        self._f_grav = np.zeros((len(BODY_NAMES), 2))
+        self._f_grav[:, 1] = self._w_grav
+        self._bodies = np.arange(len(BODY_NAMES))
+        self._inf_col = np.full((8, 1), np.inf)
+        self._chain_cols = np.arange(self.n_chains)[None, :]
+        self._wheel_rows = np.arange(8)[:, None]
+        self._contact_rows: dict = {}
 
     # ------------------------------------------------------------------ kinematics
     def frame(self, q: np.ndarray) -> Frame:
@@ -552,21 +628,24 @@ class StaticsModel:
         constraint)."""
         cog = fr.pos[self.i_cog]
         Jc = fr.jac[self.i_cog]
-        w = self.masses * self.g
+        w = self._w_grav
         E = float(w @ cog[:, 1])
         gE = np.einsum("b,bk->k", w, Jc[:, 1, :])
         H = np.zeros((N_DOF, N_DOF))
         if hessian:
-            f = np.zeros((7, 2))
-            f[:, 1] = w
-            H += self.geometric(fr, f, cog, np.arange(7))
+            # the geometric stiffness of the weights (diagonal: self.geometric)
+            H[_DIAG, _DIAG] += self.geometric_diagonal(fr, self._f_grav, cog, self._bodies)
         L, gL, HL = self.springs(fr, hessian)
         c = self.Lmax - L
         E += float((self.Fpre * c + 0.5 * self.kspring * c * c).sum())
         dE = -(self.Fpre + self.kspring * c)  # dE/dL
         gE += dE @ gL
         if hessian:
-            H += np.einsum("s,sij->ij", dE, HL) + np.einsum("s,si,sj->ij", self.kspring, gL, gL)
+            # sum_s dE_s HL_s + k_s gL_s gL_s^T, the sums over the four springs written out
+            # in the order of np.einsum's ("s,sij->ij", "s,si,sj->ij")
+            kg = self.kspring[:, None] * gL
+            H += ((dE[:, None, None] * HL).sum(axis=0)
+                  + (kg[:, :, None] * gL[:, None, :]).sum(axis=0))
         return E, gE, H
 
     def springs(self, fr: Frame, hessian: bool = True):
@@ -578,10 +657,10 @@ class StaticsModel:
             return fr.cache[("springs", True)]
         a, b = self.i_spring[:, 0], self.i_spring[:, 1]
         v = fr.pos[b] - fr.pos[a]
-        L = np.linalg.norm(v, axis=1)
+        L = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
         u = v / L[:, None]
         dJ = fr.jac[b] - fr.jac[a]  # (4, 2, 9)
-        gL = np.einsum("si,sik->sk", u, dJ)
+        gL = u[:, 0, None] * dJ[:, 0, :] + u[:, 1, None] * dJ[:, 1, :]  # u^T dJ per spring
         H = np.zeros((4, N_DOF, N_DOF))
         if hessian:
             P = (_EYE2 - u[:, :, None] * u[:, None, :]) / L[:, None, None]
@@ -673,7 +752,8 @@ class StaticsModel:
         if lp.pinch is not None and lp.pinch[j]:
             u = (lp.centers[(j + 1) % len(lp.kind)] - lp.centers[j]) / lp.dist[j]
             return perp(u) / lp.dist[j]
-        return perp(lp.d[j]) / max(lp.ell[j], SPAN_CURVATURE_MIN)
+        dx, dz = lp.d[j]
+        return np.array((-dz, dx)) / max(lp.ell[j], SPAN_CURVATURE_MIN)  # perp(d) / l
 
     def pinch_terms(self, fr: Frame, lp: Loop, j: int):
         """For the pinch on span ``j``: ``-grad_q`` of the loop length at fixed lift (9,), its
@@ -714,15 +794,15 @@ class StaticsModel:
         for a free span, ``l`` at least :data:`SPAN_CURVATURE_MIN`; at fixed lift for a pinch:
         ``d = cos y t + sin y u``), plus the geometric stiffness of ``d`` at ``c_a`` and ``-d``
         at ``c_b``. Returns (q (n, 9), dq (n, 9, 9)); :meth:`span_terms` sums them."""
-        n = len(lp.kind)
-        is_w = np.array([k == "W" for k in lp.kind])
-        idx = np.asarray(lp.index, dtype=int)
+        tp = lp.topo if lp.topo is not None else _Topology(lp.signature, lp.pinched)
+        n = tp.n
         Jel = np.zeros((n, 2, N_DOF))
-        Jel[is_w] = fr.jac[self.i_wheel[idx[is_w]]]
-        nxt = (np.arange(n) + 1) % n
+        Jel[tp.w_pos] = fr.jac[self.i_wheel[tp.w_idx]]
+        nxt = tp.nxt
         Delta = Jel[nxt] - Jel
         d = lp.d
-        qs = -np.einsum("nik,ni->nk", Delta, d)
+        # -(J_b - J_a)^T d per span, the sum over the two components written out
+        qs = -(Delta[:, 0, :] * d[:, 0, None] + Delta[:, 1, :] * d[:, 1, None])
         dqs = np.zeros((n, N_DOF, N_DOF))
         if not hessian:
             return qs, dqs
@@ -732,20 +812,14 @@ class StaticsModel:
             for j in np.nonzero(lp.pinch)[0]:
                 b = nxt[j]
                 u = (lp.centers[b] - lp.centers[j]) / lp.dist[j]
-                Pu = (_EYE2 - np.outer(u, u)) / lp.dist[j]
+                Pu = (_EYE2 - u[:, None] * u[None, :]) / lp.dist[j]
                 y = lp.lift[j]
                 sg = np.sign(lp.rho[b] - lp.rho[j])
                 P[j] = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
         dqs = -(np.transpose(Delta, (0, 2, 1)) @ (P @ Delta))
         # geometric stiffness: d at the wheel starting the span, -d at the one ending it
-        spans = np.arange(n)
-        for el, sign in ((spans, 1.0), (nxt, -1.0)):
-            w = is_w[el]
-            if not w.any():
-                continue
-            sp = spans[w]
-            dof, own, pitch = self.geometric_rows(fr, sign * d[w], lp.centers[el[w]],
-                                                  WHEEL_BODY_INDEX[idx[el[w]]])
+        for w, sign, sp, el_w, body in tp.pull_ends:
+            dof, own, pitch = self.geometric_rows(fr, sign * d[w], lp.centers[el_w], body)
             dqs[sp, dof, dof] += own
             dqs[sp, 2, 2] += pitch.sum(axis=1)
         return qs, dqs
@@ -759,13 +833,15 @@ class StaticsModel:
         end). Pairs deeper than :data:`BAND_DEPTH` below a segment's line are given +inf."""
         c = fr.pos[self.i_wheel]  # (8, 2)
         rel = c[:, None, :] - self.seg_a[None, :, :]
-        t = np.einsum("wsi,si->ws", rel, self.seg_u)
+        rx, rz = rel[..., 0], rel[..., 1]
+        u, nr = self.seg_u, self.seg_n
+        t = rx * u[:, 0] + rz * u[:, 1]  # rel . u
         interior = (t > 0) & (t < self.seg_len[None, :])
         tc = np.clip(t, 0, self.seg_len[None, :])
         closest = self.seg_a[None] + tc[..., None] * self.seg_u[None]
         diff = c[:, None, :] - closest
-        dist_pt = np.linalg.norm(diff, axis=-1)
-        dist_line = np.einsum("wsi,si->ws", rel, self.seg_n)
+        dist_pt = np.sqrt(diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1])
+        dist_line = rx * nr[:, 0] + rz * nr[:, 1]  # rel . n
         with np.errstate(invalid="ignore", divide="ignore"):
             n_pt = diff / dist_pt[..., None]
         normal = np.where(interior[..., None], self.seg_n[None], n_pt)
@@ -784,9 +860,9 @@ class StaticsModel:
         gap, normal, closest, interior = self.contact_gaps(fr)
         # the segments of each chain, padded with a segment index of an infinite gap
         pad = self.chain_segments
-        gp = np.concatenate([gap, np.full((8, 1), np.inf)], axis=1)[:, pad]  # (8, C, M)
-        k = pad[np.arange(self.n_chains)[None, :], np.argmin(gp, axis=2)]  # (8, C)
-        rows = np.arange(8)[:, None]
+        gp = np.concatenate([gap, self._inf_col], axis=1)[:, pad]  # (8, C, M)
+        k = pad[self._chain_cols, np.argmin(gp, axis=2)]  # (8, C)
+        rows = self._wheel_rows
         out = (gap[rows, k], normal[rows, k], closest[rows, k], interior[rows, k])
         fr.cache["chain_gaps"] = out
         return out
@@ -801,21 +877,26 @@ class StaticsModel:
         :meth:`geometric_diagonal`), plus, where the closest point is a corner (not inside a
         segment), the normal's turning ``J^T (I - n n^T) J / distance``."""
         K = len(contacts)
-        ws = np.fromiter((w for w, _ in contacts), dtype=int, count=K)
-        chs = np.fromiter((ch for _, ch in contacts), dtype=int, count=K)
+        key = tuple(contacts)
+        rows = self._contact_rows.get(key)
+        if rows is None:
+            ws = np.fromiter((w for w, _ in contacts), dtype=int, count=K)
+            chs = np.fromiter((ch for _, ch in contacts), dtype=int, count=K)
+            rows = self._contact_rows[key] = (ws, chs, self.i_wheel[ws], WHEEL_BODY_INDEX[ws])
+        ws, chs, iw, bodies = rows
         gap, normal, _, interior = self.chain_gaps(fr)
         nrm = normal[ws, chs]
-        Jw = fr.jac[self.i_wheel[ws]]
-        g = np.einsum("kin,ki->kn", Jw, nrm)
+        gk = gap[ws, chs]
+        Jw = fr.jac[iw]
+        g = Jw[:, 0, :] * nrm[:, 0, None] + Jw[:, 1, :] * nrm[:, 1, None]  # J^T n per contact
         diag = np.zeros(N_DOF)
         H = np.zeros((N_DOF, N_DOF))
         if not hessian or not K:
-            return gap[ws, chs], g, diag, H
-        diag = self.geometric_diagonal(fr, weights[:, None] * nrm, fr.pos[self.i_wheel[ws]],
-                                       WHEEL_BODY_INDEX[ws])
+            return gk, g, diag, H
+        diag = self.geometric_diagonal(fr, weights[:, None] * nrm, fr.pos[iw], bodies)
         corner = ~interior[ws, chs] & (weights != 0.0)
         if corner.any():
-            dist = gap[ws, chs][corner] + self.radii[ws[corner]]
+            dist = gk[corner] + self.radii[ws[corner]]
             nc = nrm[corner]
             P = (_EYE2 - nc[:, :, None] * nc[:, None, :]) * (weights[corner] / dist)[:, None, None]
             Jc = Jw[corner]
