@@ -105,7 +105,8 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
     runs = parse_range(run_mm, "--run-mm")
     settings = _settings(count, step_mm, descend, rear_first)
     click.echo(f"xxbot envelope: {robot.name}, {len(rises)} rises x {len(runs)} runs, "
-               f"{settings['count']} steps each, {settings['direction']}, step "
+               f"{settings['count']} steps each, {settings['direction']} "
+               f"{'rear' if settings['rear_first'] else 'front'} first, step "
                f"{step_mm:g} mm -> {out_dir}")
     res = run_envelope(robot, rises, runs, settings=settings, out=out_dir, jobs=jobs,
                        scheduler=scheduler, progress=not no_progress)
@@ -117,7 +118,9 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
     if not no_figures:
         from xxbot.report.design_plots import plot_envelope_metric, plot_envelope_verdict
 
-        title = f"{robot.name}: {settings['direction']}, {settings['count']} steps"
+        title = (f"{robot.name}: {settings['direction']} "
+                 f"{'rear' if settings['rear_first'] else 'front'} first, "
+                 f"{settings['count']} steps")
         figures.append(plot_envelope_verdict(res.rows, rises, runs,
                                              out_dir / "envelope_verdict.png", title=title))
         for col, (label, unit, _) in METRICS.items():

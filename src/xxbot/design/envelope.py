@@ -281,6 +281,8 @@ def check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
     if out.get("rear_first") not in (None, True, False):
         raise InputError("rear_first", f"must be true, false or absent (the climb's default: "
                          f"rear first down), got {out['rear_first']!r}")
+    if out.get("rear_first") is None:  # the climb's default, written out in the results
+        out["rear_first"] = out["direction"] == "descend"
     out["step_m"], out["count"] = step, int(count)
     return out
 
@@ -332,7 +334,8 @@ def envelope(
         columns=COLUMNS,
     )
     n_ok = sum(bool(r.get("climbs")) for r in sweep.rows)
-    msg = f"{n_ok}/{len(tasks)} staircases climbed ({st['direction']}); {sweep.message}"
+    travel = "rear first" if st["rear_first"] else "front first"
+    msg = f"{n_ok}/{len(tasks)} staircases climbed ({st['direction']}, {travel}); {sweep.message}"
     return EnvelopeResult(success=sweep.success, message=msg, rises_mm=rises, runs_mm=runs,
                           rows=sweep.rows, settings=st, sweep=sweep)
 
