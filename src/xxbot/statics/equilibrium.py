@@ -311,7 +311,7 @@ class StationSolver:
                 J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += tf["dlam"].T
             J[:N_DOF, N_DOF + nc] = tf["dmu"]
             J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
-            J[N_DOF + _DIAG_ROWS[:nc], N_DOF + _DIAG_ROWS[:nc]] = db  # diag(db)
+            J[N_DOF + np.arange(nc), N_DOF + np.arange(nc)] = db  # diag(db)
             J[N_DOF + nc, 0] = KAPPA
             if n_pin:
                 J[:N_DOF, y0:] = tf["dy"]
@@ -321,7 +321,7 @@ class StationSolver:
                     J[row, :N_DOF] = 0.0
                     J[row, y0 + i] = da[1 + kc] * KAPPA * m.radii[pinches[i][0]]
                 J[y0:, :N_DOF] = KAPPA * ident_q
-                J[y0 + _DIAG_ROWS[:n_pin], y0 + _DIAG_ROWS[:n_pin]] = KAPPA * ident_y
+                J[y0 + np.arange(n_pin), y0 + np.arange(n_pin)] = KAPPA * ident_y  # diag
         F = np.concatenate([r, phi, [KAPPA * (q[0] - s)], KAPPA * ident])
         scale = np.full(n_unk, self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
@@ -357,10 +357,10 @@ class StationSolver:
         dq = np.zeros((N_DOF, N_DOF))
         dmu = np.zeros(N_DOF)
         dlam = np.zeros((K, N_DOF))
-        body_ref, A = fr.body_ref, fr.A
         # the traction at each contact loads its wheel at the axle (the wheel turns freely);
         # a wheel outside the loop presses the track onto a wrapped edge: the friction of
         # that extra normal force steps the tension there, the wheel gets none
+        on: list[int] = []  # the contacts of wheels in the loop (other than the sprocket)
         for k, (w, ch) in enumerate(act.contacts):
             if w == 0:
                 continue
@@ -371,32 +371,48 @@ class StationSolver:
                     at_pos.setdefault(pe, []).append(k)
                 continue
             at_pos.setdefault(pos, []).append(k)
-            nrm = normal[w, ch]
-            n0, n1 = float(nrm[0]), float(nrm[1])
-            t = np.array((n1, -n0))  # -perp(n): the terrain's tangent
-            J = fr.jac[m.i_wheel[w]]
-            gt = J.T @ t
-            lk = lam_c[k]
-            r += mu * lk * gt
-            dmu += lk * gt
-            dlam[k] += mu * gt
-            if hessian and mu * lk != 0.0:
-                # the geometric stiffness of t at the axle (m.geometric_diagonal, written out
-                # for one force): -t . (c - ref) on the wheel's DOF, -t . (ref - A) on theta1
-                cw = fr.pos[m.i_wheel[w]]
-                b = WHEEL_BODY_INDEX[w]
-                ref = body_ref[b]
-                own = -(n1 * float(cw[0] - ref[0]) + -n0 * float(cw[1] - ref[1]))
-                pitch = (-(n1 * float(ref[0] - A[0])), -(-n0 * float(ref[1] - A[1])))
-                dgt = np.zeros((N_DOF, N_DOF))
-                dof = m.body_dof[b]
-                dgt[dof, dof] = 0.0 + own
-                dgt[2, 2] += pitch[0] + pitch[1]
-                if not interior[w, ch]:
-                    dist = gap[w, ch] + m.radii[w]
-                    dn = (_EYE2 - nrm[:, None] * nrm[None, :]) / dist
-                    dgt += J.T @ (-(_ROT @ dn)) @ J
-                dq += mu * lk * dgt
+            on.append(k)
+        if on:
+            ws = np.array([act.contacts[k][0] for k in on])
+            chs = np.array([act.contacts[k][1] for k in on])
+            nrm = normal[ws, chs]
+            t = nrm[:, ::-1] * _TANGENT  # -perp(n): the terrain's tangent (n_z, -n_x)
+            Jw = fr.jac[m.i_wheel[ws]]
+            gt = Jw[:, 0, :] * t[:, 0, None] + Jw[:, 1, :] * t[:, 1, None]  # J^T t per contact
+            lk = lam_c[on]
+            coef = mu * lk
+            # the sums over the contacts, in their order
+            r += (coef[:, None] * gt).sum(axis=0)
+            dmu += (lk[:, None] * gt).sum(axis=0)
+            dlam[on] += mu * gt
+            if hessian:
+                # the geometric stiffness of t at the axle (m.geometric_diagonal, per force),
+                # plus the turning of t with the normal at a corner
+                loaded = np.nonzero(coef != 0.0)[0]
+                dof, own, pitch = m.geometric_rows(fr, t[loaded], fr.pos[m.i_wheel[ws[loaded]]],
+                                                   WHEEL_BODY_INDEX[ws[loaded]])
+                for i, h in enumerate(loaded):
+                    w, ch = int(ws[h]), int(chs[h])
+                    if interior[w, ch] and math.isfinite(coef[h]):
+                        # dgt is diagonal, non-zero at (dof, dof) and (2, 2) only: the same
+                        # sums as dq += coef dgt there, the other entries get coef * 0
+                        d_own = 0.0 + own[i]
+                        if dof[i] == 2:
+                            dq[2, 2] += coef[h] * (d_own + (pitch[i, 0] + pitch[i, 1]))
+                        else:
+                            dq[dof[i], dof[i]] += coef[h] * d_own
+                            dq[2, 2] += coef[h] * (0.0 + (pitch[i, 0] + pitch[i, 1]))
+                        continue
+                    dgt = np.zeros((N_DOF, N_DOF))
+                    dgt[dof[i], dof[i]] = 0.0 + own[i]
+                    dgt[2, 2] += pitch[i, 0] + pitch[i, 1]
+                    if not interior[w, ch]:
+                        J = Jw[h]
+                        dist = gap[w, ch] + m.radii[w]
+                        nh = nrm[h]
+                        dn = (_EYE2 - nh[:, None] * nh[None, :]) / dist
+                        dgt += J.T @ (-(_ROT @ dn)) @ J
+                    dq += coef[h] * dgt
         pull_dy = pull_dy or []
         n_pin = len(pull_dy)
         pin_at = {j: i for i, (j, _) in enumerate(pull_dy)}
@@ -894,7 +910,7 @@ CAPSTAN_DEN_MIN = 1e-3
 _ROT = np.array([[0.0, -1.0], [1.0, 0.0]])
 _EYE2 = np.eye(2)
 _DIAG9 = np.arange(N_DOF)
-_DIAG_ROWS = np.arange(256)
+_TANGENT = np.array([1.0, -1.0])
 
 
 # ---------------------------------------------------------------------- public API

@@ -250,6 +250,18 @@ def _topology(signature: tuple[tuple[str, int], ...],
     return topo
 
 
+def _elements(tp: _Topology, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
+              corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 2) and signed radii (n,) of the elements of a loop topology (a step edge:
+    its corner, radius 0)."""
+    c = np.empty((tp.n, 2))
+    c[tp.w_pos] = wheel_centers[tp.w_idx]
+    c[tp.e_pos] = corners[tp.e_idx]
+    rho = np.zeros(tp.n)
+    rho[tp.w_pos] = wheel_radii[tp.w_idx]
+    return c, rho
+
+
 def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int, int] | None:
     """``(wheel, corner)`` of span ``j`` of a loop (wheel -> edge or edge -> wheel), None when
     the span joins two wheels or two edges."""
@@ -326,12 +338,10 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
         changed = False
         # drop untouched wheels (negative wrap), worst first
         while True:
-            c = np.array([wheel_centers[i] if k == "W" else corners[i]
-                          for k, i in zip(kind, index, strict=True)])
-            rho = np.array([wheel_radii[i] if k == "W" else 0.0
-                            for k, i in zip(kind, index, strict=True)])
-            d, ell, start, end, wrap, _ = _spans(c, rho)
-            is_w = np.array([k == "W" for k in kind])
+            tp = _topology(tuple(zip(kind, index, strict=True)), frozenset())
+            c, rho = _elements(tp, wheel_centers, wheel_radii, corners)
+            d, ell, start, end, wrap, _ = _spans(c, rho, nxt=tp.nxt, prv=tp.prv)
+            is_w = tp.is_w
             kept = np.array([k == "W" and i in keep for k, i in zip(kind, index, strict=True)])
             bad_w = is_w & (wrap < np.where(kept, -KEEP_TOL, -WRAP_TOL))
             bad_w[0] = False  # the sprocket stays in the loop (a pose far from any solution)
@@ -352,7 +362,10 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
             cand = np.array([j for j in range(len(corners)) if j not in present], dtype=int)
             if len(cand):
                 pc = corners[cand]
-                poly = np.concatenate([np.stack([start[i], end[i]]) for i in range(len(kind))])
+                # the loop's spans, start and end point of each in turn
+                poly = np.empty((2 * len(kind), 2))
+                poly[0::2] = start
+                poly[1::2] = end
                 inside = _point_in_polygon(pc, poly)
                 wc = c[is_w]
                 wr = rho[is_w]
@@ -452,11 +465,7 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     """
     tp = _topology(topology, pinch)
     n = tp.n
-    c = np.empty((n, 2))
-    c[tp.w_pos] = wheel_centers[tp.w_idx]
-    c[tp.e_pos] = corners[tp.e_idx]
-    rho = np.zeros(n)
-    rho[tp.w_pos] = wheel_radii[tp.w_idx]
+    c, rho = _elements(tp, wheel_centers, wheel_radii, corners)
     pin = tp.pin.copy()
     y = np.zeros(n)
     for j, pair in tp.pin_pairs:
