@@ -122,6 +122,7 @@ def test_export_mjcf_loads(tmp_path):
     (["--duration", "-1"], "--duration"),
     (["--links", "3"], "--links"),
     (["--timestep-ms", "50"], "--timestep-ms"),
+    (["--descend", "--stairs", "140", "250", "0"], "--descend"),
 ])
 def test_bad_input_names_the_option(tmp_path, capsys, args, option):
     rc = main(["simulate", *args, "--out", str(tmp_path / "x")])
@@ -211,3 +212,24 @@ def test_negative_speed_says_why(capsys, tmp_path, no_model):
     err = capsys.readouterr().err.strip()
     assert err.startswith("Error: --speed-deg-s: ") and "positive" in err and "-5" in err
     assert len(err.splitlines()) == 1
+
+
+def test_descend_starts_on_the_top_landing_and_drives_in_reverse(tmp_path, capsys):
+    """--descend: the model (model.xml) spawns the robot on the top landing, and the run drives
+    the sprocket backwards (a short run: 2 s of driving after settling)."""
+    import xml.etree.ElementTree as ET
+
+    out = tmp_path / "down"
+    rc = main(["simulate", "--descend", "--stairs", "140", "250", "1", "--duration", "3",
+               "--links", "30", "--no-animation", "--no-statics", "--out", str(out)])
+    assert rc == 0
+    data = json.loads((out / "simulate.json").read_text())
+    assert data["travel"] == "rear_first" and data["outcome"] == "timeout"
+    assert "without reaching the floor" in data["message"]
+    root = ET.parse(out / "model.xml").getroot()
+    sf = next(b for b in root.iter("body") if b.get("name") == "SF")
+    assert float(sf.get("pos").split()[2]) > 0.14  # above the one step's top landing
+    rows = (out / "timeseries.csv").read_text().splitlines()
+    head = rows[0].split(",")
+    speed = [float(r.split(",")[head.index("sprocket_speed_deg_s")]) for r in rows[-20:]]
+    assert np.median(speed) < 0

@@ -48,3 +48,39 @@ def test_default_scenario_on_the_paper_staircase():
     d = res.to_dict()
     assert 0 < res.cpu_time <= res.wall_time * 1.05 + 0.05
     assert d["real_time_factor_cpu"] == pytest.approx(res.sim_time / res.cpu_time)
+
+
+@pytest.mark.slow
+def test_default_descends_the_paper_staircase_rear_first():
+    """In reverse (rear first, facing up the stairs: the quasi-static default descent) the
+    default goes down the paper's staircase: from the top landing to the floor, the vertical
+    terrain forces carrying the weight, lying along the flight on the stairs (the stairs'
+    slope, 29.2 deg; the quasi-static descent is at 27-31 deg there), the motor holding the
+    robot back (the sprocket turning backwards). About 77 s simulated, 5-9 s wall."""
+    robot = default_robot()
+    terrain = Terrain.staircase(0.14, 0.25, 4)
+    res = simulate(robot, terrain, speed_deg_s=15.0, frame_dt=0, reverse=True)
+    assert res.outcome == "climbed" and res.message.startswith("descended 4 steps"), res.message
+    assert res.success and res.to_dict()["travel"] == "rear_first"
+    assert all(v is None for v in res.events.values()) and not res.snapshots
+    c = res.columns
+    after = c["t_s"] > res.drive_start
+    assert np.mean(c["Fz_total_N"][after]) == pytest.approx(robot.weight, rel=0.02)
+    x = c["x_m"]
+    assert x[after][0] > x[-1] + 1.0  # it went towards -X, down the flight
+    # A down by the flight's height (to the suspension's and pitch's few cm: 581 mm measured)
+    assert c["z_m"][after][0] - c["z_m"][-1] == pytest.approx(4 * 0.14, abs=0.04)
+    on_stairs = after & (x > 1.2) & (x < 1.6)
+    slope = np.degrees(np.arctan2(0.14, 0.25))
+    assert np.median(c["pitch_deg"][on_stairs]) == pytest.approx(slope, abs=4.0)
+    assert np.median(c["sprocket_speed_deg_s"][after]) < 0
+
+
+def test_reverse_needs_steps_and_no_stop_after():
+    from xxbot.errors import InputError
+
+    with pytest.raises(InputError, match="reverse"):
+        simulate(default_robot(), Terrain.flat(), reverse=True, duration=1.0)
+    with pytest.raises(InputError, match="stop_after"):
+        simulate(default_robot(), Terrain.staircase(0.14, 0.25, 4), reverse=True,
+                 stop_after="first_step", duration=1.0)

@@ -79,6 +79,9 @@ def _check_links(robot, cfg) -> None:
               help="Staircase [mm, mm, steps]; default the paper's 140 250 4; COUNT 0: flat.")
 @click.option("--speed-deg-s", type=float, default=15.0, show_default=True,
               help="Sprocket speed set-point [deg/s].")
+@click.option("--descend", is_flag=True,
+              help="Go down the staircase rear first (in reverse, facing up the stairs, as the "
+                   "quasi-static default descent), from the top landing to the floor.")
 @click.option("--duration", type=float, default=None,
               help="Longest simulated time [s] (default: settling + 3x the nominal climb time).")
 @click.option("--links", type=int, default=None, help=f"Track links (default {_DEFAULT.n_links}).")
@@ -93,7 +96,7 @@ def _check_links(robot, cfg) -> None:
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               required=True, help="Output folder.")
 def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
-             speed_deg_s: float, duration: float | None, links: int | None,
+             speed_deg_s: float, descend: bool, duration: float | None, links: int | None,
              chain_segments: int | None, timestep_ms: float | None,
              max_torque_nm: float | None, no_animation: bool, no_statics: bool, strict: bool,
              out_dir: Path) -> None:
@@ -116,11 +119,20 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     # model.xml keeps the visual outlines (for MuJoCo's viewer); simulate() builds its own
     # model without them and takes no prebuilt one, so the model is built twice (the second
     # build 0.05 s: most of the first one's 0.47 s is importing scipy.optimize, once)
-    xml, _ = build_model(robot, terrain, cfg)
+    q0 = None
+    if descend:
+        from xxbot.dynamics.simulate import reverse_spawn
+
+        if not len(terrain.step_edges):
+            raise InputError("--descend", "needs a staircase (--stairs with COUNT >= 1)")
+        q0 = reverse_spawn(robot, terrain)
+    xml, _ = build_model(robot, terrain, cfg, q0=q0)
     (out_dir / "model.xml").write_text(xml, encoding="utf-8")
-    click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s "
+    click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s"
+               f"{', down rear first' if descend else ''} "
                f"({cfg.n_links} links, dt {cfg.timestep * 1e3:g} ms) ...")
-    res = run(robot, terrain, speed_deg_s=speed_deg_s, duration=duration, config=cfg)
+    res = run(robot, terrain, speed_deg_s=speed_deg_s, duration=duration, config=cfg,
+              reverse=descend)
     out.write_timeseries(res, out_dir / "timeseries.csv")
     extra = {}
     statics = None
@@ -136,7 +148,8 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     from xxbot.report.paper_compare import default_paper_tables_path, load_paper_tables
 
     p = default_paper_tables_path(out_dir.resolve()) or default_paper_tables_path()
-    paper = load_paper_tables(p) if p is not None else None
+    # the paper's Tables 5-8 are of its ascent: no paper column for a descent
+    paper = load_paper_tables(p) if p is not None and not descend else None
     table = out.comparison_table(res, paper, statics)
     (out_dir / "comparison.txt").write_text(table + "\n", encoding="utf-8")
     out.write_summary(res, out_dir / "simulate.json", extra)

@@ -69,7 +69,8 @@ class SimulationResult:
     Attributes
     ----------
     success
-        True when the robot climbed (or, on a terrain without steps, drove to the end).
+        True when the robot climbed (or went down, ``reverse``; or, on a terrain without steps,
+        drove to the end).
     outcome, message
         Named outcome and a sentence on it.
     sim_time, wall_time, real_time_factor
@@ -88,6 +89,8 @@ class SimulationResult:
     residuals
         Worst loop-closure error [m], worst penetration [m], mean relative error of the
         vertical terrain force against the weight (after settling).
+    reverse
+        The robot drove in reverse, rear first, down the staircase (``simulate(reverse=True)``).
     """
 
     success: bool
@@ -106,6 +109,7 @@ class SimulationResult:
     residuals: dict[str, float] = field(default_factory=dict)
     drive_start: float = 0.0
     cpu_time: float = math.nan
+    reverse: bool = False
 
     def to_dataframe(self) -> Any:
         """The time series as a pandas DataFrame (pandas imported lazily)."""
@@ -128,6 +132,7 @@ class SimulationResult:
             "timestep_s": self.config.timestep,
             "track_links": int(self.config.n_links),
             "sprocket_speed_deg_s": self.speed_deg_s,
+            "travel": "rear_first" if self.reverse else "front_first",
             "drive_start_s": self.drive_start,
             "events": dict(self.events),
             "snapshots": {k: dict(v) for k, v in self.snapshots.items()},
@@ -227,6 +232,7 @@ def simulate(
     progress: Callable[[float, float], None] | None = None,
     stop_after: str | None = None,
     snapshot_window: float = SNAPSHOT_WINDOW,
+    reverse: bool = False,
 ) -> SimulationResult:
     """Settle the robot on the terrain, then drive until it climbs or fails.
 
@@ -261,6 +267,13 @@ def simulate(
     snapshot_window
         Time [s] each snapshot averages over (default ``SNAPSHOT_WINDOW``; a slow run compared
         with the statics takes one link-passing period, ``2 pi / (n_teeth omega)``).
+    reverse
+        Drive in reverse (rear first, towards -X): the robot spawns on the top landing with its
+        rear 0.15 m short of the last step edge (unless ``x_front`` is given) and goes down the
+        staircase as it climbs it, facing up (the quasi-static default descent,
+        ``climb(..., rear_first=True)``). It has made it (outcome ``climbed``, the contract's
+        word) when every ground wheel is on the floor before the first riser. The Tables 5-8
+        configurations are the ascent's: not looked for (``events`` all null, no snapshots).
 
     Returns
     -------
@@ -288,11 +301,18 @@ def simulate(
         raise InputError("snapshot_window", f"must be >= 0, got {snapshot_window!r}")
     if stop_after is not None and stop_after not in EVENTS[1:]:
         raise InputError("stop_after", f"must be one of {EVENTS[1:]}, got {stop_after!r}")
+    if not isinstance(reverse, (bool, np.bool_)):
+        raise InputError("reverse", f"must be True or False, got {reverse!r}")
+    if reverse and stop_after is not None:
+        raise InputError("stop_after", "the step configurations are the ascent's: not with "
+                         "reverse")
     q0 = None
     if x_front is not None:
         from xxbot.dynamics.model import spawn_dofs
 
         q0 = spawn_dofs(robot, terrain, x_front=x_front)
+    elif reverse:
+        q0 = reverse_spawn(robot, terrain)
     # stepped without the visual outlines (no mass, no contact: the same physics, cheaper)
     xml, info = build_model(robot, terrain, replace(cfg, visual_outlines=False), q0=q0)
     model = mujoco.MjModel.from_xml_string(xml)
@@ -302,14 +322,15 @@ def simulate(
     rd = Reader(model, info)
     edges = rd.edges
     n_edges = len(edges)
-    omega = math.radians(speed_deg_s)
+    omega = -math.radians(speed_deg_s) if reverse else math.radians(speed_deg_s)
     v_nom = abs(omega) * rd.sprocket_R
     poly = np.asarray(terrain.polyline, float)
     top_z = float(poly[-1, 1])
     floor_z = float(poly[0, 1])
     if duration is None:
         if n_edges:
-            travel = float(edges[-1][0] - info.spawn_dofs[0]) + 1.2
+            travel = (float(info.spawn_dofs[0] - edges[0][0]) if reverse
+                      else float(edges[-1][0] - info.spawn_dofs[0])) + 1.2
             duration = settle_time + max(20.0, 3.0 * travel / max(v_nom, 1e-3))
         else:
             duration = settle_time + 20.0
@@ -429,7 +450,12 @@ def simulate(
                 break
         if n_edges and climbed_at is None:
             gw = centers[2:8]
-            if (gw[:, 0] > edges[-1][0] + CLIMB_MARGIN).all() and (gw[:, 1] > top_z).all():
+            if reverse:
+                there = ((gw[:, 0] < edges[0][0] - CLIMB_MARGIN).all()
+                         and (gw[:, 1] < edges[0][1]).all())
+            else:
+                there = (gw[:, 0] > edges[-1][0] + CLIMB_MARGIN).all() and (gw[:, 1] > top_z).all()
+            if there:
                 climbed_at = float(data.time)
         if climbed_at is not None and data.time >= climbed_at + stop_when_climbed:
             break
@@ -445,16 +471,20 @@ def simulate(
     sim_time = float(data.time)
     if climbed_at is not None and outcome == "timeout":
         outcome = "climbed"
-        message = (f"climbed {n_edges} steps: all ground wheels on the top landing at "
+        message = (f"descended {n_edges} steps rear first: all ground wheels on the floor at "
+                   f"t = {climbed_at:.2f} s" if reverse else
+                   f"climbed {n_edges} steps: all ground wheels on the top landing at "
                    f"t = {climbed_at:.2f} s")
     elif outcome == "timeout" and passed_at is not None:
         pass
     elif outcome == "timeout":
         dist = float(cols["x_m"][-1] - cols["x_m"][0]) if rows else 0.0
         message = (f"duration {duration:g} s reached; A travelled {dist:.3f} m in X"
-                   + ("" if n_edges == 0 else " without reaching the top landing"))
+                   + ("" if n_edges == 0 else " without reaching the "
+                      + ("floor" if reverse else "top landing")))
     success = outcome == "climbed" or (outcome == "timeout" and n_edges == 0)
-    events = _find_events(cols, terrain, settle_time, x_first, floor_z)
+    events = (dict.fromkeys(EVENTS) if reverse
+              else _find_events(cols, terrain, settle_time, x_first, floor_z))
     snapshots = _snapshots(cols, events, n_edges, snapshot_window)
     after = cols["t_s"] >= settle_time if rows else np.zeros(0, bool)
     w = robot.weight
@@ -469,7 +499,21 @@ def simulate(
         success=success, outcome=outcome, message=message, sim_time=sim_time, wall_time=wall,
         real_time_factor=sim_time / wall if wall > 0 else math.inf, speed_deg_s=speed_deg_s,
         config=cfg, info=info, columns=cols, events=events, snapshots=snapshots,
-        frames=frames, residuals=resid, drive_start=settle_time, cpu_time=cpu)
+        frames=frames, residuals=resid, drive_start=settle_time, cpu_time=cpu,
+        reverse=bool(reverse))
+
+
+def reverse_spawn(robot: Robot, terrain: Terrain) -> np.ndarray:
+    """The spawn DOFs of a descent in reverse (:func:`simulate` with ``reverse``): on the top
+    landing, facing up the stairs (+X), the robot's rear 0.15 m short of the last step edge."""
+    from xxbot.dynamics.model import spawn_dofs
+
+    step_edges = terrain.step_edges
+    if not len(step_edges):
+        raise InputError("reverse", "needs a terrain with step edges to go down")
+    xa = robot.wheel("W1").center[0]
+    rear = xa - min(w.center[0] - w.radius for w in robot.wheels)
+    return spawn_dofs(robot, terrain, x_A=float(step_edges[-1][0]) + 0.15 + rear)
 
 
 def _wheel_ring(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
