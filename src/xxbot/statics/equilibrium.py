@@ -56,6 +56,7 @@ from xxbot.description.robot import (
 from xxbot.errors import InputError
 from xxbot.statics.model import (
     N_DOF,
+    SPAN_CURVATURE_MIN,
     WHEEL_BODY_INDEX,
     Frame,
     Loop,
@@ -173,6 +174,8 @@ class StationSolver:
         #: per list of stop (hinge) candidates: their springs (arms), signs and bounds
         self._stop_rows: dict = {}
         self._hinge_rows: dict = {}
+        self._r1e = np.zeros(N_DOF)
+        self._r1e[2] = self.model.radii[0]
 
     def _stop_arrays(self, stops: list[tuple[int, str]]):
         """Springs, signs (-1 on the upper stop) and bounds of the stop candidates ``stops``
@@ -228,7 +231,7 @@ class StationSolver:
         hess_tol = 1e-14 * self.W
         qs, dqs = m.span_pulls(fr, lp, hessian)
         c[0] = m.L_nom - lp.length
-        gc[0] = qs.sum(axis=0)
+        gc[0] = np.add.reduce(qs, axis=0)
         # pinches: the length's gradient at fixed lift, its derivative in the lift, the
         # derivative of the span's pull in the lift, and the identity |D| = r sec y
         dc0_dy = np.zeros(n_pin)
@@ -269,11 +272,13 @@ class StationSolver:
             sps, signs, bounds = self._stop_arrays(act.stops)
             k1 = k + len(sps)
             c[k:k1] = signs * (L[sps] - bounds)
-            gc[k:k1] = signs[:, None] * gL[sps]
+            gc[k:k1] = signs[:, None] * gL.take(sps, axis=0)
             if hessian:
+                # Jq += lam_k sign_k HL_k for each stop in turn (a reduction along the first
+                # axis adds its slices one after the other, Jq first)
                 weights = lam[k:k1] * signs
-                for i, sp in enumerate(sps):
-                    Jq += weights[i] * HL[sp]
+                Jq = np.add.reduce(np.concatenate([Jq[None], weights[:, None, None]
+                                                   * HL.take(sps, axis=0)]), axis=0)
             k = k1
         if act.hinges:
             # hinge stops: c = hi - rot (max) or rot - lo (min), linear in q (no Hessian)
@@ -298,8 +303,9 @@ class StationSolver:
         rr = np.hypot(np.hypot(a, b), math.sqrt(2.0) * smoothing)
         phi = a + b - rr
         safe = rr > 1e-300
-        da = np.where(safe, 1 - a / np.where(safe, rr, 1.0), 1 - 1 / math.sqrt(2))
-        db = np.where(safe, 1 - b / np.where(safe, rr, 1.0), 1 - 1 / math.sqrt(2))
+        rr_safe = np.where(safe, rr, 1.0)
+        da = np.where(safe, 1 - a / rr_safe, 1 - 1 / math.sqrt(2))
+        db = np.where(safe, 1 - b / rr_safe, 1 - 1 / math.sqrt(2))
         n_unk = N_DOF + nc + 1 + n_pin
         J = np.zeros((n_unk, n_unk))
         y0 = N_DOF + nc + 1
@@ -375,68 +381,72 @@ class StationSolver:
         if on:
             ws = np.array([act.contacts[k][0] for k in on])
             chs = np.array([act.contacts[k][1] for k in on])
-            nrm = normal[ws, chs]
+            flat = ws * normal.shape[1] + chs  # (ws, chs) as flat indices into (8, C)
+            nrm = normal.reshape(-1, 2).take(flat, axis=0)
             t = nrm[:, ::-1] * _TANGENT  # -perp(n): the terrain's tangent (n_z, -n_x)
-            Jw = fr.jac[m.i_wheel[ws]]
+            Jw = fr.wheel_jac.take(ws, axis=0)
             gt = Jw[:, 0, :] * t[:, 0, None] + Jw[:, 1, :] * t[:, 1, None]  # J^T t per contact
             lk = lam_c[on]
             coef = mu * lk
             # the sums over the contacts, in their order
-            r += (coef[:, None] * gt).sum(axis=0)
-            dmu += (lk[:, None] * gt).sum(axis=0)
+            r += np.add.reduce(coef[:, None] * gt, axis=0)
+            dmu += np.add.reduce(lk[:, None] * gt, axis=0)
             dlam[on] += mu * gt
             if hessian:
                 # the geometric stiffness of t at the axle (m.geometric_diagonal, per force),
                 # plus the turning of t with the normal at a corner
                 loaded = np.nonzero(coef != 0.0)[0]
-                dof, own, pitch = m.geometric_rows(fr, t[loaded], fr.pos[m.i_wheel[ws[loaded]]],
-                                                   WHEEL_BODY_INDEX[ws[loaded]])
-                for i, h in enumerate(loaded):
+                wl = ws[loaded]
+                dof, own, pitch = m.geometric_rows(fr, t.take(loaded, axis=0),
+                                                   fr.wheel_pos.take(wl, axis=0),
+                                                   WHEEL_BODY_INDEX[wl])
+                nl = len(loaded)
+                dgt = np.zeros((nl, N_DOF, N_DOF))  # per loaded contact
+                dgt[np.arange(nl), dof, dof] = 0.0 + own
+                dgt[:, 2, 2] += np.add.reduce(pitch, axis=1)
+                for i in np.nonzero(~interior.take(flat[loaded]))[0]:
+                    h = loaded[i]
                     w, ch = int(ws[h]), int(chs[h])
-                    if interior[w, ch] and math.isfinite(coef[h]):
-                        # dgt is diagonal, non-zero at (dof, dof) and (2, 2) only: the same
-                        # sums as dq += coef dgt there, the other entries get coef * 0
-                        d_own = 0.0 + own[i]
-                        if dof[i] == 2:
-                            dq[2, 2] += coef[h] * (d_own + (pitch[i, 0] + pitch[i, 1]))
-                        else:
-                            dq[dof[i], dof[i]] += coef[h] * d_own
-                            dq[2, 2] += coef[h] * (0.0 + (pitch[i, 0] + pitch[i, 1]))
-                        continue
-                    dgt = np.zeros((N_DOF, N_DOF))
-                    dgt[dof[i], dof[i]] = 0.0 + own[i]
-                    dgt[2, 2] += pitch[i, 0] + pitch[i, 1]
-                    if not interior[w, ch]:
-                        J = Jw[h]
-                        dist = gap[w, ch] + m.radii[w]
-                        nh = nrm[h]
-                        dn = (_EYE2 - nh[:, None] * nh[None, :]) / dist
-                        dgt += J.T @ (-(_ROT @ dn)) @ J
-                    dq += coef[h] * dgt
+                    J = Jw[h]
+                    dist = gap[w, ch] + m.radii[w]
+                    nh = nrm[h]
+                    dn = (_EYE2 - nh[:, None] * nh[None, :]) / dist
+                    dgt[i] += J.T @ (-(_ROT @ dn)) @ J
+                # dq += coef_h dgt_h for each loaded contact in turn (a reduction along the
+                # first axis adds its slices one after the other, dq first)
+                dq = np.add.reduce(np.concatenate([dq[None], coef[loaded][:, None, None] * dgt]),
+                                   axis=0)
         pull_dy = pull_dy or []
         n_pin = len(pull_dy)
         pin_at = {j: i for i, (j, _) in enumerate(pull_dy)}
-        dT_y = np.zeros(n_pin)
+        # the derivatives in the multipliers and the lifts as lists of floats (the same
+        # IEEE products and sums as numpy's, without a numpy call per entry)
+        lam_l = lam_c.tolist()
+        dT_y = [0.0] * n_pin
         T = tau
         dT_tau, dT_mu = 1.0, 0.0
-        dT_lam = np.zeros(K)
+        dT_lam = [0.0] * K
         dT_q = np.zeros(N_DOF)
         # per span (loop order): the tension and its derivatives, summed against the spans'
         # pulls after the walk round the loop
-        tensions = np.zeros(n)
-        T_tau = np.zeros(n)
-        T_mu = np.zeros(n)
-        T_lam = np.zeros((n, K))
-        T_q = np.zeros((n, N_DOF))
-        T_y = np.zeros((n, n_pin))
+        tensions = [0.0] * n
+        T_tau = [0.0] * n
+        T_mu = [0.0] * n
+        T_lam: list = [None] * n
+        T_q: list = [None] * n
+        T_y: list = [None] * n
         kinds, wrap = lp.kind, lp.wrap.tolist()
+        if "E" in kinds:
+            # the spans' heading gradients (m.heading_gradient), a pinch's computed where needed
+            pinned = lp.pinch.tolist() if lp.pinch is not None else [False] * n
+            h_grad = perp(lp.d) / np.maximum(lp.ell, SPAN_CURVATURE_MIN)[:, None]
         for i in range(n):
             j = (p1 + i) % n
             if i > 0:
                 if kinds[j] == "W":
                     for k in at_pos.get(j, ()):
-                        T += mu * lam_c[k]
-                        dT_mu += lam_c[k]
+                        T += mu * lam_l[k]
+                        dT_mu += lam_l[k]
                         dT_lam[k] += mu
                 else:
                     phi = max(-wrap[j], 0.0)
@@ -458,31 +468,41 @@ class StationSolver:
                     dphi = np.zeros(N_DOF)
                     a_el = jin
                     if kinds[a_el] == "W":
-                        dphi += m.heading_gradient(lp, jin) @ fr.jac[m.i_wheel[lp.index[a_el]]]
+                        g_in = m.heading_gradient(lp, jin) if pinned[jin] else h_grad[jin]
+                        dphi += g_in @ fr.jac[m.i_wheel[lp.index[a_el]]]
                     b_el = (j + 1) % n
                     if kinds[b_el] == "W":
-                        dphi += m.heading_gradient(lp, jout) @ fr.jac[m.i_wheel[lp.index[b_el]]]
+                        g_out = m.heading_gradient(lp, jout) if pinned[jout] else h_grad[jout]
+                        dphi += g_out @ fr.jac[m.i_wheel[lp.index[b_el]]]
                     Tp = T
                     T = kap * Tp
                     dT_tau *= kap
                     dT_mu = kap * dT_mu + Tp * dk_dmu
-                    dT_lam = kap * dT_lam
+                    dT_lam = [kap * v for v in dT_lam]
                     dT_q = kap * dT_q + Tp * dk_dphi * dphi
-                    dT_y = kap * dT_y
+                    dT_y = [kap * v for v in dT_y]
                     # a pinch next to the edge turns the track y less round it
                     for jj in (jin, jout):
                         if jj in pin_at:
                             dT_y[pin_at[jj]] -= Tp * dk_dphi
                     for k in at_pos.get(j, ()):
-                        T += mu * lam_c[k]
-                        dT_mu += lam_c[k]
+                        T += mu * lam_l[k]
+                        dT_mu += lam_l[k]
                         dT_lam[k] += mu
             tensions[j] = T
             T_tau[j] = dT_tau
             T_mu[j] = dT_mu
-            T_lam[j] = dT_lam
-            T_q[j] = dT_q
-            T_y[j] = dT_y
+            T_lam[j] = list(dT_lam)
+            T_q[j] = dT_q  # never changed in place
+            T_y[j] = list(dT_y)
+        tensions = np.array(tensions, dtype=float)
+        T_tau = np.array(T_tau, dtype=float)
+        T_mu = np.array(T_mu, dtype=float)
+        T_lam = np.array(T_lam, dtype=float).reshape(n, K)
+        T_q = np.array(T_q)
+        T_y = np.array(T_y, dtype=float).reshape(n, n_pin)
+        dT_lam = np.array(dT_lam, dtype=float)
+        dT_y = np.array(dT_y, dtype=float)
         r += tensions @ qs
         dmu += T_mu @ qs
         dlam += T_lam.T @ qs
@@ -494,8 +514,7 @@ class StationSolver:
             # sum_j T_j dqs_j (np.tensordot(tensions, dqs, axes=1), without its checks)
             tdq = np.dot(tensions.reshape(1, n), dqs.reshape(n, N_DOF * N_DOF))
             dq += tdq.reshape(N_DOF, N_DOF) + qs.T @ T_q
-        r1e = np.zeros(N_DOF)
-        r1e[2] = m.radii[0]
+        r1e = self._r1e  # the sprocket's radius on theta1
         # motor couple on SF: r1 (T_down - T_up)
         r += (T - tau) * r1e
         dtau += (dT_tau - 1.0) * r1e

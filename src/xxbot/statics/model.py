@@ -88,6 +88,9 @@ PINCH_GAP = 2e-3
 _ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
 _EYE2 = np.eye(2)
 _DIAG = np.arange(9)
+_PERP = np.array([-1.0, 1.0])
+# np.add.reduce(x, axis=k) below is x.sum(axis=k) without the method's Python wrapper (the
+# residual's hot path evaluates tens of thousands of times per climb)
 _SPRINGS = np.arange(4)
 
 BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
@@ -95,12 +98,8 @@ WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES])
 
 
 def perp(v: np.ndarray) -> np.ndarray:
-    """Rotate vectors ``(..., 2)`` by +90 degrees."""
-    v = np.asarray(v, dtype=float)
-    out = np.empty(v.shape)
-    out[..., 0] = -v[..., 1]
-    out[..., 1] = v[..., 0]
-    return out
+    """Rotate vectors ``(..., 2)`` by +90 degrees: ``(-v_z, v_x)``."""
+    return np.asarray(v, dtype=float)[..., ::-1] * _PERP  # exact: a product by -1 or 1
 
 
 def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -119,6 +118,12 @@ class Frame:
     body_ref: np.ndarray  # (7, 2): A for SF, the pivot for an arm
     #: quantities computed once per frame (the springs, the chain gaps)
     cache: dict = field(default_factory=dict, repr=False, compare=False)
+    #: (8, 2) the wheel centres (rows ``i_wheel`` of ``pos``)
+    wheel_pos: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: (9, 2, 9) their Jacobians (rows ``i_wheel`` of ``jac``) and a zero row (a step edge)
+    wheel_jac: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: (7, 2) ``body_ref - A``: each body's reference point from A
+    lever: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -231,8 +236,12 @@ class _Topology:
         for el, sign in ((self.spans, 1.0), (self.nxt, -1.0)):
             w = is_w[el]
             if w.any():
-                self.pull_ends.append((w, sign, self.spans[w], el[w],
-                                       WHEEL_BODY_INDEX[idx[el[w]]]))
+                self.pull_ends.append((self.spans[w], sign, el[w], WHEEL_BODY_INDEX[idx[el[w]]]))
+        #: per number of wheels: the row of each element in the wheels' centres followed by
+        #: the corners (:func:`_elements`)
+        self.center_rows: dict[int, np.ndarray] = {}
+        #: the row of each element in Frame.wheel_jac (a step edge: the zero row 8)
+        self.jac_rows = np.where(is_w, idx, 8)
 
 
 #: Topologies met so far (a climb meets a few hundred).
@@ -254,9 +263,11 @@ def _elements(tp: _Topology, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
               corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centres (n, 2) and signed radii (n,) of the elements of a loop topology (a step edge:
     its corner, radius 0)."""
-    c = np.empty((tp.n, 2))
-    c[tp.w_pos] = wheel_centers[tp.w_idx]
-    c[tp.e_pos] = corners[tp.e_idx]
+    rows = tp.center_rows.get(len(wheel_centers))
+    if rows is None:  # the element's row in the wheel centres followed by the corners
+        rows = tp.center_rows[len(wheel_centers)] = np.where(tp.is_w, tp.idx,
+                                                             len(wheel_centers) + tp.idx)
+    c = np.concatenate((wheel_centers, corners)).take(rows, axis=0)
     rho = np.zeros(tp.n)
     rho[tp.w_pos] = wheel_radii[tp.w_idx]
     return c, rho
@@ -280,15 +291,16 @@ def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
     if nxt is None:
         nxt = np.arange(1, n + 1) % n
         prv = np.arange(-1, n - 1) % n
-    D = c[nxt] - c
-    dr = rho[nxt] - rho
+    c_next, rho_next = c.take(nxt, axis=0), rho[nxt]
+    D = c_next - c
+    dr = rho_next - rho
     D2 = D[:, 0] * D[:, 0] + D[:, 1] * D[:, 1]
     ell2 = np.maximum(D2 - dr * dr, 1e-24)
     ell = np.sqrt(ell2)
     d = (ell[:, None] * D + dr[:, None] * perp(D)) / D2[:, None]
     m = perp(d)
     start = c + rho[:, None] * m
-    end = c[nxt] + rho[nxt][:, None] * m
+    end = c_next + rho_next[:, None] * m
     if pinch is not None and pinch.any():
         # a pinch (wheel -> edge or edge -> wheel): the span leaves the wheel at the angle y
         # (the lift) short of the edge's direction u = D / |D|: d = cos y t + sin y u, t the
@@ -470,8 +482,9 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     y = np.zeros(n)
     for j, pair in tp.pin_pairs:
         y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
-    d, ell, start, end, wrap, dist = _spans(c, rho, pin, y, tp.nxt, tp.prv)
-    length = float(ell.sum() + (rho * wrap).sum())
+    d, ell, start, end, wrap, dist = _spans(c, rho, pin if tp.pin_pairs else None, y, tp.nxt,
+                                            tp.prv)
+    length = float(np.add.reduce(ell, axis=None) + np.add.reduce(rho * wrap, axis=None))
     return Loop(list(tp.kind), list(tp.index), c, rho, d, ell, start, end, wrap, length, pin,
                 dist, y, tp)
 
@@ -576,13 +589,25 @@ class StaticsModel:
         self._chain_cols = np.arange(self.n_chains)[None, :]
         self._wheel_rows = np.arange(8)[:, None]
         self._contact_rows: dict = {}
+        # the segments' columns, broadcast against the wheels (contact_gaps)
+        self._seg_ux, self._seg_uz = self.seg_u[:, 0], self.seg_u[:, 1]
+        self._seg_nx, self._seg_nz = self.seg_n[:, 0], self.seg_n[:, 1]
+        self._seg_len_b = self.seg_len[None, :]
+        self._seg_a_b, self._seg_u_b = self.seg_a[None], self.seg_u[None]
+        self._seg_n_b = self.seg_n[None]
+        self._radii_b = self.radii[:, None]
 
     # ------------------------------------------------------------------ kinematics
     def frame(self, q: np.ndarray) -> Frame:
         """Points and Jacobians at ``q``."""
         q = np.asarray(q, dtype=float)
         pos, jac = self.kin.points_and_jacobian(q)
-        return Frame(q, pos, jac, pos[self.i_ref[0]], pos[self.i_ref])
+        A = pos[self.i_ref[0]]
+        body_ref = pos.take(self.i_ref, axis=0)
+        wheel_jac = np.zeros((9, 2, N_DOF))
+        jac.take(self.i_wheel, axis=0, out=wheel_jac[:8])
+        return Frame(q, pos, jac, A, body_ref, wheel_pos=pos.take(self.i_wheel, axis=0),
+                     wheel_jac=wheel_jac, lever=body_ref - A)
 
     def point_jacobian(self, fr: Frame, p: np.ndarray, body: int) -> np.ndarray:
         """Jacobian ``(2, 9)`` of a point fixed to body ``body`` currently at ``p``."""
@@ -608,7 +633,7 @@ class StaticsModel:
         :meth:`geometric_rows`."""
         dof, own, pitch = self.geometric_rows(fr, f, p, body)
         out = np.bincount(dof, weights=own, minlength=N_DOF)
-        out[2] += float(pitch.sum())
+        out[2] += float(np.add.reduce(pitch, axis=None))
         return out
 
     def geometric_rows(self, fr: Frame, f: np.ndarray, p: np.ndarray, body: np.ndarray):
@@ -621,8 +646,9 @@ class StaticsModel:
         f = np.asarray(f, dtype=float).reshape(-1, 2)
         p = np.asarray(p, dtype=float).reshape(-1, 2)
         body = np.asarray(body).reshape(-1)
-        ref = fr.body_ref[body]
-        return self.body_dof[body], -(f * (p - ref)).sum(axis=1), -(f * (ref - fr.A))
+        ref = fr.body_ref.take(body, axis=0)
+        return (self.body_dof[body], -np.add.reduce(f * (p - ref), axis=1),
+                -(f * fr.lever.take(body, axis=0)))  # fr.lever: ref - A
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
@@ -635,8 +661,8 @@ class StaticsModel:
 
         The spring energy is the elastic branch extended beyond ``Lmax`` (the stop is a
         constraint)."""
-        cog = fr.pos[self.i_cog]
-        Jc = fr.jac[self.i_cog]
+        cog = fr.pos.take(self.i_cog, axis=0)
+        Jc = fr.jac.take(self.i_cog, axis=0)
         w = self._w_grav
         E = float(w @ cog[:, 1])
         gE = np.einsum("b,bk->k", w, Jc[:, 1, :])
@@ -646,15 +672,15 @@ class StaticsModel:
             H[_DIAG, _DIAG] += self.geometric_diagonal(fr, self._f_grav, cog, self._bodies)
         L, gL, HL = self.springs(fr, hessian)
         c = self.Lmax - L
-        E += float((self.Fpre * c + 0.5 * self.kspring * c * c).sum())
+        E += float(np.add.reduce(self.Fpre * c + 0.5 * self.kspring * c * c, axis=None))
         dE = -(self.Fpre + self.kspring * c)  # dE/dL
         gE += dE @ gL
         if hessian:
             # sum_s dE_s HL_s + k_s gL_s gL_s^T, the sums over the four springs written out
             # in the order of np.einsum's ("s,sij->ij", "s,si,sj->ij")
             kg = self.kspring[:, None] * gL
-            H += ((dE[:, None, None] * HL).sum(axis=0)
-                  + (kg[:, :, None] * gL[:, None, :]).sum(axis=0))
+            H += (np.add.reduce(dE[:, None, None] * HL, axis=0)
+                  + np.add.reduce(kg[:, :, None] * gL[:, None, :], axis=0))
         return E, gE, H
 
     def springs(self, fr: Frame, hessian: bool = True):
@@ -665,21 +691,23 @@ class StaticsModel:
         if not hessian and ("springs", True) in fr.cache:
             return fr.cache[("springs", True)]
         a, b = self.i_spring[:, 0], self.i_spring[:, 1]
-        v = fr.pos[b] - fr.pos[a]
+        pa, pb = fr.pos.take(a, axis=0), fr.pos.take(b, axis=0)
+        v = pb - pa
         L = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
         u = v / L[:, None]
-        dJ = fr.jac[b] - fr.jac[a]  # (4, 2, 9)
+        dJ = fr.jac.take(b, axis=0) - fr.jac.take(a, axis=0)  # (4, 2, 9)
         gL = u[:, 0, None] * dJ[:, 0, :] + u[:, 1, None] * dJ[:, 1, :]  # u^T dJ per spring
-        H = np.zeros((4, N_DOF, N_DOF))
         if hessian:
             P = (_EYE2 - u[:, :, None] * u[:, None, :]) / L[:, None, None]
             H = np.transpose(dJ, (0, 2, 1)) @ (P @ dJ)
             # the geometric term of the pull u at end b and -u at end a
             ba, bb = self.spring_bodies[:, 0], self.spring_bodies[:, 1]
-            for end, body, sign in ((b, bb, 1.0), (a, ba, -1.0)):
-                dof, own, pitch = self.geometric_rows(fr, sign * u, fr.pos[end], body)
+            for p_end, body, sign in ((pb, bb, 1.0), (pa, ba, -1.0)):
+                dof, own, pitch = self.geometric_rows(fr, sign * u, p_end, body)
                 H[_SPRINGS, dof, dof] += own
-                H[:, 2, 2] += pitch.sum(axis=1)
+                H[:, 2, 2] += np.add.reduce(pitch, axis=1)
+        else:
+            H = np.zeros((4, N_DOF, N_DOF))
         out = (L, gL, H)
         fr.cache[key] = out
         return out
@@ -692,8 +720,8 @@ class StaticsModel:
         exactly those elements, the pinches at their ``lift`` angles."""
         if topology is not None:
             sig, pinch = topology
-            return fixed_loop(fr.pos[self.i_wheel], self.radii, self.corners, sig, pinch, lift)
-        return belt_loop(fr.pos[self.i_wheel], self.radii, self.corners, keep)
+            return fixed_loop(fr.wheel_pos, self.radii, self.corners, sig, pinch, lift)
+        return belt_loop(fr.wheel_pos, self.radii, self.corners, keep)
 
     def topology_defects(self, fr: Frame, lp: Loop, tol: float = KEEP_TOL) -> list[str]:
         """Why a given loop is not the track's taut path at ``fr`` (empty when it is, within
@@ -805,16 +833,14 @@ class StaticsModel:
         at ``c_b``. Returns (q (n, 9), dq (n, 9, 9)); :meth:`span_terms` sums them."""
         tp = lp.topo if lp.topo is not None else _Topology(lp.signature, lp.pinched)
         n = tp.n
-        Jel = np.zeros((n, 2, N_DOF))
-        Jel[tp.w_pos] = fr.jac[self.i_wheel[tp.w_idx]]
+        Jel = fr.wheel_jac.take(tp.jac_rows, axis=0)  # a step edge: the zero row
         nxt = tp.nxt
-        Delta = Jel[nxt] - Jel
+        Delta = Jel.take(nxt, axis=0) - Jel
         d = lp.d
         # -(J_b - J_a)^T d per span, the sum over the two components written out
         qs = -(Delta[:, 0, :] * d[:, 0, None] + Delta[:, 1, :] * d[:, 1, None])
-        dqs = np.zeros((n, N_DOF, N_DOF))
         if not hessian:
-            return qs, dqs
+            return qs, np.zeros((n, N_DOF, N_DOF))
         m = perp(d)
         P = m[:, :, None] * m[:, None, :] / np.maximum(lp.ell, SPAN_CURVATURE_MIN)[:, None, None]
         if lp.pinch is not None and lp.pinch.any():
@@ -827,10 +853,11 @@ class StaticsModel:
                 P[j] = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
         dqs = -(np.transpose(Delta, (0, 2, 1)) @ (P @ Delta))
         # geometric stiffness: d at the wheel starting the span, -d at the one ending it
-        for w, sign, sp, el_w, body in tp.pull_ends:
-            dof, own, pitch = self.geometric_rows(fr, sign * d[w], lp.centers[el_w], body)
+        for sp, sign, el_w, body in tp.pull_ends:
+            dof, own, pitch = self.geometric_rows(fr, sign * d.take(sp, axis=0),
+                                                  lp.centers.take(el_w, axis=0), body)
             dqs[sp, dof, dof] += own
-            dqs[sp, 2, 2] += pitch.sum(axis=1)
+            dqs[sp, 2, 2] += np.add.reduce(pitch, axis=1)
         return qs, dqs
 
     # ------------------------------------------------------------------ contacts
@@ -840,22 +867,22 @@ class StaticsModel:
         Returns gap (8, S), normal (8, S, 2) (unit, from the closest point to the centre),
         closest (8, S, 2), interior (8, S) bool (closest point inside the segment, not at an
         end). Pairs deeper than :data:`BAND_DEPTH` below a segment's line are given +inf."""
-        c = fr.pos[self.i_wheel]  # (8, 2)
-        rel = c[:, None, :] - self.seg_a[None, :, :]
+        c = fr.wheel_pos[:, None, :]  # (8, 1, 2)
+        rel = c - self._seg_a_b
         rx, rz = rel[..., 0], rel[..., 1]
-        u, nr = self.seg_u, self.seg_n
-        t = rx * u[:, 0] + rz * u[:, 1]  # rel . u
-        interior = (t > 0) & (t < self.seg_len[None, :])
-        tc = np.clip(t, 0, self.seg_len[None, :])
-        closest = self.seg_a[None] + tc[..., None] * self.seg_u[None]
-        diff = c[:, None, :] - closest
+        t = rx * self._seg_ux + rz * self._seg_uz  # rel . u
+        seg_len = self._seg_len_b
+        interior = (t > 0) & (t < seg_len)
+        tc = np.clip(t, 0, seg_len)
+        closest = self._seg_a_b + tc[..., None] * self._seg_u_b
+        diff = c - closest
         dist_pt = np.sqrt(diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1])
-        dist_line = rx * nr[:, 0] + rz * nr[:, 1]  # rel . n
+        dist_line = rx * self._seg_nx + rz * self._seg_nz  # rel . n
         with np.errstate(invalid="ignore", divide="ignore"):
             n_pt = diff / dist_pt[..., None]
-        normal = np.where(interior[..., None], self.seg_n[None], n_pt)
+        normal = np.where(interior[..., None], self._seg_n_b, n_pt)
         dist = np.where(interior, dist_line, dist_pt)
-        gap = dist - self.radii[:, None]
+        gap = dist - self._radii_b
         gap = np.where(interior & (dist_line < -BAND_DEPTH), np.inf, gap)
         return gap, normal, closest, interior
 
@@ -869,10 +896,14 @@ class StaticsModel:
         gap, normal, closest, interior = self.contact_gaps(fr)
         # the segments of each chain, padded with a segment index of an infinite gap
         pad = self.chain_segments
-        gp = np.concatenate([gap, self._inf_col], axis=1)[:, pad]  # (8, C, M)
+        gp = np.concatenate([gap, self._inf_col], axis=1).take(pad, axis=1)  # (8, C, M)
         k = pad[self._chain_cols, np.argmin(gp, axis=2)]  # (8, C)
-        rows = self._wheel_rows
-        out = (gap[rows, k], normal[rows, k], closest[rows, k], interior[rows, k])
+        # (w, k[w, c]) as flat indices into the (8, S) arrays
+        flat = (self._wheel_rows * gap.shape[1] + k).ravel()
+        shape = k.shape
+        out = (gap.take(flat).reshape(shape), normal.reshape(-1, 2).take(flat, axis=0).reshape(
+            shape + (2,)), closest.reshape(-1, 2).take(flat, axis=0).reshape(shape + (2,)),
+            interior.take(flat).reshape(shape))
         fr.cache["chain_gaps"] = out
         return out
 
@@ -891,19 +922,21 @@ class StaticsModel:
         if rows is None:
             ws = np.fromiter((w for w, _ in contacts), dtype=int, count=K)
             chs = np.fromiter((ch for _, ch in contacts), dtype=int, count=K)
-            rows = self._contact_rows[key] = (ws, chs, self.i_wheel[ws], WHEEL_BODY_INDEX[ws])
-        ws, chs, iw, bodies = rows
+            rows = self._contact_rows[key] = (ws, chs, ws * self.n_chains + chs,
+                                              WHEEL_BODY_INDEX[ws])
+        ws, chs, flat, bodies = rows  # flat: (ws, chs) as flat indices into (8, C)
         gap, normal, _, interior = self.chain_gaps(fr)
-        nrm = normal[ws, chs]
-        gk = gap[ws, chs]
-        Jw = fr.jac[iw]
+        nrm = normal.reshape(-1, 2).take(flat, axis=0)
+        gk = gap.take(flat)
+        Jw = fr.wheel_jac.take(ws, axis=0)
         g = Jw[:, 0, :] * nrm[:, 0, None] + Jw[:, 1, :] * nrm[:, 1, None]  # J^T n per contact
         diag = np.zeros(N_DOF)
         H = np.zeros((N_DOF, N_DOF))
         if not hessian or not K:
             return gk, g, diag, H
-        diag = self.geometric_diagonal(fr, weights[:, None] * nrm, fr.pos[iw], bodies)
-        corner = ~interior[ws, chs] & (weights != 0.0)
+        diag = self.geometric_diagonal(fr, weights[:, None] * nrm, fr.wheel_pos.take(ws, axis=0),
+                                       bodies)
+        corner = ~interior.take(flat) & (weights != 0.0)
         if corner.any():
             dist = gk[corner] + self.radii[ws[corner]]
             nc = nrm[corner]
