@@ -196,8 +196,9 @@ def test_dynamic_validation_says_when_it_cannot_run(robot, tmp_path):
     from xxbot.design import dynamic
 
     if dynamic.available():
-        res = dynamic.validate(robot, [(140.0, 250.0)], {"direction": "descend"}, tmp_path)
-        assert res["ran"] is False and "ascents" in res["message"]
+        res = dynamic.validate(robot, [(140.0, 250.0)],
+                               {"direction": "descend", "rear_first": False}, tmp_path)
+        assert res["ran"] is False and "rear first only" in res["message"]
     else:
         res = dynamic.validate(robot, [(140.0, 250.0)], {"count": 3}, tmp_path)
         assert res["ran"] is False and "not installed" in res["message"]
@@ -235,3 +236,17 @@ def test_design_figures_are_written(robot, tmp_path):
         assert p.stat().st_size > 1000
     assert sorted(q.name for q in tmp_path.iterdir()) == ["h.png", "k.png", "m.png", "s.png",
                                                          "v.png"]  # no temporary file left
+
+
+@pytest.mark.slow
+def test_dynamic_validation_of_a_descent_goes_down_rear_first(robot, tmp_path):
+    """A descent is validated by the dynamic descent in reverse (xxbot simulate --descend):
+    the default goes down a 1-step staircase (a few seconds of simulation)."""
+    from xxbot.design import dynamic
+
+    if not dynamic.available():
+        pytest.skip("xxbot simulate not installed")
+    res = dynamic.validate(robot, [(140.0, 250.0)], {"direction": "descend", "count": 1},
+                           tmp_path)
+    assert res["ran"] and res["climbed"], res["message"]
+    assert res["runs"][0]["message"].startswith("descended 1 step rear first")

@@ -31,13 +31,17 @@ def available() -> bool:
 def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapping[str, Any],
              out_dir: str | Path, timeout_s: float = 1800.0) -> dict[str, Any]:
     """Simulate ``robot`` climbing each ``(rise_mm, run_mm)`` staircase of ``settings["count"]``
-    steps; returns ``{"ran", "climbed", "message", "runs": [...]}``."""
+    steps (``settings["direction"] == "descend"``: going down it rear first, ``xxbot simulate
+    --descend``); returns ``{"ran", "climbed", "message", "runs": [...]}``. A front-first
+    descent (``rear_first`` false) is not simulated: the dynamics go down in reverse only."""
     if not available():
         return {"ran": False, "climbed": None,
                 "message": "not run: the dynamic simulation (xxbot simulate) is not installed"}
-    if settings.get("direction") == "descend":
+    descend = settings.get("direction") == "descend"
+    if descend and settings.get("rear_first") is False:
         return {"ran": False, "climbed": None,
-                "message": "not run: the dynamic check covers ascents (xxbot simulate)"}
+                "message": "not run: the dynamic check goes down rear first only (xxbot "
+                           "simulate --descend)"}
     import tomli_w
 
     from xxbot.description.io import robot_to_dict
@@ -54,6 +58,8 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
         cmd = [sys.executable, "-m", "xxbot.cli.main", "simulate", "--robot", str(robot_file),
                "--stairs", f"{rise:g}", f"{run:g}", str(int(settings.get("count", 3))),
                "--no-animation", "--no-statics", "--out", str(d)]
+        if descend:
+            cmd.insert(-2, "--descend")
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
                                   check=False)

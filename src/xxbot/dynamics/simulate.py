@@ -471,9 +471,10 @@ def simulate(
     sim_time = float(data.time)
     if climbed_at is not None and outcome == "timeout":
         outcome = "climbed"
-        message = (f"descended {n_edges} steps rear first: all ground wheels on the floor at "
+        steps = f"{n_edges} step{'' if n_edges == 1 else 's'}"
+        message = (f"descended {steps} rear first: all ground wheels on the floor at "
                    f"t = {climbed_at:.2f} s" if reverse else
-                   f"climbed {n_edges} steps: all ground wheels on the top landing at "
+                   f"climbed {steps}: all ground wheels on the top landing at "
                    f"t = {climbed_at:.2f} s")
     elif outcome == "timeout" and passed_at is not None:
         pass
