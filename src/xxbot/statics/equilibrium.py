@@ -62,6 +62,7 @@ from xxbot.statics.model import (
     Loop,
     StaticsModel,
     belt_loop,
+    diagonal_view,
     near_pinches,
     perp,
 )
@@ -263,7 +264,7 @@ class StationSolver:
             lk = np.where(np.abs(lam[1:1 + K]) > hess_tol, lam[1:1 + K], 0.0)
             c[1:1 + K], gc[1:1 + K], Hd, Hc = m.contact_terms(fr, act.contacts, lk, hessian)
             if hessian:
-                Jq[_DIAG9, _DIAG9] += Hd
+                diagonal_view(Jq)[:] += Hd
                 Jq += Hc
         k = 1 + K
         if act.stops:
@@ -317,7 +318,7 @@ class StationSolver:
                 J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += tf["dlam"].T
             J[:N_DOF, N_DOF + nc] = tf["dmu"]
             J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
-            J[N_DOF + np.arange(nc), N_DOF + np.arange(nc)] = db  # diag(db)
+            diagonal_view(J, N_DOF)[:nc] = db  # diag(db)
             J[N_DOF + nc, 0] = KAPPA
             if n_pin:
                 J[:N_DOF, y0:] = tf["dy"]
@@ -327,7 +328,7 @@ class StationSolver:
                     J[row, :N_DOF] = 0.0
                     J[row, y0 + i] = da[1 + kc] * KAPPA * m.radii[pinches[i][0]]
                 J[y0:, :N_DOF] = KAPPA * ident_q
-                J[y0 + np.arange(n_pin), y0 + np.arange(n_pin)] = KAPPA * ident_y  # diag
+                diagonal_view(J, y0)[:] = KAPPA * ident_y  # diag
         F = np.concatenate([r, phi, [KAPPA * (q[0] - s)], KAPPA * ident])
         scale = np.full(n_unk, self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
@@ -436,7 +437,7 @@ class StationSolver:
         T_q: list = [None] * n
         T_y: list = [None] * n
         kinds, wrap = lp.kind, lp.wrap.tolist()
-        if "E" in kinds:
+        if hessian and "E" in kinds:
             # the spans' heading gradients (m.heading_gradient), a pinch's computed where needed
             pinned = lp.pinch.tolist() if lp.pinch is not None else [False] * n
             h_grad = perp(lp.d) / np.maximum(lp.ell, SPAN_CURVATURE_MIN)[:, None]
@@ -463,23 +464,24 @@ class StationSolver:
                     # released, a topology defect checked after the solve) passes the tension
                     # on unchanged: no derivative in phi
                     dk_dphi = 0.5 * (1.0 + u * u) * dk_du if wrap[j] < 0 else 0.0
-                    # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
                     jin, jout = (j - 1) % n, j
-                    dphi = np.zeros(N_DOF)
-                    a_el = jin
-                    if kinds[a_el] == "W":
-                        g_in = m.heading_gradient(lp, jin) if pinned[jin] else h_grad[jin]
-                        dphi += g_in @ fr.jac[m.i_wheel[lp.index[a_el]]]
-                    b_el = (j + 1) % n
-                    if kinds[b_el] == "W":
-                        g_out = m.heading_gradient(lp, jout) if pinned[jout] else h_grad[jout]
-                        dphi += g_out @ fr.jac[m.i_wheel[lp.index[b_el]]]
                     Tp = T
+                    if hessian:  # dT_q enters dq only
+                        # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
+                        dphi = np.zeros(N_DOF)
+                        a_el = jin
+                        if kinds[a_el] == "W":
+                            g_in = m.heading_gradient(lp, jin) if pinned[jin] else h_grad[jin]
+                            dphi += g_in @ fr.wheel_jac[lp.index[a_el]]
+                        b_el = (j + 1) % n
+                        if kinds[b_el] == "W":
+                            g_out = m.heading_gradient(lp, jout) if pinned[jout] else h_grad[jout]
+                            dphi += g_out @ fr.wheel_jac[lp.index[b_el]]
+                        dT_q = kap * dT_q + Tp * dk_dphi * dphi
                     T = kap * Tp
                     dT_tau *= kap
                     dT_mu = kap * dT_mu + Tp * dk_dmu
                     dT_lam = [kap * v for v in dT_lam]
-                    dT_q = kap * dT_q + Tp * dk_dphi * dphi
                     dT_y = [kap * v for v in dT_y]
                     # a pinch next to the edge turns the track y less round it
                     for jj in (jin, jout):
@@ -499,7 +501,7 @@ class StationSolver:
         T_tau = np.array(T_tau, dtype=float)
         T_mu = np.array(T_mu, dtype=float)
         T_lam = np.array(T_lam, dtype=float).reshape(n, K)
-        T_q = np.array(T_q)
+        T_q = np.array(T_q) if hessian else None
         T_y = np.array(T_y, dtype=float).reshape(n, n_pin)
         dT_lam = np.array(dT_lam, dtype=float)
         dT_y = np.array(dT_y, dtype=float)
@@ -928,7 +930,6 @@ class StationSolver:
 CAPSTAN_DEN_MIN = 1e-3
 _ROT = np.array([[0.0, -1.0], [1.0, 0.0]])
 _EYE2 = np.eye(2)
-_DIAG9 = np.arange(N_DOF)
 _TANGENT = np.array([1.0, -1.0])
 
 

@@ -97,6 +97,15 @@ BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
 WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES])
 
 
+def diagonal_view(M: np.ndarray, offset: int = 0) -> np.ndarray:
+    """Writable view of the diagonal of a C-contiguous square matrix ``M`` from entry
+    ``(offset, offset)`` (``M[i, i] += d`` without fancy indexing)."""
+    if not M.flags.c_contiguous:
+        raise ValueError("diagonal_view needs a C-contiguous matrix")
+    n = M.shape[0]
+    return M.reshape(-1)[offset * (n + 1)::n + 1]
+
+
 def perp(v: np.ndarray) -> np.ndarray:
     """Rotate vectors ``(..., 2)`` by +90 degrees: ``(-v_z, v_x)``."""
     return np.asarray(v, dtype=float)[..., ::-1] * _PERP  # exact: a product by -1 or 1
@@ -385,11 +394,12 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                 inside &= (dist_w > -CORNER_RIM_TOL).all(axis=1)
                 if inside.any():
                     best = None
+                    m_out = perp(d)
                     for j in np.nonzero(inside)[0]:
                         p = pc[j]
                         rel = p[None, :] - start
-                        t = np.einsum("ij,ij->i", rel, d)
-                        depth = -np.einsum("ij,ij->i", rel, perp(d))
+                        t = rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]  # rel . d
+                        depth = -(rel[:, 0] * m_out[:, 0] + rel[:, 1] * m_out[:, 1])
                         ok = (t > 0) & (t < ell) & (depth > 0)
                         if not ok.any():
                             continue
@@ -445,12 +455,13 @@ def wheel_crossings(lp: Loop, wheel_centers: np.ndarray, wheel_radii: np.ndarray
     such wheel (its deepest crossing; depth in m)."""
     present = {i for k, i in zip(lp.kind, lp.index, strict=True) if k == "W"}
     out = []
+    d, m_out = lp.d, perp(lp.d)
     for w in range(len(wheel_centers)):
         if w in present:
             continue
         rel = wheel_centers[w][None, :] - lp.start
-        t = np.einsum("ij,ij->i", rel, lp.d)
-        inward = -np.einsum("ij,ij->i", rel, perp(lp.d))
+        t = rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]  # rel . d
+        inward = -(rel[:, 0] * m_out[:, 0] + rel[:, 1] * m_out[:, 1])  # rel . perp(d)
         depth = np.where((t > 0) & (t < lp.ell), wheel_radii[w] - inward, -np.inf)
         j = int(np.argmax(depth))
         if depth[j] > tol:
@@ -589,13 +600,16 @@ class StaticsModel:
         self._chain_cols = np.arange(self.n_chains)[None, :]
         self._wheel_rows = np.arange(8)[:, None]
         self._contact_rows: dict = {}
-        # the segments' columns, broadcast against the wheels (contact_gaps)
-        self._seg_ux, self._seg_uz = self.seg_u[:, 0], self.seg_u[:, 1]
-        self._seg_nx, self._seg_nz = self.seg_n[:, 0], self.seg_n[:, 1]
-        self._seg_len_b = self.seg_len[None, :]
-        self._seg_a_b, self._seg_u_b = self.seg_a[None], self.seg_u[None]
-        self._seg_n_b = self.seg_n[None]
-        self._radii_b = self.radii[:, None]
+        self._arm_dof = np.array([BODY_DOF[a] for a in ARM_NAMES])
+        self._arm_design = np.array([robot.body(a).design_angle for a in ARM_NAMES])
+        self._spring_diag = _SPRINGS * N_DOF * N_DOF  # flat index of H[s, 0, 0] (springs)
+        # per (wheel, segment): the segments' start points, directions, normals and lengths,
+        # the wheels' radii (contact_gaps, which works on contiguous (8, S) components)
+        tile = np.ones((8, len(self.seg_len)))
+        self._seg_tiles = tuple(tile * col for col in (
+            self.seg_a[:, 0], self.seg_a[:, 1], self.seg_u[:, 0], self.seg_u[:, 1],
+            self.seg_n[:, 0], self.seg_n[:, 1], self.seg_len))
+        self._radii_tile = tile * self.radii[:, None]
 
     # ------------------------------------------------------------------ kinematics
     def frame(self, q: np.ndarray) -> Frame:
@@ -653,7 +667,11 @@ class StaticsModel:
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
         their gradients are the constant rows of ``rot_grad`` (Hessian zero)."""
-        return arm_rotations(self.kin, np.asarray(q, dtype=float))
+        q = np.asarray(q, dtype=float)
+        if q.ndim != 1:
+            return arm_rotations(self.kin, q)
+        # forward.arm_rotations (q[arm dof] - theta1 - design angle), its index arrays built once
+        return q[self._arm_dof] - q[2:3] - self._arm_design
 
     # ------------------------------------------------------------------ energy
     def energy(self, fr: Frame, hessian: bool = True):
@@ -669,7 +687,7 @@ class StaticsModel:
         H = np.zeros((N_DOF, N_DOF))
         if hessian:
             # the geometric stiffness of the weights (diagonal: self.geometric)
-            H[_DIAG, _DIAG] += self.geometric_diagonal(fr, self._f_grav, cog, self._bodies)
+            diagonal_view(H)[:] += self.geometric_diagonal(fr, self._f_grav, cog, self._bodies)
         L, gL, HL = self.springs(fr, hessian)
         c = self.Lmax - L
         E += float(np.add.reduce(self.Fpre * c + 0.5 * self.kspring * c * c, axis=None))
@@ -704,7 +722,7 @@ class StaticsModel:
             ba, bb = self.spring_bodies[:, 0], self.spring_bodies[:, 1]
             for p_end, body, sign in ((pb, bb, 1.0), (pa, ba, -1.0)):
                 dof, own, pitch = self.geometric_rows(fr, sign * u, p_end, body)
-                H[_SPRINGS, dof, dof] += own
+                H.reshape(-1)[self._spring_diag + dof * (N_DOF + 1)] += own  # H[s, dof, dof]
                 H[:, 2, 2] += np.add.reduce(pitch, axis=1)
         else:
             H = np.zeros((4, N_DOF, N_DOF))
@@ -856,8 +874,9 @@ class StaticsModel:
         for sp, sign, el_w, body in tp.pull_ends:
             dof, own, pitch = self.geometric_rows(fr, sign * d.take(sp, axis=0),
                                                   lp.centers.take(el_w, axis=0), body)
-            dqs[sp, dof, dof] += own
-            dqs[sp, 2, 2] += np.add.reduce(pitch, axis=1)
+            flat = dqs.reshape(-1)  # a view: dqs[sp, dof, dof] and dqs[sp, 2, 2] as flat indices
+            flat[sp * N_DOF * N_DOF + dof * (N_DOF + 1)] += own
+            flat[sp * N_DOF * N_DOF + 2 * (N_DOF + 1)] += np.add.reduce(pitch, axis=1)
         return qs, dqs
 
     # ------------------------------------------------------------------ contacts
@@ -867,22 +886,25 @@ class StaticsModel:
         Returns gap (8, S), normal (8, S, 2) (unit, from the closest point to the centre),
         closest (8, S, 2), interior (8, S) bool (closest point inside the segment, not at an
         end). Pairs deeper than :data:`BAND_DEPTH` below a segment's line are given +inf."""
-        c = fr.wheel_pos[:, None, :]  # (8, 1, 2)
-        rel = c - self._seg_a_b
-        rx, rz = rel[..., 0], rel[..., 1]
-        t = rx * self._seg_ux + rz * self._seg_uz  # rel . u
-        seg_len = self._seg_len_b
+        # x and z components, (8, S) each: rel = c - a, t = rel . u, closest = a + clip(t) u
+        ax, az, ux, uz, nx, nz, seg_len = self._seg_tiles
+        cx, cz = fr.wheel_pos[:, 0:1], fr.wheel_pos[:, 1:2]
+        rx, rz = cx - ax, cz - az
+        t = rx * ux + rz * uz
         interior = (t > 0) & (t < seg_len)
-        tc = np.clip(t, 0, seg_len)
-        closest = self._seg_a_b + tc[..., None] * self._seg_u_b
-        diff = c - closest
-        dist_pt = np.sqrt(diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1])
-        dist_line = rx * self._seg_nx + rz * self._seg_nz  # rel . n
+        tc = t.clip(0, seg_len)
+        closest = np.empty(t.shape + (2,))
+        closest[..., 0] = px = ax + tc * ux
+        closest[..., 1] = pz = az + tc * uz
+        dx, dz = cx - px, cz - pz  # c - closest
+        dist_pt = np.sqrt(dx * dx + dz * dz)
+        dist_line = rx * nx + rz * nz  # rel . n
+        normal = np.empty(t.shape + (2,))
         with np.errstate(invalid="ignore", divide="ignore"):
-            n_pt = diff / dist_pt[..., None]
-        normal = np.where(interior[..., None], self._seg_n_b, n_pt)
+            normal[..., 0] = np.where(interior, nx, dx / dist_pt)
+            normal[..., 1] = np.where(interior, nz, dz / dist_pt)
         dist = np.where(interior, dist_line, dist_pt)
-        gap = dist - self._radii_b
+        gap = dist - self._radii_tile
         gap = np.where(interior & (dist_line < -BAND_DEPTH), np.inf, gap)
         return gap, normal, closest, interior
 
