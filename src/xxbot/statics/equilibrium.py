@@ -175,6 +175,7 @@ class StationSolver:
         #: per list of stop (hinge) candidates: their springs (arms), signs and bounds
         self._stop_rows: dict = {}
         self._hinge_rows: dict = {}
+        self._traction_rows: dict = {}
         self._r1e = np.zeros(N_DOF)
         self._r1e[2] = self.model.radii[0]
 
@@ -301,7 +302,9 @@ class StationSolver:
             cfb[1 + kc] = m.radii[pinches[i][0]] * ys[i]
         a = KAPPA * np.minimum(cfb, 1.0)  # a gap beyond 1 m is as open as an infinite one
         b = lam
-        rr = np.hypot(np.hypot(a, b), math.sqrt(2.0) * smoothing)
+        rr = np.hypot(a, b)
+        if smoothing != 0.0:  # hypot(rr, 0) = rr exactly (C99 F.9.4.3)
+            rr = np.hypot(rr, math.sqrt(2.0) * smoothing)
         phi = a + b - rr
         safe = rr > 1e-300
         rr_safe = np.where(safe, rr, 1.0)
@@ -330,7 +333,8 @@ class StationSolver:
                 J[y0:, :N_DOF] = KAPPA * ident_q
                 diagonal_view(J, y0)[:] = KAPPA * ident_y  # diag
         F = np.concatenate([r, phi, [KAPPA * (q[0] - s)], KAPPA * ident])
-        scale = np.full(n_unk, self.W)
+        scale = np.empty(n_unk)
+        scale.fill(self.W)
         return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
 
     def track_forces(self, fr: Frame, lp: Loop, act: ActiveSet, lam: np.ndarray, mu: float,
@@ -380,30 +384,38 @@ class StationSolver:
             at_pos.setdefault(pos, []).append(k)
             on.append(k)
         if on:
-            ws = np.array([act.contacts[k][0] for k in on])
-            chs = np.array([act.contacts[k][1] for k in on])
-            flat = ws * normal.shape[1] + chs  # (ws, chs) as flat indices into (8, C)
+            key = (tuple(act.contacts), tuple(on))
+            rows = self._traction_rows.get(key)
+            if rows is None:
+                ws = np.array([act.contacts[k][0] for k in on])
+                chs = np.array([act.contacts[k][1] for k in on])
+                # (ws, chs) as flat indices into (8, C); the wheels' bodies
+                rows = self._traction_rows[key] = (np.array(on), ws, chs,
+                                                   ws * normal.shape[1] + chs,
+                                                   WHEEL_BODY_INDEX[ws], np.arange(len(on)))
+            on_a, ws, chs, flat, bodies, every = rows
             nrm = normal.reshape(-1, 2).take(flat, axis=0)
             t = nrm[:, ::-1] * _TANGENT  # -perp(n): the terrain's tangent (n_z, -n_x)
             Jw = fr.wheel_jac.take(ws, axis=0)
             gt = Jw[:, 0, :] * t[:, 0, None] + Jw[:, 1, :] * t[:, 1, None]  # J^T t per contact
-            lk = lam_c[on]
+            lk = lam_c[on_a]
             coef = mu * lk
             # the sums over the contacts, in their order
             r += np.add.reduce(coef[:, None] * gt, axis=0)
             dmu += np.add.reduce(lk[:, None] * gt, axis=0)
-            dlam[on] += mu * gt
+            dlam[on_a] += mu * gt
             if hessian:
                 # the geometric stiffness of t at the axle (m.geometric_diagonal, per force),
                 # plus the turning of t with the normal at a corner
                 loaded = np.nonzero(coef != 0.0)[0]
-                wl = ws[loaded]
-                dof, own, pitch = m.geometric_rows(fr, t.take(loaded, axis=0),
-                                                   fr.wheel_pos.take(wl, axis=0),
-                                                   WHEEL_BODY_INDEX[wl])
                 nl = len(loaded)
+                if nl == len(on):
+                    loaded, t_l, ws_l, b_l = every, t, ws, bodies
+                else:
+                    t_l, ws_l, b_l = t.take(loaded, axis=0), ws[loaded], bodies[loaded]
+                dof, own, pitch = m.geometric_rows(fr, t_l, fr.wheel_pos.take(ws_l, axis=0), b_l)
                 dgt = np.zeros((nl, N_DOF, N_DOF))  # per loaded contact
-                dgt[np.arange(nl), dof, dof] = 0.0 + own
+                dgt[every[:nl], dof, dof] = 0.0 + own
                 dgt[:, 2, 2] += np.add.reduce(pitch, axis=1)
                 for i in np.nonzero(~interior.take(flat[loaded]))[0]:
                     h = loaded[i]
@@ -428,14 +440,11 @@ class StationSolver:
         dT_tau, dT_mu = 1.0, 0.0
         dT_lam = [0.0] * K
         dT_q = np.zeros(N_DOF)
-        # per span (loop order): the tension and its derivatives, summed against the spans'
-        # pulls after the walk round the loop
-        tensions = [0.0] * n
-        T_tau = [0.0] * n
-        T_mu = [0.0] * n
-        T_lam: list = [None] * n
+        # per span (loop order): the tension and its derivatives in tau, mu, the contacts'
+        # multipliers and the lifts (one row each), and in q, summed against the spans' pulls
+        # after the walk round the loop
+        span_rows: list = [None] * n
         T_q: list = [None] * n
-        T_y: list = [None] * n
         kinds, wrap = lp.kind, lp.wrap.tolist()
         if hessian and "E" in kinds:
             # the spans' heading gradients (m.heading_gradient), a pinch's computed where needed
@@ -491,18 +500,15 @@ class StationSolver:
                         T += mu * lam_l[k]
                         dT_mu += lam_l[k]
                         dT_lam[k] += mu
-            tensions[j] = T
-            T_tau[j] = dT_tau
-            T_mu[j] = dT_mu
-            T_lam[j] = list(dT_lam)
+            span_rows[j] = [T, dT_tau, dT_mu, *dT_lam, *dT_y]
             T_q[j] = dT_q  # never changed in place
-            T_y[j] = list(dT_y)
-        tensions = np.array(tensions, dtype=float)
-        T_tau = np.array(T_tau, dtype=float)
-        T_mu = np.array(T_mu, dtype=float)
-        T_lam = np.array(T_lam, dtype=float).reshape(n, K)
+        span_rows = np.array(span_rows, dtype=float)  # (n, 3 + K + n_pin)
+        tensions = span_rows[:, 0].copy()
+        T_tau = span_rows[:, 1].copy()
+        T_mu = span_rows[:, 2].copy()
+        T_lam = span_rows[:, 3:3 + K].copy()
+        T_y = span_rows[:, 3 + K:].copy()
         T_q = np.array(T_q) if hessian else None
-        T_y = np.array(T_y, dtype=float).reshape(n, n_pin)
         dT_lam = np.array(dT_lam, dtype=float)
         dT_y = np.array(dT_y, dtype=float)
         r += tensions @ qs

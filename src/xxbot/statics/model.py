@@ -241,11 +241,17 @@ class _Topology:
                             for j in np.nonzero(self.pin)[0]}
         #: the wheels that start (``el = spans``) and end (``el = nxt``) a span, for the
         #: geometric stiffness of the spans' pulls (:meth:`StaticsModel.span_pulls`)
-        self.pull_ends = []
-        for el, sign in ((self.spans, 1.0), (self.nxt, -1.0)):
-            w = is_w[el]
-            if w.any():
-                self.pull_ends.append((self.spans[w], sign, el[w], WHEEL_BODY_INDEX[idx[el[w]]]))
+        ends = [(self.spans[is_w[el]], sign, el[is_w[el]])
+                for el, sign in ((self.spans, 1.0), (self.nxt, -1.0))]
+        #: all of them at once: the span, the sign of d, the wheel's loop position and body,
+        #: and where the second end's rows start
+        self.pull_span = np.concatenate([sp for sp, _, _ in ends])
+        self.pull_sign = np.concatenate([np.full(len(sp), sg) for sp, sg, _ in ends])[:, None]
+        self.pull_el = np.concatenate([el for _, _, el in ends])
+        self.pull_body = WHEEL_BODY_INDEX[idx[self.pull_el]]
+        self.pull_split = len(ends[0][0])
+        #: flat index of dqs[span, 2, 2] of each row
+        self.pull_pitch_index = self.pull_span * N_DOF * N_DOF + 2 * (N_DOF + 1)
         #: per number of wheels: the row of each element in the wheels' centres followed by
         #: the corners (:func:`_elements`)
         self.center_rows: dict[int, np.ndarray] = {}
@@ -597,12 +603,18 @@ class StaticsModel:
         self._f_grav[:, 1] = self._w_grav
         self._bodies = np.arange(len(BODY_NAMES))
         self._inf_col = np.full((8, 1), np.inf)
-        self._chain_cols = np.arange(self.n_chains)[None, :]
-        self._wheel_rows = np.arange(8)[:, None]
+        # flat indices of pad[c, 0] and of row w of an (8, S) array
+        self._chain_base = np.arange(self.n_chains)[None, :] * self.chain_segments.shape[1]
+        self._row_base = np.arange(8)[:, None] * len(self.seg_len)
         self._contact_rows: dict = {}
         self._arm_dof = np.array([BODY_DOF[a] for a in ARM_NAMES])
         self._arm_design = np.array([robot.body(a).design_angle for a in ARM_NAMES])
-        self._spring_diag = _SPRINGS * N_DOF * N_DOF  # flat index of H[s, 0, 0] (springs)
+        # springs: flat index of H[s, 0, 0] per end (b then a), the ends' points, bodies, signs
+        self._spring_diag = np.concatenate((_SPRINGS, _SPRINGS)) * N_DOF * N_DOF
+        self._spring_ends = np.concatenate((self.i_spring[:, 1], self.i_spring[:, 0]))
+        self._spring_end_bodies = np.concatenate((self.spring_bodies[:, 1],
+                                                  self.spring_bodies[:, 0]))
+        self._end_sign = np.repeat([1.0, -1.0], 4)[:, None]
         # per (wheel, segment): the segments' start points, directions, normals and lengths,
         # the wheels' radii (contact_gaps, which works on contiguous (8, S) components)
         tile = np.ones((8, len(self.seg_len)))
@@ -709,7 +721,8 @@ class StaticsModel:
         if not hessian and ("springs", True) in fr.cache:
             return fr.cache[("springs", True)]
         a, b = self.i_spring[:, 0], self.i_spring[:, 1]
-        pa, pb = fr.pos.take(a, axis=0), fr.pos.take(b, axis=0)
+        p_ends = fr.pos.take(self._spring_ends, axis=0)  # end b of each spring, then end a
+        pb, pa = p_ends[:4], p_ends[4:]
         v = pb - pa
         L = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
         u = v / L[:, None]
@@ -718,12 +731,15 @@ class StaticsModel:
         if hessian:
             P = (_EYE2 - u[:, :, None] * u[:, None, :]) / L[:, None, None]
             H = np.transpose(dJ, (0, 2, 1)) @ (P @ dJ)
-            # the geometric term of the pull u at end b and -u at end a
-            ba, bb = self.spring_bodies[:, 0], self.spring_bodies[:, 1]
-            for p_end, body, sign in ((pb, bb, 1.0), (pa, ba, -1.0)):
-                dof, own, pitch = self.geometric_rows(fr, sign * u, p_end, body)
-                H.reshape(-1)[self._spring_diag + dof * (N_DOF + 1)] += own  # H[s, dof, dof]
-                H[:, 2, 2] += np.add.reduce(pitch, axis=1)
+            # the geometric term of the pull u at end b and -u at end a (both at once, added
+            # end by end)
+            dof, own, pitch = self.geometric_rows(fr, np.concatenate((u, u)) * self._end_sign,
+                                                  p_ends, self._spring_end_bodies)
+            own_index = self._spring_diag + dof * (N_DOF + 1)  # H[s, dof, dof]
+            pitch_sum = np.add.reduce(pitch, axis=1)
+            for rows in (slice(0, 4), slice(4, 8)):
+                H.reshape(-1)[own_index[rows]] += own[rows]
+                H[:, 2, 2] += pitch_sum[rows]
         else:
             H = np.zeros((4, N_DOF, N_DOF))
         out = (L, gL, H)
@@ -870,13 +886,16 @@ class StaticsModel:
                 sg = np.sign(lp.rho[b] - lp.rho[j])
                 P[j] = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
         dqs = -(np.transpose(Delta, (0, 2, 1)) @ (P @ Delta))
-        # geometric stiffness: d at the wheel starting the span, -d at the one ending it
-        for sp, sign, el_w, body in tp.pull_ends:
-            dof, own, pitch = self.geometric_rows(fr, sign * d.take(sp, axis=0),
-                                                  lp.centers.take(el_w, axis=0), body)
-            flat = dqs.reshape(-1)  # a view: dqs[sp, dof, dof] and dqs[sp, 2, 2] as flat indices
-            flat[sp * N_DOF * N_DOF + dof * (N_DOF + 1)] += own
-            flat[sp * N_DOF * N_DOF + 2 * (N_DOF + 1)] += np.add.reduce(pitch, axis=1)
+        # geometric stiffness: d at the wheel starting the span, -d at the one ending it (the
+        # forces of both ends at once, added end by end)
+        dof, own, pitch = self.geometric_rows(fr, d.take(tp.pull_span, axis=0) * tp.pull_sign,
+                                              lp.centers.take(tp.pull_el, axis=0), tp.pull_body)
+        own_index = tp.pull_span * N_DOF * N_DOF + dof * (N_DOF + 1)  # dqs[span, dof, dof]
+        pitch_sum = np.add.reduce(pitch, axis=1)
+        flat = dqs.reshape(-1)  # a view
+        for rows in (slice(0, tp.pull_split), slice(tp.pull_split, None)):
+            flat[own_index[rows]] += own[rows]
+            flat[tp.pull_pitch_index[rows]] += pitch_sum[rows]
         return qs, dqs
 
     # ------------------------------------------------------------------ contacts
@@ -919,9 +938,9 @@ class StaticsModel:
         # the segments of each chain, padded with a segment index of an infinite gap
         pad = self.chain_segments
         gp = np.concatenate([gap, self._inf_col], axis=1).take(pad, axis=1)  # (8, C, M)
-        k = pad[self._chain_cols, np.argmin(gp, axis=2)]  # (8, C)
+        k = pad.take(self._chain_base + np.argmin(gp, axis=2))  # (8, C): pad[c, argmin]
         # (w, k[w, c]) as flat indices into the (8, S) arrays
-        flat = (self._wheel_rows * gap.shape[1] + k).ravel()
+        flat = (self._row_base + k).ravel()
         shape = k.shape
         out = (gap.take(flat).reshape(shape), normal.reshape(-1, 2).take(flat, axis=0).reshape(
             shape + (2,)), closest.reshape(-1, 2).take(flat, axis=0).reshape(shape + (2,)),
