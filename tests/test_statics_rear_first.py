@@ -142,3 +142,30 @@ def test_the_direction_of_travel_does_not_change_an_equilibrium(descent) -> None
             nb = np.array([w.normal_force for w in b.wheels])
             assert na == pytest.approx(nb, abs=1e-3)
             assert a.track.tension_down == pytest.approx(b.track.tension_down, abs=1e-3)
+
+
+def test_the_dynamic_descent_follows_the_quasi_static_one(descent) -> None:
+    """Two models, one answer: MuJoCo driving the robot down in reverse at 15 deg/s (slow: the
+    inertial forces are small) lies at the quasi-static descent's pitch, station by station
+    (the dynamic samples within 5 mm of each station, after the first 2 s of driving).
+    Measured: 178 stations, 1.64 deg apart on average, 90 % within 3.7 deg (the ascent's
+    average, against the 5 mm climb, is 1.9 deg: docs/dynamics.md "The descent, rear first")."""
+    pytest.importorskip("mujoco")
+    from xxbot.dynamics.simulate import simulate
+
+    result, _ = descent
+    res = simulate(default_robot(), Terrain.staircase(RISE, RUN, COUNT), reverse=True,
+                   speed_deg_s=15.0, frame_dt=0)
+    assert res.outcome == "climbed", res.message
+    c = res.columns
+    keep = c["t_s"] > res.drive_start + 2.0
+    x, pitch = c["x_m"][keep], c["pitch_deg"][keep]
+    diffs = []
+    for st in result.stations:
+        near = np.abs(x - st.s) < 0.005
+        if near.any():
+            diffs.append(float(pitch[near].mean()) - math.degrees(st.pitch))
+    diffs = np.abs(diffs)
+    assert len(diffs) >= 150
+    assert diffs.mean() < 2.5, f"mean {diffs.mean():.2f} deg"
+    assert np.percentile(diffs, 90) < 5.0
