@@ -1,17 +1,24 @@
 """Time the climbability envelope of a 20 x 15 staircase grid: 2 worker processes vs serial.
 
-Run: ``python benchmarks/bench_design.py [--jobs 2] [--steps 3] [--step-mm 10] [--grid 20x15]``
-(``--grid 4x3`` for a quick look: the first rises and runs of the same axes). Prints the
-wall time of the envelope (rises 100..195 mm by 5, runs 200..340 mm by 10: 300 quasi-static
-climbs with the default robot) run serially in this process and on ``--jobs`` worker processes,
-the speed-up, and whether both runs gave the same rows. Goal: the parallel run under 60 s on a
-2-core machine. No result store is used, so nothing is resumed: every climb is computed in both
-runs.
+Run: ``python benchmarks/bench_design.py [--jobs 2] [--steps 3] [--step-mm 10] [--grid 20x15]
+[--budget-s 300]`` (``--grid 4x3`` for a quick look: the first rises and runs of the same axes).
+Prints the wall time of the envelope (rises 100..195 mm by 5, runs 200..340 mm by 10: 300
+quasi-static climbs with the default robot) run on ``--jobs`` worker processes and serially in
+this process, the speed-up, and whether both runs gave the same rows. Goal: the parallel run
+under 60 s on a 2-core machine. No result store is used, so nothing is resumed: every climb is
+computed in both runs.
+
+The grid is run a rise (a row of runs) at a time; once the parallel run has taken
+``--budget-s`` (0: no limit) it stops after the row it is on, the serial run times the same
+rows, and the whole grid's time is projected from them (printed as a projection: the goal is
+then not met in any case, as the parallel run alone has passed 60 s). A whole 20 x 15 grid
+takes hours while a climb takes 20-60 s (docs/climb.md, "Speed").
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 
 from xxbot.description.io import default_robot
@@ -20,15 +27,19 @@ from xxbot.design.envelope import envelope
 RISES_MM = [100.0 + 5.0 * i for i in range(20)]
 RUNS_MM = [200.0 + 10.0 * j for j in range(15)]
 GOAL_S = 60.0
+GOAL_NOT_MET = 3  # exit status: ran, but the goal was not met (benchmarks/README.md)
 
 
-def main() -> None:
+def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2, help="worker processes of the parallel run")
     ap.add_argument("--steps", type=int, default=3, help="steps of each staircase")
     ap.add_argument("--step-mm", type=float, default=10.0, help="sweep step [mm]")
     ap.add_argument("--skip-serial", action="store_true", help="time the parallel run only")
     ap.add_argument("--grid", default="20x15", help="RISESxRUNS taken from the axes (20x15)")
+    ap.add_argument("--budget-s", type=float, default=300.0,
+                    help="stop the parallel run after the row on which it passes this many "
+                         "seconds (0: run the whole grid)")
     args = ap.parse_args()
     nr, ng = (int(v) for v in args.grid.lower().split("x"))
     rises, runs = RISES_MM[:nr], RUNS_MM[:ng]
@@ -38,23 +49,37 @@ def main() -> None:
     print(f"envelope of {len(rises)} x {len(runs)} = {n} staircases, {args.steps} steps, "
           f"step {args.step_mm:g} mm, robot {robot.name}")
 
-    t0 = time.perf_counter()
-    par = envelope(robot, rises, runs, settings=settings, jobs=args.jobs, progress=False)
-    t_par = time.perf_counter() - t0
-    print(f"parallel ({par.sweep.backend}): {t_par:7.2f} s  ({n / t_par:.2f} staircases/s)  "
-          f"{par.message}")
+    t_par, par_rows, done = 0.0, [], []
+    for rise in rises:
+        t0 = time.perf_counter()
+        par = envelope(robot, [rise], runs, settings=settings, jobs=args.jobs, progress=False)
+        t_par += time.perf_counter() - t0
+        par_rows += par.rows
+        done.append(rise)
+        if args.budget_s > 0 and t_par > args.budget_s:
+            break
+    m = len(done) * len(runs)
+    whole = len(done) == len(rises)
+    print(f"parallel ({par.sweep.backend}): {t_par:7.2f} s for {m} of {n} staircases "
+          f"({m / t_par:.3f} staircases/s)" + ("" if whole else
+          f"; stopped after {len(done)} of {len(rises)} rises (--budget-s {args.budget_s:g}), "
+          f"the whole grid projected at {t_par * n / m:.0f} s"))
     if not args.skip_serial:
         t0 = time.perf_counter()
-        ser = envelope(robot, rises, runs, settings=settings, jobs=1, progress=False)
+        ser = envelope(robot, done, runs, settings=settings, jobs=1, progress=False)
         t_ser = time.perf_counter() - t0
-        print(f"serial             : {t_ser:7.2f} s  ({n / t_ser:.2f} staircases/s)")
+        print(f"serial             : {t_ser:7.2f} s for the same {m} staircases "
+              f"({m / t_ser:.3f} staircases/s)")
         print(f"speed-up {t_ser / t_par:.2f} x on {args.jobs} processes; "
-              f"same rows: {ser.rows == par.rows}")
+              f"same rows: {ser.rows == par_rows}")
     if (nr, ng) == (20, 15):
-        print(f"goal: parallel under {GOAL_S:.0f} s -> {'met' if t_par < GOAL_S else 'NOT met'}")
-    else:
-        print(f"(the {GOAL_S:.0f} s goal is for the 20 x 15 grid)")
+        met = whole and t_par < GOAL_S
+        print(f"goal: parallel under {GOAL_S:.0f} s -> {'met' if met else 'NOT met'}"
+              + ("" if whole else f" (projected {t_par * n / m:.0f} s)"))
+        return 0 if met else GOAL_NOT_MET
+    print(f"(the {GOAL_S:.0f} s goal is for the 20 x 15 grid)")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
