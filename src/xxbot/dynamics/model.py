@@ -86,6 +86,9 @@ def _tooth_angles(points: np.ndarray, centre: np.ndarray, radius: float,
 
 #: The smallest time step SimConfig accepts [s].
 MIN_TIMESTEP = 1e-5
+#: Gap [m] between the robot and the first step edge it drives to at spawn (its front before
+#: the first edge on an ascent; its rear past the last edge on a descent in reverse).
+SPAWN_GAP = 0.15
 
 
 def check_links(robot: Robot, cfg: SimConfig) -> None:
@@ -531,7 +534,7 @@ def build_model(robot: Robot, terrain: Terrain, config: SimConfig | None = None,
     if q0 is None:
         edges = terrain.step_edges
         if len(edges):
-            q0 = spawn_dofs(robot, terrain, x_front=float(edges[0][0]) - 0.15)
+            q0 = spawn_dofs(robot, terrain, x_front=float(edges[0][0]) - SPAWN_GAP)
         else:
             q0 = spawn_dofs(robot, terrain, x_A=float(terrain.polyline[0, 0]) + 0.5)
     q0 = np.asarray(q0, float).copy()

@@ -507,14 +507,14 @@ def simulate(
 def reverse_spawn(robot: Robot, terrain: Terrain) -> np.ndarray:
     """The spawn DOFs of a descent in reverse (:func:`simulate` with ``reverse``): on the top
     landing, facing up the stairs (+X), the robot's rear 0.15 m short of the last step edge."""
-    from xxbot.dynamics.model import spawn_dofs
+    from xxbot.dynamics.model import SPAWN_GAP, spawn_dofs
 
     step_edges = terrain.step_edges
     if not len(step_edges):
         raise InputError("reverse", "needs a terrain with step edges to go down")
     xa = robot.wheel("W1").center[0]
     rear = xa - min(w.center[0] - w.radius for w in robot.wheels)
-    return spawn_dofs(robot, terrain, x_A=float(step_edges[-1][0]) + 0.15 + rear)
+    return spawn_dofs(robot, terrain, x_A=float(step_edges[-1][0]) + SPAWN_GAP + rear)
 
 
 def _wheel_ring(centers: np.ndarray, radii: np.ndarray) -> np.ndarray:
