@@ -34,6 +34,9 @@ from xxbot.description.robot import (
 )
 
 N_DOF = len(DOF_NAMES)
+#: ``v[..., ::-1] * _PERP`` is ``(-v_z, v_x)``, ``v`` turned by +90 deg (a product by -1 or 1:
+#: exact)
+_PERP = np.array([-1.0, 1.0])
 
 
 def rotation(angle: np.ndarray) -> np.ndarray:
@@ -166,9 +169,23 @@ class Kinematics:
         return self.points(q)[..., self._index[name], :]
 
     def _tables(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
+        """What :meth:`_single` needs of the points ``idx``, built once: their body indices
+        ``(P, 2)`` (both columns alike), local offsets and pivots with their +90 deg rotations
+        ``perp(v) = (-v_z, v_x)``, the flat indices of their rows' DOF entries in a ``(P, 2, 9)``
+        Jacobian and a Jacobian with its constant entries (the ones on x_A, z_A) set."""
         bi = self._points.body_index[idx]
-        return (self._points.local[idx].copy(), self._pivot_local[bi].copy(),
-                self._dof_of_body[bi].copy(), self._design_angle[bi].copy())
+        n = len(bi)
+        loc = self._points.local[idx].copy()
+        piv = self._pivot_local[bi].copy()
+        sign = np.array([-1.0, 1.0])
+        dof = self._dof_of_body[bi]
+        rows = np.arange(n) * 2 * N_DOF
+        jac0 = np.zeros((n, 2, N_DOF))
+        jac0[:, 0, 0] = 1.0
+        jac0[:, 1, 1] = 1.0
+        return (np.repeat(bi[:, None], 2, axis=1), loc, loc[:, ::-1] * sign, piv,
+                piv[:, ::-1] * sign,
+                np.stack([rows + dof, rows + N_DOF + dof], axis=1), jac0)
 
     @cached_property
     def _wheel_tables(self) -> tuple[np.ndarray, ...]:
@@ -178,33 +195,27 @@ class Kinematics:
     def _all_tables(self) -> tuple[np.ndarray, ...]:
         return self._tables(np.arange(len(self._points.names)))
 
-    @staticmethod
-    def _single(q: np.ndarray, tables: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
+    def _single(self, q: np.ndarray,
+                tables: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`transform` with its Jacobian for one configuration ``q`` (9,) and the points of
-        ``tables`` (local offsets, pivots, DOF and design angle of their bodies), without the
-        batch machinery (the statics' hot path)."""
-        loc, piv, dof, design = tables
-        n = len(loc)
-        rel = q[dof] - design
-        c, s = np.cos(rel), np.sin(rel)
-        arm = np.empty((n, 2))
-        arm[:, 0] = c * loc[:, 0] - s * loc[:, 1]
-        arm[:, 1] = s * loc[:, 0] + c * loc[:, 1]
+        ``tables`` (:meth:`_tables`), without the batch machinery (the statics' hot path).
+
+        The same products and sums as :meth:`transform`, per point ``p`` on body ``b``:
+        ``R(theta_b - theta_b0) loc = c loc + s perp(loc)`` (the cosine and sine once per body),
+        ``R(theta1) pivot`` alike, and the Jacobian's columns ``perp(R(theta1) pivot)`` on
+        ``theta1`` plus ``perp(R loc)`` on the body's own angle (``theta1`` for SF)."""
+        body2, loc, loc_perp, piv, piv_perp, dof_flat, jac0 = tables
+        rel = q.take(self._dof_of_body) - self._design_angle  # (7,): one angle per body
+        cs = np.cos(rel)
+        sn = np.sin(rel)
+        arm = cs.take(body2) * loc + sn.take(body2) * loc_perp
         c1, s1 = np.cos(q[2]), np.sin(q[2])
-        pv = np.empty((n, 2))
-        pv[:, 0] = c1 * piv[:, 0] - s1 * piv[:, 1]
-        pv[:, 1] = s1 * piv[:, 0] + c1 * piv[:, 1]
-        pos = pv + arm
-        pos[:, 0] += q[0]
-        pos[:, 1] += q[1]
-        J = np.zeros((n, 2, N_DOF))
-        J[:, 0, 0] = 1.0
-        J[:, 1, 1] = 1.0
-        J[:, 0, 2] = -pv[:, 1]
-        J[:, 1, 2] = pv[:, 0]
-        rows = np.arange(n)
-        J[rows, 0, dof] += -arm[:, 1]  # the SF points have dof == 2 (the pitch)
-        J[rows, 1, dof] += arm[:, 0]
+        pv = c1 * piv + s1 * piv_perp
+        pos = pv + arm + q[0:2]
+        J = jac0.copy()
+        J[:, :, 2] = pv[:, ::-1] * _PERP
+        Jf = J.reshape(-1)
+        Jf[dof_flat] += arm[:, ::-1] * _PERP  # the SF points' DOF is theta1: added to pv's
         return pos, J
 
     def wheel_centers_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -262,6 +273,13 @@ class Kinematics:
         return np.einsum("b,...bi->...i", self.body_masses, g) / self.body_masses.sum()
 
     @cached_property
+    def arm_dof_design(self) -> tuple[np.ndarray, np.ndarray]:
+        """The DOF index of each arm's angle and its design angle [rad] (ARM_NAMES order), for
+        :func:`arm_rotations`."""
+        return (np.array([BODY_DOF[a] for a in ARM_NAMES]),
+                np.array([self.robot.body(a).design_angle for a in ARM_NAMES]))
+
+    @cached_property
     def outlines(self) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Per body: (body_index array, local offsets) of its outline polygon."""
         out = {}
@@ -285,6 +303,5 @@ def arm_rotations(kin: Kinematics, q: np.ndarray) -> np.ndarray:
     Linear in ``q``: d/dq is +1 on the arm's angle and -1 on theta1.
     """
     q = np.asarray(q, dtype=float)
-    idx = [BODY_DOF[a] for a in ARM_NAMES]
-    design = np.array([kin.robot.body(a).design_angle for a in ARM_NAMES])
+    idx, design = kin.arm_dof_design
     return q[..., idx] - q[..., 2:3] - design
