@@ -115,3 +115,88 @@ def test_contact_gaps_are_the_distances_to_the_segments():
                 assert np.linalg.norm(normal[w, s]) == pytest.approx(1.0)
             else:
                 assert interior[w, s] and d < -BAND_DEPTH
+
+
+def _plain_spans(c, rho, pinch, lift):
+    """The belt's spans (module docstring, A13-A19 generalised) written component by component:
+    ``l = sqrt(|D|^2 - drho^2)``, ``d = (l D + drho R D) / |D|^2``, tangent points ``c + rho R d``,
+    a pinch's ``d = cos y t + sin y u`` and ``l = |drho| tan y``; the turn at each element."""
+    n = len(c)
+    d, ell, start, end = np.empty((n, 2)), np.empty(n), np.empty((n, 2)), np.empty((n, 2))
+    dist, h = np.empty(n), np.empty(n)
+    for j in range(n):
+        k = (j + 1) % n
+        Dx, Dz = c[k, 0] - c[j, 0], c[k, 1] - c[j, 1]
+        dr = rho[k] - rho[j]
+        D2 = Dx * Dx + Dz * Dz
+        dist[j] = np.sqrt(D2)
+        ell[j] = np.sqrt(max(D2 - dr * dr, 1e-24))
+        d[j] = ((ell[j] * Dx + dr * -Dz) / D2, (ell[j] * Dz + dr * Dx) / D2)
+        if pinch[j]:
+            ux, uz = Dx / dist[j], Dz / dist[j]
+            sg = np.sign(dr)
+            y = lift[j]
+            d[j] = (np.cos(y) * (sg * -uz) + np.sin(y) * ux, np.cos(y) * (sg * ux) + np.sin(y) * uz)
+            ell[j] = np.abs(dr) * np.tan(y)
+        mx, mz = -d[j, 1], d[j, 0]
+        start[j] = (c[j, 0] + rho[j] * mx, c[j, 1] + rho[j] * mz)
+        end[j] = (c[k, 0] + rho[k] * mx, c[k, 1] + rho[k] * mz)
+        h[j] = np.arctan2(d[j, 1], d[j, 0])
+    wrap = np.array([np.pi - np.mod(np.pi - (h[j - 1] - h[j]), 2 * np.pi) for j in range(n)])
+    return d, ell, start, end, wrap, dist
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(3, 10).flatmap(lambda n: st.tuples(
+    arrays(float, (n, 2), elements=st.floats(-2.0, 2.0)),
+    arrays(float, n, elements=st.sampled_from([0.0, 0.05, 0.08, 0.1])),
+    arrays(bool, n), arrays(float, n, elements=st.floats(-1.0, 1.0)))))
+def test_spans_are_the_plain_formulas(loop):
+    from xxbot.statics.model import _spans
+
+    c, rho, pinch, lift = loop
+    D = np.roll(c, -1, axis=0) - c
+    if (np.hypot(D[:, 0], D[:, 1]) < 1e-3).any():
+        return  # coincident elements: no span
+    got = _spans(c, rho, pinch, lift)
+    ref = _plain_spans(c, rho, pinch, lift)
+    for g, r in zip(got, ref, strict=True):
+        assert np.array_equal(g, r)
+
+
+@settings(max_examples=100, deadline=None)
+@given(arrays(float, (7, 2), elements=st.integers(-3, 3).map(float)),
+       arrays(float, (9, 2), elements=st.integers(-4, 4).map(lambda v: v / 2)))
+def test_point_in_polygon_is_the_crossing_parity(pts, poly):
+    """Even-odd rule, on a grid (vertices at the points' heights, horizontal edges): a point is
+    inside when an odd number of edges straddle its height (one end strictly above) with the
+    crossing strictly to its right."""
+    from xxbot.statics.model import _point_in_polygon
+
+    n = len(poly)
+    ref = []
+    for x, z in pts:
+        hits = 0
+        for k in range(n):
+            (x1, z1), (x2, z2) = poly[k], poly[(k + 1) % n]
+            if (z1 > z) != (z2 > z) and x < x1 + (z - z1) * (x2 - x1) / (z2 - z1):
+                hits += 1
+        ref.append(hits % 2 == 1)
+    got = _point_in_polygon(pts, poly)
+    assert got.dtype == bool and got.tolist() == ref
+
+
+def test_belt_loop_is_the_fixed_loop_of_its_topology():
+    """The taut loop found at a pose is fixed_loop of its own topology and pinches, exactly (the
+    search hands back the loop it last checked when no pinch is near)."""
+    for x_a in (0.3, 0.7, 0.9, 1.1, 1.4):
+        fr = MODEL.frame(_pose(x_a))
+        for keep in (frozenset(), frozenset(range(8))):
+            free = belt_loop(fr.wheel_pos, MODEL.radii, MODEL.corners, keep)
+            ref = fixed_loop(fr.wheel_pos, MODEL.radii, MODEL.corners, free.signature,
+                             free.pinched)
+            assert free.kind == ref.kind and free.index == ref.index
+            for name in ("centers", "rho", "d", "ell", "start", "end", "wrap", "pinch", "dist",
+                         "lift"):
+                assert np.array_equal(getattr(free, name), getattr(ref, name))
+            assert free.length == ref.length

@@ -302,49 +302,52 @@ def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int
 def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
            lift: np.ndarray | None = None, nxt: np.ndarray | None = None,
            prv: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+    """The spans of a loop of elements (centres ``c`` (n, 2), signed radii ``rho`` (n,)), span
+    ``j`` from element ``j`` to element ``nxt[j]``: direction ``d`` (A13-A19 generalised, see the
+    module's docstring), length ``ell``, tangent points ``start`` and ``end``, the clockwise turn
+    ``wrap`` at each element and the centres' distance ``|D|``. ``pinch``: spans parametrised by
+    their lift angle ``lift`` (:func:`fixed_loop`)."""
     n = len(c)
     if nxt is None:
         nxt = np.arange(1, n + 1) % n
         prv = np.arange(-1, n - 1) % n
-    c_next, rho_next = c.take(nxt, axis=0), rho[nxt]
+    c_next, rho_next = c.take(nxt, axis=0), rho.take(nxt)
     D = c_next - c
     dr = rho_next - rho
-    D2 = D[:, 0] * D[:, 0] + D[:, 1] * D[:, 1]
-    ell2 = np.maximum(D2 - dr * dr, 1e-24)
-    ell = np.sqrt(ell2)
-    d = (ell[:, None] * D + dr[:, None] * perp(D)) / D2[:, None]
-    m = perp(d)
-    start = c + rho[:, None] * m
-    end = c_next + rho_next[:, None] * m
+    D2 = np.add.reduce(D * D, axis=1)  # D_x D_x + D_z D_z
+    dist = np.sqrt(D2)
+    ell = np.sqrt(np.maximum(D2 - dr * dr, 1e-24))
+    d = (ell[:, None] * D + dr[:, None] * (D[:, ::-1] * _PERP)) / D2[:, None]
     if pinch is not None and pinch.any():
         # a pinch (wheel -> edge or edge -> wheel): the span leaves the wheel at the angle y
         # (the lift) short of the edge's direction u = D / |D|: d = cos y t + sin y u, t the
         # wheel's tangent towards the edge (sign(drho) R u), length r tan y
         y = lift[pinch] if lift is not None else np.zeros(int(pinch.sum()))
-        u = D[pinch] / np.sqrt(D2[pinch])[:, None]
+        u = D[pinch] / dist[pinch][:, None]
         t = np.sign(dr[pinch])[:, None] * perp(u)
         d[pinch] = np.cos(y)[:, None] * t + np.sin(y)[:, None] * u
         ell[pinch] = np.abs(dr[pinch]) * np.tan(y)
-        m = perp(d)
-        start = c + rho[:, None] * m
-        end = c[nxt] + rho[nxt][:, None] * m
+    m = d[:, ::-1] * _PERP  # perp(d), the outward normal
+    start = c + rho[:, None] * m
+    end = c_next + rho_next[:, None] * m
     h = np.arctan2(d[:, 1], d[:, 0])
     # clockwise turn at each element, in (-pi, pi]: a wheel wrapped by the belt turns it
     # clockwise (> 0); a step edge pushing the belt inwards turns it counter-clockwise (< 0)
-    wrap = np.pi - np.mod(np.pi - (h[prv] - h), 2 * np.pi)
-    return d, ell, start, end, wrap, np.sqrt(D2)
+    wrap = np.pi - np.mod(np.pi - (h.take(prv) - h), 2 * np.pi)
+    return d, ell, start, end, wrap, dist
 
 
 def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Whether each point ``pts`` (m, 2) lies inside the closed polygon ``poly`` (P, 2) (the
+    even-odd rule: an odd number of its edges cross the horizontal ray to +x), ``(m,)``."""
     x, z = pts[:, 0:1], pts[:, 1:2]
-    x1, z1 = poly[:, 0][None, :], poly[:, 1][None, :]
-    nxt = np.arange(1, len(poly) + 1) % len(poly)
-    x2, z2 = poly[nxt, 0][None, :], poly[nxt, 1][None, :]
+    x1, z1 = poly[:, 0], poly[:, 1]
+    p2 = np.concatenate((poly[1:], poly[:1]))  # each edge's second vertex
+    x2, z2 = p2[:, 0], p2[:, 1]
     cond = (z1 > z) != (z2 > z)
     with np.errstate(divide="ignore", invalid="ignore"):
         xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
-    hits = cond & (x < xint)
-    return hits.sum(axis=1) % 2 == 1
+    return np.logical_xor.reduce(cond & (x < xint), axis=1)  # the parity of the crossings
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
@@ -361,6 +364,17 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     """
     index = [i for i in range(8) if i == 0 or i not in exclude]
     kind = ["W"] * len(index)
+    # per row of _Topology.jac_rows (a wheel's number, 8 for a step edge): an element is
+    # dropped if its wrap is below lo (a wheel: -KEEP_TOL if kept, -WRAP_TOL otherwise; never
+    # the sprocket W1, always at position 0, nor a forced wheel) or above hi (a step edge the
+    # belt turns clockwise around no longer presses on it)
+    lo_row = np.full(9, -WRAP_TOL)
+    lo_row[[w for w in keep if 0 <= w < 8]] = -KEEP_TOL
+    lo_row[[w for w in force if 0 <= w < 8]] = -np.inf
+    lo_row[0] = lo_row[8] = -np.inf
+    hi_row = np.full(9, np.inf)
+    hi_row[8] = WRAP_TOL
+    lp = None  # the loop of the last check for dropped wheels, while it is the current one
     for _ in range(12):
         changed = False
         # drop untouched wheels (negative wrap), worst first
@@ -369,15 +383,7 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
             c, rho = _elements(tp, wheel_centers, wheel_radii, corners)
             d, ell, start, end, wrap, _ = _spans(c, rho, nxt=tp.nxt, prv=tp.prv)
             is_w = tp.is_w
-            kept = np.array([k == "W" and i in keep for k, i in zip(kind, index, strict=True)])
-            bad_w = is_w & (wrap < np.where(kept, -KEEP_TOL, -WRAP_TOL))
-            bad_w[0] = False  # the sprocket stays in the loop (a pose far from any solution)
-            if force:
-                bad_w &= ~np.array([k == "W" and i in force
-                                    for k, i in zip(kind, index, strict=True)])
-            # an edge the belt turns clockwise around no longer presses on it
-            bad_e = (~is_w) & (wrap > WRAP_TOL)
-            bad = bad_w | bad_e
+            bad = (wrap < lo_row.take(tp.jac_rows)) | (wrap > hi_row.take(tp.jac_rows))
             if not bad.any() or len(kind) <= 3:
                 break
             score = np.where(bad, np.abs(wrap), -1.0)
@@ -396,7 +402,8 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                 inside = _point_in_polygon(pc, poly)
                 wc = c[is_w]
                 wr = rho[is_w]
-                dist_w = np.linalg.norm(pc[:, None, :] - wc[None, :, :], axis=-1) - wr[None, :]
+                diff = pc[:, None, :] - wc[None, :, :]
+                dist_w = np.sqrt(np.add.reduce(diff * diff, axis=-1)) - wr[None, :]  # norm - r
                 inside &= (dist_w > -CORNER_RIM_TOL).all(axis=1)
                 if inside.any():
                     best = None
@@ -430,9 +437,12 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
             w, span, _ = max(crossing, key=lambda c: c[2])
             kind.insert(span + 1, "W")
             index.insert(span + 1, w)
+        lp = None
     sig = tuple(zip(kind, index, strict=True))
-    return fixed_loop(wheel_centers, wheel_radii, corners, sig,
-                      near_pinches(sig, wheel_centers, wheel_radii, corners))
+    pinch = near_pinches(sig, wheel_centers, wheel_radii, corners)
+    if lp is not None and not pinch:
+        return lp  # fixed_loop(.., sig) without pinches: just built (wheel_crossings reads it)
+    return fixed_loop(wheel_centers, wheel_radii, corners, sig, pinch)
 
 
 def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarray,
