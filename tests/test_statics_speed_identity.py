@@ -200,3 +200,69 @@ def test_belt_loop_is_the_fixed_loop_of_its_topology():
                          "lift"):
                 assert np.array_equal(getattr(free, name), getattr(ref, name))
             assert free.length == ref.length
+
+
+# ---------------------------------------------------------------- the SLSQP fallback
+def _plain_energy_constraints(solver, q):
+    """energy_constraints written as before its shortcuts: a frame of its own, the wheels'
+    Jacobians by fancy indexing, the hinge rows taken per call."""
+    m = solver.model
+    fr = m.frame(q)
+    lp = m.loop(fr)
+    gap, normal, _, _ = m.chain_gaps(fr)
+    finite = np.isfinite(gap)
+    gap = np.where(finite, gap, 1.0)
+    qs, _ = m.span_pulls(fr, lp, hessian=False)
+    g_track = qs.sum(axis=0)
+    if lp.pinch is not None:
+        for j in np.nonzero(lp.pinch)[0]:
+            g_track += m.pinch_terms(fr, lp, int(j))[0] - qs[j]
+    g_gap = np.einsum("wci,wik->wck", normal, fr.jac[m.i_wheel]) * finite[..., None]
+    L, gL, _ = m.springs(fr, hessian=False)
+    rot = m.arm_rotations(q)[m.hinge_arms]
+    g_rot = m.rot_grad[m.hinge_arms]
+    val = np.concatenate([[1e3 * (m.L_nom - lp.length)], 1e3 * gap.ravel(),
+                          1e3 * (m.Lmax - L), 1e3 * (L - m.Lmin),
+                          rot - m.rot_lo[m.hinge_arms], m.rot_hi[m.hinge_arms] - rot])
+    jac = np.concatenate([1e3 * g_track[None], 1e3 * g_gap.reshape(-1, 9),
+                          -1e3 * gL, 1e3 * gL, g_rot, -g_rot])
+    return val, jac
+
+
+@pytest.mark.parametrize("s", [0.3, 0.6, 0.9])
+def test_energy_constraints_on_a_shared_frame_are_the_plain_ones(s):
+    from xxbot.statics.equilibrium import StationSolver
+
+    solver = StationSolver(ROBOT, MODEL.terrain)
+    m = solver.model
+    q = solver.initial_guess(s)
+    val0, jac0 = _plain_energy_constraints(solver, q)
+    E0, g0, _ = m.energy(m.frame(q), hessian=False)
+    # the fallback's order: the energy first on the frame, then the constraints on the same
+    # frame (its springs cached by the energy), and the other way round
+    for first_energy in (True, False):
+        fr = m.frame(q)
+        if first_energy:
+            E, g, _ = m.energy(fr, hessian=False)
+            val, jac = solver._energy_constraints(fr)
+        else:
+            val, jac = solver._energy_constraints(fr)
+            E, g, _ = m.energy(fr, hessian=False)
+        assert E == E0 and np.array_equal(g, g0)
+        assert np.array_equal(val, val0) and np.array_equal(jac, jac0)
+    val, jac = solver.energy_constraints(q)
+    assert np.array_equal(val, val0) and np.array_equal(jac, jac0)
+    # the hinge rows' constants are not handed out mutably
+    jac[-1] += 1.0
+    assert np.array_equal(solver.energy_constraints(q)[1], jac0)
+
+
+def test_fallback_keeps_x_a_at_the_station():
+    from xxbot.statics.equilibrium import StationSolver
+
+    solver = StationSolver(ROBOT, MODEL.terrain)
+    q0 = solver.initial_guess(0.6)
+    x = solver.fallback(q0, 0.6)
+    assert x is not None and x[0] == 0.6
+    val, _ = solver.energy_constraints(x)
+    assert val.min() > -1e-3  # feasible (scaled constraints: 1e3 per metre)

@@ -871,8 +871,22 @@ class StationSolver:
         ``(n, 9)``: the track through the spans' pulls (a pinch's at its lift), each gap along
         its normal, the spring lengths' gradients, the hinges' constant rows. Used by
         :meth:`fallback` (SLSQP)."""
+        return self._energy_constraints(self.model.frame(q))
+
+    def _energy_rows(self):
+        """The constant parts of :meth:`energy_constraints`: the hinge arms' rotation bounds
+        and their (constant) rotation gradients, taken once."""
+        rows = getattr(self, "_energy_rows_cache", None)
+        if rows is None:
+            m = self.model
+            g_rot = m.rot_grad[m.hinge_arms]
+            rows = self._energy_rows_cache = (m.rot_lo[m.hinge_arms], m.rot_hi[m.hinge_arms],
+                                              g_rot, -g_rot)
+        return rows
+
+    def _energy_constraints(self, fr: Frame) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`energy_constraints` on the frame ``fr`` (at ``fr.q``)."""
         m = self.model
-        fr = m.frame(q)
         lp = m.loop(fr)
         gap, normal, _, _ = m.chain_gaps(fr)
         finite = np.isfinite(gap)
@@ -882,15 +896,16 @@ class StationSolver:
         if lp.pinch is not None:
             for j in np.nonzero(lp.pinch)[0]:
                 g_track += m.pinch_terms(fr, lp, int(j))[0] - qs[j]
-        g_gap = np.einsum("wci,wik->wck", normal, fr.jac[m.i_wheel]) * finite[..., None]
+        # fr.wheel_jac[:8]: the wheels' Jacobians (fr.jac[m.i_wheel]), a contiguous view
+        g_gap = np.einsum("wci,wik->wck", normal, fr.wheel_jac[:8]) * finite[..., None]
         L, gL, _ = m.springs(fr, hessian=False)
-        rot = m.arm_rotations(q)[m.hinge_arms]
-        g_rot = m.rot_grad[m.hinge_arms]
+        rot_lo, rot_hi, g_rot, g_rot_neg = self._energy_rows()
+        rot = m.arm_rotations(fr.q)[m.hinge_arms]
         val = np.concatenate([[1e3 * (m.L_nom - lp.length)], 1e3 * gap.ravel(),
                               1e3 * (m.Lmax - L), 1e3 * (L - m.Lmin),
-                              rot - m.rot_lo[m.hinge_arms], m.rot_hi[m.hinge_arms] - rot])
+                              rot - rot_lo, rot_hi - rot])
         jac = np.concatenate([1e3 * g_track[None], 1e3 * g_gap.reshape(-1, N_DOF),
-                              -1e3 * gL, 1e3 * gL, g_rot, -g_rot])
+                              -1e3 * gL, 1e3 * gL, g_rot, g_rot_neg])
         return val, jac
 
     def fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
@@ -898,15 +913,23 @@ class StationSolver:
         from scipy.optimize import minimize
 
         m = self.model
+        # SLSQP asks for the energy and the constraints at the same points: the frame of the
+        # last point is built once for both (its per-frame caches, the springs', shared)
+        last: list = [None, None]
+
+        def frame_at(z):
+            key = z.tobytes()
+            if last[0] != key:
+                last[0] = key
+                last[1] = m.frame(np.concatenate([[s], z]))
+            return last[1]
 
         def fun(z):
-            q = np.concatenate([[s], z])
-            fr = m.frame(q)
-            E, g, _ = m.energy(fr, hessian=False)
+            E, g, _ = m.energy(frame_at(z), hessian=False)
             return E, g[1:]
 
         def cons_and_jac(z):
-            val, jac = self.energy_constraints(np.concatenate([[s], z]))
+            val, jac = self._energy_constraints(frame_at(z))
             return val, jac[:, 1:]
 
         cache: dict = {}
