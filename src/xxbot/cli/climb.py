@@ -110,6 +110,7 @@ def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bo
     )
     from xxbot.report.tables import climb_summary
     from xxbot.statics.climb import climb as run_climb
+    from xxbot.statics.climb import default_rear_first
     from xxbot.statics.output import (
         atomic_write_text,
         climb_dict,
@@ -119,7 +120,7 @@ def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bo
 
     direction = "descend" if descend else "ascend"
     if rear_first is None:
-        rear_first = descend
+        rear_first = default_rear_first(direction)
     terrain = Terrain.staircase(rise, run, count, direction="down" if descend else "up")
     out_dir.mkdir(parents=True, exist_ok=True)
     click.echo(f"xxbot climb: {robot.name} {'down' if descend else 'up'} {count} step(s) of "

@@ -123,9 +123,10 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     if descend:
         from xxbot.dynamics.simulate import reverse_spawn
 
-        if not len(terrain.step_edges):
-            raise InputError("--descend", "needs a staircase (--stairs with COUNT >= 1)")
-        q0 = reverse_spawn(robot, terrain)
+        try:
+            q0 = reverse_spawn(robot, terrain)
+        except InputError:
+            raise InputError("--descend", "needs a staircase (--stairs with COUNT >= 1)") from None
     xml, _ = build_model(robot, terrain, cfg, q0=q0)
     (out_dir / "model.xml").write_text(xml, encoding="utf-8")
     click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s"

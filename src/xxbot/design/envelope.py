@@ -282,7 +282,9 @@ def check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
         raise InputError("rear_first", f"must be true, false or absent (the climb's default: "
                          f"rear first down), got {out['rear_first']!r}")
     if out.get("rear_first") is None:  # the climb's default, written out in the results
-        out["rear_first"] = out["direction"] == "descend"
+        from xxbot.statics.climb import default_rear_first
+
+        out["rear_first"] = default_rear_first(out["direction"])
     out["step_m"], out["count"] = step, int(count)
     return out
 

@@ -79,6 +79,12 @@ def default_staircase(direction: str = "ascend"):
     return Terrain.staircase(0.14, 0.25, 4, direction="up" if direction == "ascend" else "down")
 
 
+def default_rear_first(direction: str) -> bool:
+    """Whether a sweep in ``direction`` travels rear first when not told: front first up, rear
+    first down, so that the robot faces up the stairs both ways (see :func:`climb`)."""
+    return direction == "descend"
+
+
 def sweep_range(robot: Robot, terrain) -> tuple[float, float]:
     """``(s_start, s_end)``: the whole robot on the flat before the first terrain feature, to
     the whole robot on the flat after the last one (``s_start`` on a 10 mm grid)."""
@@ -939,7 +945,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     if direction not in ("ascend", "descend"):
         raise InputError("direction", f"must be 'ascend' or 'descend', got {direction!r}")
     if rear_first is None:
-        rear_first = direction == "descend"
+        rear_first = default_rear_first(direction)
     if not isinstance(rear_first, (bool, np.bool_)):
         raise InputError("rear_first", f"must be True, False or None, got {rear_first!r}")
     rear_first = bool(rear_first)
