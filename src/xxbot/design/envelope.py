@@ -83,12 +83,19 @@ def _f(v: Any) -> float:
 def climb_metrics(result: Any, robot: Robot) -> dict[str, Any]:
     """Reduce a :class:`~xxbot.statics.result.ClimbResult` to one envelope row.
 
-    The verdict (``climbs``) and the first failure are the climb's own summary (what
-    ``xxbot climb`` prints). The metrics are taken over the *verified* stations only (those whose
-    equilibrium passed the independent audit, whatever their margin: a station that would tip
-    is a verified equilibrium with a negative margin); a station where no equilibrium was found
-    has no meaningful forces. ``n_verified`` says how many there were; with none, the metrics
-    are NaN.
+    The verdict (``climbs``) and the first failure are the climb's own summary
+    (``ClimbSummary.climbed`` and ``first_failure``, :func:`xxbot.statics.result.passes_verdict`:
+    what ``xxbot climb`` prints): every station ``ok``, with a positive margin and no more
+    friction required than the climb's ``mu_static``. The first station that fails it names
+    ``outcome``, ``reason`` and ``first_failure_s_m``: a failed station's outcome and message,
+    or ``"slips"`` and the friction required where an ``ok`` station needs more than
+    ``mu_static`` (the track would slip there) and no earlier station failed. The metrics are
+    taken over the *verified* stations only (those whose equilibrium passed the independent
+    audit, whatever their margin: a station that would tip is a verified equilibrium with a
+    negative margin); a station where no equilibrium was found has no meaningful forces.
+    ``n_verified`` says how many there were; with none, the metrics are NaN. ``peak_friction``
+    and ``friction_ok`` are over the verified stations too, so ``climbs`` implies
+    ``friction_ok``.
     """
     sm = result.summary
     verified = [st for st in result.stations if st.audit.success]
@@ -111,12 +118,12 @@ def climb_metrics(result: Any, robot: Robot) -> dict[str, Any]:
             clearance = st.clearance
         if not st.friction_required <= friction:
             friction = st.friction_required
-    if sm.failures:
-        s_fail, outcome, message = sm.failures[0]
+    if sm.first_failure is not None:
+        s_fail, outcome, message = sm.first_failure
         reason = f"{outcome} at s = {s_fail:.3f} m: {message}"
     else:
         s_fail, outcome, reason = nan, "ok", ""
-    mu = float(getattr(result, "mu_static", 0.9))
+    mu = float(result.mu_static)
     return {
         "climbs": bool(sm.climbed),
         "outcome": outcome,
@@ -208,6 +215,12 @@ def evaluate_staircase(task: Mapping[str, Any], context: Mapping[str, Any]) -> d
     with _time_limit(task_timeout()):
         return climb_row(robot, float(task["rise_mm"]) * MM, float(task["run_mm"]) * MM,
                          settings)
+
+
+#: The rows' version (part of their key in a sweep's store, :mod:`xxbot.design.sweep`): 2 since
+#: ``climbs`` folds the friction in (a station that needs more than mu_s: ``slips``), so rows
+#: stored before are computed again.
+evaluate_staircase.row_version = 2
 
 
 @dataclass

@@ -4,10 +4,12 @@ a ``climb.json`` dictionary.
 Verdict: the robot **climbs** (or descends) the staircase when every station is ``ok``
 (``success``: a verified equilibrium with every body clear of the terrain and no spring on its
 bump stop), with a positive static stability margin, and needs no more friction than ``mu_s``
-(the static friction coefficient, 0.9 in the paper's Table 4). Otherwise the summary names the
-stations that fail and why. The line ``Stations: N/M ok (K verified equilibria)`` counts both:
-a verified equilibrium (its audit passed) in which the robot would tip or a spring sits on its
-bump stop is not ``ok``.
+(the static friction coefficient, 0.9 in the paper's Table 4). That is the statics' own
+verdict, :func:`xxbot.statics.result.passes_verdict`, applied here to the stations of the
+``climb.json`` (so the report, ``ClimbResult.summary.climbed`` and the envelope's ``climbs``
+agree for the same ``mu_s``). Otherwise the summary names the stations that fail and why.
+The line ``Stations: N/M ok (K verified equilibria)`` counts both: a verified equilibrium (its
+audit passed) in which the robot would tip or a spring sits on its bump stop is not ``ok``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.statics.output import climb_columns
+from xxbot.statics.result import passes_verdict
 
 
 def _ranges(s: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -243,5 +246,6 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
         out.tip_ranges = _ranges(s, ok & (m <= 0))
     out.snap_throughs = [(float(st["s_m"]), dict(st["jump"])) for st in data["stations"]
                          if st.get("jump")]
-    out.climbed = bool(ok.all() and not out.tip_ranges and not out.slip_ranges)
+    out.climbed = bool(passes_verdict(ok, cols["stability_margin_m"], cols["friction_required"],
+                                      mu_s).all())
     return out

@@ -26,6 +26,7 @@ Conventions (see also ``shared/contracts/climb.schema.json`` and docs/architectu
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -580,6 +581,57 @@ class Equilibrium:
         return pd.DataFrame([self.to_row()])
 
 
+#: Outcome the verdict names for an ``ok`` station that needs more friction than ``mu_s``.
+SLIPS = "slips"
+
+
+def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float) -> Any:
+    """The climb verdict of one station (or of arrays of them, elementwise).
+
+    A station passes when it is ``ok`` (``success``: a verified equilibrium, every body clear
+    of the terrain, no spring on its bump stop, a stability margin of at least
+    ``MIN_MARGIN``), its static stability margin is positive, and the friction it requires
+    (traction over the sum of the normal terrain forces) is at most the static friction
+    coefficient ``mu_static`` (0.9, the paper's Table 4): where it needs more, the track slips.
+    The robot climbs when every station passes (:attr:`ClimbSummary.climbed`). This is the one
+    definition: the statics' summary, ``xxbot climb``'s report (:mod:`xxbot.report.tables`)
+    and the design rows (:mod:`xxbot.design.envelope`) all use it.
+
+    Parameters
+    ----------
+    success, margin, friction
+        ``Equilibrium.success``, ``stability.margin`` [m] and ``friction_required`` (scalars or
+        arrays of the same shape).
+    mu_static
+        The static friction coefficient.
+
+    Returns
+    -------
+    bool or numpy.ndarray of bool
+    """
+    ok = (np.asarray(success, dtype=bool) & (np.asarray(margin, dtype=float) > 0)
+          & ~(np.asarray(friction, dtype=float) > mu_static))
+    return bool(ok) if ok.ndim == 0 else ok
+
+
+def station_failure(st: Equilibrium, mu_static: float) -> tuple[str, str] | None:
+    """Why a station fails the verdict (:func:`passes_verdict`): ``None`` when it passes, else
+    ``(outcome, reason)``: the station's own outcome and message when it is not ``ok``;
+    ``tips_backward`` / ``tips_forward`` for an ``ok`` station with a margin that is not
+    positive; :data:`SLIPS` with the friction required for one that needs more than
+    ``mu_static``."""
+    margin, friction = st.stability.margin, st.friction_required
+    if passes_verdict(st.success, margin, friction, mu_static):
+        return None
+    if not st.success:
+        return st.outcome, st.message
+    if not margin > 0:
+        return (f"tips_{st.stability.tipping_direction}",
+                f"stability margin {margin * 1e3:.2f} mm, not positive")
+    return SLIPS, (f"friction required {friction:.3f} > mu_s = {mu_static:g} "
+                   f"(the track slips)")
+
+
 @dataclass(frozen=True)
 class ClimbSummary:
     """Summary of a climb.
@@ -587,9 +639,11 @@ class ClimbSummary:
     Attributes
     ----------
     climbed
-        Every station verified, positive margin, no body strike.
+        The verdict: every station passes :func:`passes_verdict` (``ok``, a positive stability
+        margin, and no more friction required than ``mu_static``). Set from the stations by
+        :meth:`with_verdict` (a :class:`ClimbResult` applies it when it is built).
     n_stations, n_failed
-        Station counts.
+        Station counts (``n_failed``: stations that are not ``ok``).
     worst_margin, worst_margin_s
         Smallest stability margin [m] and its station [m].
     peak_spring_force, peak_spring_name, peak_spring_s
@@ -603,9 +657,18 @@ class ClimbSummary:
     n_jumps
         Snap-throughs.
     failures
-        ``(s, outcome, message)`` of each failed station.
+        ``(s, outcome, message)`` of each failed station (not ``ok``).
     direction
         ``"ascend"`` or ``"descend"`` (the verb of the one-line summary).
+    mu_static
+        The static friction coefficient of the verdict (NaN until :meth:`with_verdict`).
+    slips
+        ``(s, friction_required)`` of each ``ok`` station that needs more friction than
+        ``mu_static``, in sweep order.
+    first_failure
+        ``(s, outcome, reason)`` of the first station, in sweep order, that fails the verdict
+        (:func:`station_failure`: a failed station's outcome and message, or
+        :data:`SLIPS` and the friction it needs); ``None`` when it climbs.
     """
 
     climbed: bool
@@ -625,9 +688,36 @@ class ClimbSummary:
     n_jumps: int
     failures: tuple[tuple[float, str, str], ...] = ()
     direction: str = "ascend"
+    mu_static: float = float("nan")
+    slips: tuple[tuple[float, float], ...] = ()
+    first_failure: tuple[float, str, str] | None = None
+
+    def with_verdict(self, stations: tuple[Equilibrium, ...] | list[Equilibrium],
+                     mu_static: float) -> ClimbSummary:
+        """This summary with the verdict (:attr:`climbed`, :attr:`n_failed`,
+        :attr:`failures`, :attr:`slips`, :attr:`first_failure`, :attr:`mu_static`) taken from
+        ``stations`` (sweep order) by :func:`passes_verdict`; the extremes are kept."""
+        mu = float(mu_static)
+        first = None
+        slips = []
+        failures = []
+        for st in stations:
+            why = station_failure(st, mu)
+            if why is None:
+                continue
+            if first is None:
+                first = (float(st.s), why[0], why[1])
+            if why[0] == SLIPS:
+                slips.append((float(st.s), float(st.friction_required)))
+            if not st.success:
+                failures.append((float(st.s), st.outcome, st.message))
+        return dataclasses.replace(self, climbed=first is None and bool(stations),
+                                   n_failed=len(failures), failures=tuple(failures),
+                                   mu_static=mu, slips=tuple(slips), first_failure=first)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
+        first = self.first_failure
         return {
             "climbed": self.climbed,
             "n_stations": self.n_stations,
@@ -645,12 +735,24 @@ class ClimbSummary:
             "min_clearance_s_m": self.min_clearance_s,
             "n_jumps": self.n_jumps,
             "failures": [{"s_m": s, "outcome": o, "message": m} for s, o, m in self.failures],
+            "mu_static": None if math.isnan(self.mu_static) else self.mu_static,
+            "slips": [{"s_m": s, "friction_required": f} for s, f in self.slips],
+            "first_failure": (None if first is None else
+                              {"s_m": first[0], "outcome": first[1], "reason": first[2]}),
         }
 
     def __str__(self) -> str:
         verb = "descend" if self.direction == "descend" else "climb"
+        why = []
+        if self.n_failed:
+            why.append(f"{self.n_failed} stations failed")
+        if self.slips:
+            why.append(f"{len(self.slips)} need friction > mu_s = {self.mu_static:g}")
+        if not why and self.first_failure is not None:
+            s, _, reason = self.first_failure
+            why.append(f"{reason} at s = {s:.3f} m")
         verdict = (f"{verb}ed" if self.climbed
-                   else f"did NOT {verb} ({self.n_failed} stations failed)")
+                   else f"did NOT {verb} ({'; '.join(why) or 'no stations'})")
         return (
             f"{verdict}: {self.n_stations} stations, {self.n_jumps} snap-through(s); "
             f"worst margin {self.worst_margin * 1e3:.1f} mm at s = {self.worst_margin_s:.3f} m; "
@@ -676,11 +778,14 @@ class ClimbResult:
     stations
         One :class:`Equilibrium` per station, in sweep order.
     success
-        Same as ``summary.climbed``.
+        Same as ``summary.climbed``: the verdict (:func:`passes_verdict`).
     message
         One line.
     summary
-        :class:`ClimbSummary`.
+        :class:`ClimbSummary`. Its verdict is (re)taken from :attr:`stations` and
+        :attr:`mu_static` when the result is built (:meth:`ClimbSummary.with_verdict`), and
+        ``success`` (and a ``message`` that was the summary's line) follow it, so a result
+        never carries another definition of "climbs".
     terrain_polyline
         The terrain vertices [m], ``(n, 2)``.
     wall_time
@@ -705,6 +810,13 @@ class ClimbResult:
     wall_time: float = float("nan")
     mu_static: float = 0.9
     rear_first: bool = False
+
+    def __post_init__(self) -> None:
+        summary = self.summary.with_verdict(self.stations, self.mu_static)
+        if self.message == str(self.summary):
+            object.__setattr__(self, "message", str(summary))
+        object.__setattr__(self, "summary", summary)
+        object.__setattr__(self, "success", summary.climbed)
 
     @property
     def s(self) -> np.ndarray:
