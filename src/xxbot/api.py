@@ -8,6 +8,19 @@
 
 Names are resolved lazily, so ``from xxbot import api`` imports neither MuJoCo, matplotlib nor
 Dask; each stage is imported the first time one of its names is used.
+
+``result.summary.climbed`` (``result.success``) is the one verdict of a climb, the one
+``xxbot climb`` prints and ``api.envelope`` tabulates as ``climbs``
+(:func:`xxbot.statics.result.passes_verdict`: every station ok, a positive stability margin,
+no more friction required than ``mu_static``).
+
+BLAS threads: the statics are bit-identical only at a fixed BLAS thread count. The CLI
+commands run with BLAS limited to one thread; ``api.climb`` and ``api.solve_station`` leave
+your process's setting alone (they run with whatever it is), so for the CLI's numbers wrap them
+in ``with api.limit_blas_threads(): ...`` (threadpoolctl; the previous setting is restored on
+exit). ``api.envelope``, ``api.study`` and ``api.optimize`` limit it where their climbs run:
+in their worker processes, and with ``jobs=1`` in your process for the sweep's duration only
+(:mod:`xxbot.design.sweep`).
 """
 
 from __future__ import annotations
@@ -44,6 +57,7 @@ _EXPORTS: dict[str, str] = {
     "envelope": "xxbot.design.envelope",
     "study": "xxbot.design.study",
     "optimize": "xxbot.design.optimize",
+    "limit_blas_threads": "xxbot.design.sweep",
     # report
     "draw_robot": "xxbot.report.drawing",
 }

@@ -8,6 +8,11 @@ paper's values; ascent only) and ``summary.txt`` / ``summary.json``. See docs/cl
 Exit status: 0 when the analysis ran, whatever its verdict (the verdict is printed and saved;
 with ``--strict`` a climb that fails exits with 1); 2 for bad input (a one-line error naming the
 option).
+
+The verdict is the statics' own (:func:`xxbot.statics.result.passes_verdict`), the one
+``ClimbResult.summary.climbed`` and ``xxbot envelope`` give. The command runs with BLAS limited
+to one thread (:func:`xxbot.cli.common.one_blas_thread`), so its numbers do not depend on the
+machine's core count.
 """
 
 from __future__ import annotations
@@ -19,7 +24,14 @@ from pathlib import Path
 
 import click
 
-from xxbot.cli.common import Number, check_stairs_mm, get_robot, robot_option, stairs_option
+from xxbot.cli.common import (
+    Number,
+    check_stairs_mm,
+    get_robot,
+    one_blas_thread,
+    robot_option,
+    stairs_option,
+)
 from xxbot.errors import InputError
 
 #: Smallest and largest sweep step accepted by ``--step-mm`` [mm].
@@ -91,6 +103,7 @@ def _progress_bar(enabled: bool):
               help="paper_tables.csv (Tables 5-8); default: shared/reference beside the repo.")
 @click.option("--strict", is_flag=True,
               help="Exit with status 1 when the robot does not climb (default: 0).")
+@one_blas_thread
 def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bool,
           rear_first: bool | None, step_mm: float, mu_s: float, out_dir: Path,
           no_figures: bool, no_progress: bool, paper_tables: Path | None,

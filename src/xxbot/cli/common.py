@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -54,6 +55,23 @@ def stairs_option(default: tuple[float, float, int] | None, help: str) -> Callab
         metavar="RISE_MM RUN_MM COUNT",
         help=help,
     )
+
+
+def one_blas_thread(command: Callable[..., Any]) -> Callable[..., Any]:
+    """Run a command that solves with the BLAS thread pools limited to one thread
+    (:func:`xxbot.design.sweep.limit_blas_threads`, threadpoolctl), the previous limits restored
+    when it returns: the statics are bit-identical only at a fixed BLAS thread count, so a
+    command gives the same numbers on any machine (the matrices are too small for threads to
+    pay). Put it below ``@click.command`` and the options, right above the function."""
+
+    @functools.wraps(command)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        from xxbot.design.sweep import limit_blas_threads
+
+        with limit_blas_threads():
+            return command(*args, **kwargs)
+
+    return run
 
 
 def get_robot(robot_file: Path | None) -> Robot:

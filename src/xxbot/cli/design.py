@@ -1,6 +1,8 @@
 """``xxbot envelope``, ``xxbot study``, ``xxbot optimize``: design exploration on the quasi-static
 climb, on all local cores (``--jobs``) or a Dask scheduler (``--scheduler``); every sweep resumes
-where it stopped when run again with the same ``--out``.
+where it stopped when run again with the same ``--out``. Each climb runs with BLAS limited to one
+thread (in the command's process and in every worker; :mod:`xxbot.design.sweep`), so the rows
+do not depend on the machine's core count.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from typing import Any
 
 import click
 
-from xxbot.cli.common import get_robot, robot_option
+from xxbot.cli.common import get_robot, one_blas_thread, robot_option
 from xxbot.errors import InputError
 
 MM = 1e-3
@@ -86,6 +88,7 @@ stairs_multi = click.option(
               help="Runs (goings): LO:HI:STEP, LO:HI:xNUM or A,B,... [mm].")
 @_common
 @click.option("--no-figures", is_flag=True, help="Skip the heat maps.")
+@one_blas_thread
 def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, step_mm: float,
              descend: bool, rear_first: bool | None,
              jobs: int | None, scheduler: str | None, no_progress: bool,
@@ -177,6 +180,7 @@ def _print_envelope(res: Any) -> None:
               help="Relative step of the central difference for the sensitivity.")
 @_common
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
+@one_blas_thread
 def study(robot_file: Path | None, params: tuple[str, ...],
           stairs: tuple[tuple[float, float], ...], metric: str, rel_step: float, count: int,
           step_mm: float, descend: bool, rear_first: bool | None,
@@ -248,6 +252,7 @@ def study(robot_file: Path | None, params: tuple[str, ...],
               help="Also run the optimised design in the dynamic simulation (xxbot.dynamics).")
 @_common
 @click.option("--no-figures", is_flag=True, help="Skip the figures.")
+@one_blas_thread
 def optimize(robot_file: Path | None, objective: str, params: tuple[str, ...],
              constraints: tuple[str, ...], stairs: tuple[tuple[float, float], ...], method: str,
              maxiter: int, popsize: int, seed: int, validate_dynamics: bool, count: int,

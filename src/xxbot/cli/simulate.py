@@ -8,6 +8,9 @@ model). See docs/dynamics.md.
 
 Exit status: 0 when the simulation ran, whatever its outcome (printed and saved; with
 ``--strict`` an outcome other than ``climbed`` exits with 1); 2 for bad input.
+
+``simulate`` runs with BLAS limited to one thread (:func:`xxbot.cli.common.one_blas_thread`),
+as the quasi-static comparison solves the statics.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from pathlib import Path
 
 import click
 
-from xxbot.cli.common import check_stairs_mm, get_robot, robot_option
+from xxbot.cli.common import check_stairs_mm, get_robot, one_blas_thread, robot_option
 from xxbot.dynamics.model import SimConfig
 from xxbot.errors import InputError
 
@@ -95,6 +98,7 @@ def _check_links(robot, cfg) -> None:
 @click.option("--strict", is_flag=True, help="Exit with 1 unless the robot climbed.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               required=True, help="Output folder.")
+@one_blas_thread
 def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
              speed_deg_s: float, descend: bool, duration: float | None, links: int | None,
              chain_segments: int | None, timestep_ms: float | None,

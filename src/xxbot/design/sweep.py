@@ -18,7 +18,20 @@ other file written through :func:`atomic_write`) is written to a temporary file 
 fsynced and renamed over the target, so no result file is ever half-written.
 
 Rows always pass through the same JSON round trip, fresh or resumed, so a resumed sweep writes a
-CSV identical byte for byte to an uninterrupted one.
+CSV identical byte for byte to an uninterrupted one. An evaluation whose rows change meaning
+sets a ``row_version`` attribute (any JSON value); it is part of the key, so rows stored by an
+earlier version are computed again.
+
+BLAS threads
+------------
+The statics' results are bit-identical only at a fixed BLAS thread count, so every evaluation
+runs with the BLAS thread pools (numpy's and scipy's OpenBLAS) limited to :data:`BLAS_THREADS`
+(one) by :func:`limit_blas_threads` (threadpoolctl): in each local worker process for its whole
+life (set when it starts), in a Dask worker process from its first task on (left so: the worker's
+threads share the pools, and a limit undone by one task would apply to another's), and on the
+serial path (``jobs=1``) in the caller's process for the sweep's duration only (the caller's
+settings are restored when :func:`run_sweep` returns). A row is then the same whatever the
+machine's core count, on any backend. The matrices are 9 to 40 wide, too small for threads to pay.
 """
 
 from __future__ import annotations
@@ -47,6 +60,9 @@ Evaluation = Callable[[Mapping[str, Any], Mapping[str, Any]], dict[str, Any]]
 #: Column holding the engine's status of each row ("ok" or "error").
 STATUS = "status"
 
+#: BLAS threads of an evaluation (module docstring, "BLAS threads").
+BLAS_THREADS = 1
+
 
 # ------------------------------------------------------------------------------------- helpers
 def _json_default(obj: Any) -> Any:
@@ -70,9 +86,39 @@ def fingerprint(obj: Any) -> str:
     return hashlib.sha256(canonical_json(obj).encode()).hexdigest()
 
 
-def task_key(evaluation: str, task: Mapping[str, Any], context_fp: str) -> str:
-    """Key of one task's row in the store: hash of the evaluation path, the task, the context."""
-    return fingerprint({"evaluation": evaluation, "task": task, "context": context_fp})
+def task_key(evaluation: str, task: Mapping[str, Any], context_fp: str,
+             version: Any = None) -> str:
+    """Key of one task's row in the store: hash of the evaluation path, the task, the context
+    and the evaluation's ``row_version`` (left out when it has none)."""
+    key = {"evaluation": evaluation, "task": task, "context": context_fp}
+    if version is not None:
+        key["row_version"] = version
+    return fingerprint(key)
+
+
+def limit_blas_threads(limits: int = BLAS_THREADS) -> Any:
+    """Limit the BLAS thread pools of this process to ``limits`` threads (threadpoolctl).
+
+    numpy's and scipy's BLAS libraries are loaded first (threadpoolctl acts on the libraries
+    loaded when it is called). The limit holds until undone: the returned
+    ``threadpoolctl.threadpool_limits`` object is also a context manager that restores the
+    previous settings on exit (``with limit_blas_threads(): ...``), or call its
+    ``restore_original_limits()``.
+
+    Parameters
+    ----------
+    limits
+        Threads per BLAS pool.
+
+    Returns
+    -------
+    threadpoolctl.threadpool_limits
+    """
+    import numpy  # noqa: F401 - loads numpy's BLAS
+    import scipy.linalg  # noqa: F401 - loads scipy's BLAS
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=int(limits), user_api="blas")
 
 
 def resolve(path: str) -> Evaluation:
@@ -246,8 +292,17 @@ _WORKER_CONTEXT: dict[str, Any] = {}
 
 
 def _init_worker(context: Mapping[str, Any]) -> None:
+    """Initialiser of a local worker process: the context, and BLAS limited for its life."""
+    limit_blas_threads()
     _WORKER_CONTEXT.clear()
     _WORKER_CONTEXT.update({"context": context})
+
+
+def _run_task_dask(evaluation: str, task: Mapping[str, Any], context: Mapping[str, Any],
+                   index: int) -> tuple[int, dict[str, Any], float]:
+    """:func:`_run_task` in a Dask worker, BLAS limited in its process from then on."""
+    limit_blas_threads()
+    return _run_task(evaluation, task, context, index)
 
 
 def _run_task_local(evaluation: str, task: Mapping[str, Any],
@@ -367,10 +422,11 @@ def run_sweep(
         raise InputError("tasks", "the sweep has no tasks")
     if jobs is not None and int(jobs) < 1:
         raise InputError("jobs", f"must be >= 1, got {jobs}")
-    resolve(evaluation)  # fail early, in this process, on a bad path
+    fn = resolve(evaluation)  # fail early, in this process, on a bad path
+    version = getattr(fn, "row_version", None)
     t0 = time.perf_counter()
     ctx_fp = fingerprint(context)
-    keys = [task_key(evaluation, t, ctx_fp) for t in tasks]
+    keys = [task_key(evaluation, t, ctx_fp, version) for t in tasks]
 
     store_obj = ResultStore(store) if store is not None else None
     done: dict[str, dict[str, Any]] = {}
@@ -406,8 +462,9 @@ def run_sweep(
             n = max(1, min(n, len(todo))) if todo else 1
             backend = "serial" if n == 1 else f"processes[{n}]"
             if n == 1:
-                for i in todo:
-                    accept(*_run_task(evaluation, tasks[i], context, i))
+                with limit_blas_threads():  # the caller's settings back on return
+                    for i in todo:
+                        accept(*_run_task(evaluation, tasks[i], context, i))
             else:
                 _run_pool(evaluation, tasks, context, todo, n, accept)
         bar.close()
@@ -482,7 +539,8 @@ def _run_dask(evaluation: str, tasks: list[dict[str, Any]], context: dict[str, A
     client = Client(scheduler, set_as_default=False) if own else scheduler
     try:
         ctx = client.scatter(context, broadcast=True, hash=False)
-        futs = [client.submit(_run_task, evaluation, tasks[i], ctx, i, pure=False) for i in todo]
+        futs = [client.submit(_run_task_dask, evaluation, tasks[i], ctx, i, pure=False)
+                for i in todo]
         try:
             for fut in as_completed(futs, loop=client.loop):
                 accept(*fut.result())
