@@ -40,6 +40,7 @@ restarts Newton from there.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -98,6 +99,19 @@ KINK_RES = 1e-2
 LINE_SEARCH_MIN = 2.0 ** -12
 STALL_STEP = 2.0 ** -9
 STALL_ITERATIONS = 3
+#: The line search of a smoothed level of the continuation (smoothing > 0, a smooth merit)
+#: gives up below this step. Measured on the default 5 mm ascent, the 10 mm ascent and the
+#: 10 mm descent (20 Dec): the 170 smoothed levels that converged never took a step shorter
+#: than 2^-5; those that reached 2^-9 all failed, and spent 15-27 % of the three climbs'
+#: residual evaluations going on to LINE_SEARCH_MIN. The damped iteration on the exact merit
+#: keeps LINE_SEARCH_MIN: one of its convergent runs (the 10 mm descent at 1.68 m) takes steps
+#: of 2^-12 before it converges.
+SMOOTH_LINE_SEARCH_MIN = 2.0 ** -8
+#: Identical :meth:`StationSolver.solve` calls remembered (most recent first): the sweep solves
+#: the same station from the same start again while it follows a branch and lands (measured 20
+#: Dec: 28 of 995 solves of the 5 mm ascent, 60 of 629 of the 10 mm descent, each within 16
+#: solves of the first); the answer is the same, so it is handed back again.
+SOLVE_MEMO = 16
 #: Smallest stability margin of a stable station [m]: a robot balanced on one support point
 #: (margin 0) is in unstable equilibrium.
 MIN_MARGIN = 1e-4
@@ -178,6 +192,9 @@ class StationSolver:
         self._traction_rows: dict = {}
         self._r1e = np.zeros(N_DOF)
         self._r1e[2] = self.model.radii[0]
+        #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
+        self._solve_memo: OrderedDict = OrderedDict()
+        self._fallback_memo: OrderedDict = OrderedDict()
 
     def _stop_arrays(self, stops: list[tuple[int, str]]):
         """Springs, signs (-1 on the upper stop) and bounds of the stop candidates ``stops``
@@ -552,11 +569,14 @@ class StationSolver:
         x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter)
         if ok:
             return x, ev, ok, it_full
+        # a failed full-step iteration hands back its evaluation at x0 (None if it raised): the
+        # same as evaluating there again, which the damped iteration starts with
+        ev0 = ev
         if quick:  # full steps only (a candidate among many)
-            return x0, self.evaluate(x0, act, s), False, it_full
-        x, ev, ok, it = self._newton_damped(x0, act, s, max_iter)
+            return x0, ev0 if ev0 is not None else self.evaluate(x0, act, s), False, it_full
+        x, ev_damped, ok, it = self._newton_damped(x0, act, s, max_iter, ev0=ev0)
         if ok:
-            return x, ev, ok, it + it_full
+            return x, ev_damped, ok, it + it_full
         # smoothing continuation: phi_eps(a, b) = a + b - sqrt(a^2 + b^2 + 2 eps^2) is smooth,
         # its solution moves continuously to the complementarity one as eps -> 0
         xs = x0.copy()
@@ -568,12 +588,16 @@ class StationSolver:
                 break
         else:
             return xs, ev, True, n_it
-        return x, self.evaluate(x, act, s), False, n_it
+        # the damped iteration's evaluation is the one at its last iterate x
+        return x, ev_damped, False, n_it
 
     def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
+        """Full Newton steps (limited in size). Returns (x, eval, converged, iterations); when
+        it does not converge, ``x0`` and the evaluation at ``x0`` (None if that raised)."""
         x = x0.copy()
+        ev0 = None
         try:
-            ev = self.evaluate(x, act, s)
+            ev = ev0 = self.evaluate(x, act, s)
             res_prev = math.inf
             J_prev = None
             for it in range(1, max_iter + 1):
@@ -597,13 +621,18 @@ class StationSolver:
                     break
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             pass
-        return x0, None, False, max_iter
+        return x0, ev0, False, max_iter
 
     def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
-                       smoothing: float = 0.0):
+                       smoothing: float = 0.0, ev0: _Eval | None = None):
+        """Newton with backtracking on ``|F / W|^2`` (``smoothing``: of the Fischer-Burmeister
+        function, see :meth:`evaluate`). ``ev0``: the evaluation at ``x0`` (with the Jacobian,
+        the same ``smoothing``) when the caller has it. Returns (x, eval at x, converged,
+        iterations)."""
         x = x0.copy()
-        ev = self.evaluate(x, act, s, smoothing=smoothing)
+        ev = ev0 if ev0 is not None else self.evaluate(x, act, s, smoothing=smoothing)
         phi = float(np.sum((ev.F / ev.scale) ** 2))
+        alpha_min = SMOOTH_LINE_SEARCH_MIN if smoothing > 0 else LINE_SEARCH_MIN
         short = 0  # steps in a row shorter than STALL_STEP
         for it in range(1, max_iter + 1):
             if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
@@ -631,7 +660,7 @@ class StationSolver:
                 if np.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi:
                     break
                 alpha *= 0.5
-                if alpha < LINE_SEARCH_MIN:
+                if alpha < alpha_min:
                     return x, ev, False, it
             short = short + 1 if alpha < STALL_STEP else 0
             x, ev, phi = xn, self.evaluate(xn, act, s, smoothing=smoothing), phin
@@ -717,6 +746,10 @@ class StationSolver:
         """Newton with the track's loop held fixed, then check the loop and add violated
         constraints, until consistent. Returns (x, act, ev, ok, iterations, message).
 
+        The solve depends on its arguments only; the last :data:`SOLVE_MEMO` ones are
+        remembered by their exact values (bits) and a repeated call gets the same answer (``x``
+        and ``act`` as copies) without solving again.
+
         A wheel and a step edge next to each other in the loop, the wheel within
         :data:`~xxbot.statics.model.PINCH_GAP` of the corner and the corner its nearest point of
         that terrain chain, are solved as a pinch (:func:`~xxbot.statics.model.fixed_loop`):
@@ -724,6 +757,21 @@ class StationSolver:
         ``signature0``: the loop (a :attr:`~xxbot.statics.model.Loop.signature`) of the first
         Newton solve instead of the taut path at ``q0``; ``quick``: full Newton steps only, no
         damped or smoothed iteration (for one candidate among many)."""
+        key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick)
+        memo = self._solve_memo
+        out = memo.get(key)
+        if out is None:
+            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick)
+            memo[key] = (out[0].copy(), out[1].copy()) + tuple(out[2:])
+            if len(memo) > SOLVE_MEMO:
+                memo.popitem(last=False)
+            return out
+        memo.move_to_end(key)
+        return (out[0].copy(), out[1].copy()) + tuple(out[2:])
+
+    def _solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None,
+               max_rounds: int, signature0: tuple | None, quick: bool):
+        """:meth:`solve` without the memo."""
         total = 0
         m = self.model
         tried: set = set()
@@ -909,7 +957,25 @@ class StationSolver:
         return val, jac
 
     def fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
-        """Minimum energy by SLSQP with ``x_A = s`` (a pose to restart Newton from)."""
+        """Minimum energy by SLSQP with ``x_A = s`` (a pose to restart Newton from).
+
+        Deterministic: the last few (q0, s) are remembered by their bits and a repeated call
+        (the sweep's landings ask again from the same pose, measured 20 Dec: 7 of the 46 calls
+        of the 5 mm ascent, each right after the first) gets a copy of the same pose."""
+        key = (np.asarray(q0, dtype=float).tobytes(), _bits(s))
+        memo = self._fallback_memo
+        if key in memo:
+            memo.move_to_end(key)
+            out = memo[key]
+            return None if out is None else out.copy()
+        out = self._fallback(q0, s)
+        memo[key] = None if out is None else out.copy()
+        if len(memo) > 4:
+            memo.popitem(last=False)
+        return out
+
+    def _fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
+        """:meth:`fallback` without the memo."""
         from scipy.optimize import minimize
 
         m = self.model
@@ -1145,6 +1211,20 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
                 return other
     x, act2, ev, ok, msg, used = first
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
+
+
+def _bits(v) -> bytes:
+    """The exact value of a float, as its bits (-0.0 and 0.0 differ)."""
+    return np.float64(v).tobytes()
+
+
+def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
+               signature0, quick: bool) -> tuple:
+    """The exact inputs of a :meth:`StationSolver.solve` call, hashable."""
+    lam = None if lam0 is None else frozenset((k, _bits(v)) for k, v in lam0.items())
+    return (np.asarray(q0, dtype=float).tobytes(), tuple(act.contacts), tuple(act.stops),
+            tuple(act.hinges), act.topology, _bits(s), lam, int(max_rounds), signature0,
+            bool(quick))
 
 
 def _sane(solver: StationSolver, x: np.ndarray, q0: np.ndarray) -> bool:
