@@ -26,14 +26,13 @@ from xxbot.statics.equilibrium import StationSolver
 def stretch():
     """Two short stretches of the default 10 mm ascent (0.75-0.83 m and 1.48-1.56 m, 9
     stations each), with the inputs of every Newton solve that was not limited to full steps
-    and of every smoothed level of the continuation."""
+    (quick: full steps only) and of every smoothed level of the continuation."""
     calls: list = []
     levels: list = []
     orig, orig_damped = StationSolver._newton, StationSolver._newton_damped
 
     def record(self, x0, act, s, max_iter, quick):
-        if not quick:
-            calls.append((self, x0.copy(), act.copy(), s, max_iter))
+        calls.append((self, x0.copy(), act.copy(), s, max_iter, quick))
         return orig(self, x0, act, s, max_iter, quick)
 
     def record_level(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None):
@@ -76,7 +75,9 @@ def test_smoothed_levels_keep_every_convergent_solve(stretch, monkeypatch):
     _, calls, _ = stretch
     seen: set = set()
     via_smoothing = 0
-    for solver, x0, act, s, max_iter in calls:
+    for solver, x0, act, s, max_iter, quick in calls:
+        if quick:
+            continue
         key = (x0.tobytes(), repr(act), s)
         if key in seen:
             continue
@@ -124,10 +125,40 @@ def test_smoothed_levels_that_converge_still_do(stretch, monkeypatch):
     assert lost_at_2_4 >= 1
 
 
+def test_full_steps_that_converge_still_do(stretch, monkeypatch):
+    """Every full-step run of the two stretches gives the same answer with the divergence bound
+    FULL_DIVERGED as without it. The test has teeth: some convergent runs pass a residual of
+    1e3 on the way (2.6e4 at 1.525 m, measured 20 Dec), and a bound there loses them."""
+    _, calls, _ = stretch
+    seen: set = set()
+    lost_at_1e3 = 0
+    n_converged = 0
+    for solver, x0, act, s, max_iter, _quick in calls:
+        key = (x0.tobytes(), repr(act), s)
+        if key in seen:
+            continue
+        seen.add(key)
+        with np.errstate(over="ignore", invalid="ignore"):
+            x_new, _, ok_new, _ = solver._newton_full(x0, act, s, 2 * max_iter)
+            with monkeypatch.context() as mp:
+                mp.setattr(eqm, "FULL_DIVERGED", np.inf)
+                x_old, _, ok_old, _ = solver._newton_full(x0, act, s, 2 * max_iter)
+                if ok_old:
+                    mp.setattr(eqm, "FULL_DIVERGED", 1e3)
+                    lost_at_1e3 += not solver._newton_full(x0, act, s, 2 * max_iter)[2]
+        assert ok_new == ok_old
+        np.testing.assert_array_equal(x_new, x_old)
+        n_converged += ok_old
+    assert n_converged >= 50
+    assert lost_at_1e3 >= 1
+
+
 def test_failed_newton_hands_back_the_evaluation_at_its_iterate(stretch):
     _, calls, _ = stretch
     checked = 0
-    for solver, x0, act, s, max_iter in calls:
+    for solver, x0, act, s, max_iter, quick in calls:
+        if quick:
+            continue
         with np.errstate(over="ignore", invalid="ignore"):
             x, ev, ok, _ = solver.newton(x0, act, s, max_iter)
             if ok:
