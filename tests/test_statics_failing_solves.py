@@ -1,10 +1,12 @@
 """The cheaper failing solves (statics.equilibrium): what they give up on, and what they reuse.
 
 * a smoothed level of the continuation gives up below SMOOTH_LINE_SEARCH_MIN instead of
-  LINE_SEARCH_MIN: on two short stretches of the 10 mm ascent every Newton solve gives the same
-  answer as with the old bound (among them the continuation converging at 0.8131 m after the
-  damped iteration failed), and so does every smoothed level (among them one that needs a step
-  of 2^-5);
+  LINE_SEARCH_MIN, and when its merit stalls (SMOOTH_STALL_DECREASE): on two short stretches of
+  the 10 mm ascent every Newton solve gives the same answer as with the old rules (among them
+  the continuation converging at 0.8131 m after the damped iteration failed), and so does every
+  smoothed level (among them one that needs a step of 2^-5);
+* the full-step iteration gives up beyond FULL_DIVERGED: every full-step run of the stretches
+  gives the same answer as without the bound;
 * a failed Newton solve hands back the evaluation at its iterate without evaluating again: it is
   the evaluation there;
 * StationSolver.solve and .fallback remember their last calls by their exact inputs: a repeated
@@ -71,7 +73,7 @@ def test_stretch_is_verified(stretch):
 def test_smoothed_levels_keep_every_convergent_solve(stretch, monkeypatch):
     """The continuation's convergent solves (damped iteration failed, continuation converged)
     converge as before: the same converged flag and, where converged, the same iterate as with
-    the line search going on to LINE_SEARCH_MIN on the smoothed levels too."""
+    the smoothed levels' old stopping rules."""
     _, calls, _ = stretch
     seen: set = set()
     via_smoothing = 0
@@ -87,7 +89,7 @@ def test_smoothed_levels_keep_every_convergent_solve(stretch, monkeypatch):
                 continue  # full steps converge: the rule is not reached
             x_new, _, ok_new, _ = solver.newton(x0, act, s, max_iter)
             with monkeypatch.context() as mp:
-                mp.setattr(eqm, "SMOOTH_LINE_SEARCH_MIN", eqm.LINE_SEARCH_MIN)
+                _old_smoothed_rules(mp)
                 x_old, _, ok_old, _ = solver.newton(x0, act, s, max_iter)
             damped_ok = solver._newton_damped(x0, act, s, max_iter)[2]
         assert ok_new == ok_old
@@ -100,29 +102,44 @@ def test_smoothed_levels_keep_every_convergent_solve(stretch, monkeypatch):
     assert via_smoothing >= 1
 
 
+def _old_smoothed_rules(mp):
+    """The smoothed levels' stopping rules as before: the line search on to LINE_SEARCH_MIN, no
+    stall test."""
+    mp.setattr(eqm, "SMOOTH_LINE_SEARCH_MIN", eqm.LINE_SEARCH_MIN)
+    mp.setattr(eqm, "SMOOTH_STALL_DECREASE", np.inf)
+
+
 def test_smoothed_levels_that_converge_still_do(stretch, monkeypatch):
-    """Every smoothed level of the two stretches that converges with the line search going on
-    to LINE_SEARCH_MIN converges with SMOOTH_LINE_SEARCH_MIN to the same iterate, and those
-    that fail still fail. The test has teeth: with the bound at 2^-4 a convergent level is lost
-    (at 1.53 m a level takes a step of 2^-5, measured 20 Dec)."""
+    """Every smoothed level of the two stretches that converges with the old stopping rules
+    (line search on to LINE_SEARCH_MIN, no stall test) converges with SMOOTH_LINE_SEARCH_MIN and
+    the stall test to the same iterate, and those that fail still fail. The test has teeth:
+    with the line search's bound at 2^-4 a convergent level is lost (at 1.53 m a level takes a
+    step of 2^-5, measured 20 Dec), and so is one with a stall test that asks for a decrease of
+    the merit by half over two iterations."""
     _, _, levels = stretch
-    lost_at_2_4 = 0
+    lost = {"line search 2^-4": 0, "stall 0.5 over 2": 0}
     n_converged = 0
     for solver, x0, act, s, max_iter, smoothing in levels:
         with np.errstate(over="ignore", invalid="ignore"):
             x_new, _, ok_new, _ = solver._newton_damped(x0, act, s, max_iter, smoothing)
             with monkeypatch.context() as mp:
-                mp.setattr(eqm, "SMOOTH_LINE_SEARCH_MIN", eqm.LINE_SEARCH_MIN)
+                _old_smoothed_rules(mp)
                 x_old, _, ok_old, _ = solver._newton_damped(x0, act, s, max_iter, smoothing)
                 if ok_old:
                     mp.setattr(eqm, "SMOOTH_LINE_SEARCH_MIN", 2.0 ** -4)
-                    lost_at_2_4 += not solver._newton_damped(x0, act, s, max_iter, smoothing)[2]
+                    lost["line search 2^-4"] += not solver._newton_damped(
+                        x0, act, s, max_iter, smoothing)[2]
+                    _old_smoothed_rules(mp)
+                    mp.setattr(eqm, "SMOOTH_STALL_DECREASE", 0.5)
+                    mp.setattr(eqm, "SMOOTH_STALL_ITERATIONS", 2)
+                    lost["stall 0.5 over 2"] += not solver._newton_damped(
+                        x0, act, s, max_iter, smoothing)[2]
         assert ok_new == ok_old
         if ok_old:
             n_converged += 1
             np.testing.assert_array_equal(x_new, x_old)
     assert n_converged >= 5
-    assert lost_at_2_4 >= 1
+    assert all(n >= 1 for n in lost.values()), lost
 
 
 def test_full_steps_that_converge_still_do(stretch, monkeypatch):

@@ -107,6 +107,15 @@ STALL_ITERATIONS = 3
 #: keeps LINE_SEARCH_MIN: one of its convergent runs (the 10 mm descent at 1.68 m) takes steps
 #: of 2^-12 before it converges.
 SMOOTH_LINE_SEARCH_MIN = 2.0 ** -8
+#: A smoothed level also gives up when its merit is above SMOOTH_STALL_DECREASE of what it was
+#: SMOOTH_STALL_ITERATIONS iterations before (it has stalled on a smooth merit: a local minimum
+#: of ``|F|^2`` or a singular Jacobian). Measured on the same three climbs: the convergent
+#: smoothed levels decreased their merit by at least 2.5 % over every three iterations; the
+#: rule saves about 9800 of the 29100 residual evaluations their failed levels spent. (The
+#: damped iteration on the exact merit has no such rule: at 1.68 m of the 10 mm descent it
+#: converges after three iterations that decreased its merit by 0.14 %.)
+SMOOTH_STALL_ITERATIONS = 3
+SMOOTH_STALL_DECREASE = 0.99
 #: Identical :meth:`StationSolver.solve` calls remembered (most recent first): the sweep solves
 #: the same station from the same start again while it follows a branch and lands (measured 20
 #: Dec: 28 of 995 solves of the 5 mm ascent, 60 of 629 of the 10 mm descent, each within 16
@@ -643,10 +652,14 @@ class StationSolver:
         phi = float(np.sum((ev.F / ev.scale) ** 2))
         alpha_min = SMOOTH_LINE_SEARCH_MIN if smoothing > 0 else LINE_SEARCH_MIN
         short = 0  # steps in a row shorter than STALL_STEP
+        merits = [phi]  # of the iterates (a smoothed level's stall test)
         for it in range(1, max_iter + 1):
             if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
                 return x, ev, True, it - 1
             if short >= STALL_ITERATIONS:
+                return x, ev, False, it
+            if (smoothing > 0 and len(merits) > SMOOTH_STALL_ITERATIONS
+                    and phi > SMOOTH_STALL_DECREASE * merits[-1 - SMOOTH_STALL_ITERATIONS]):
                 return x, ev, False, it
             try:
                 dx = np.linalg.solve(ev.J, -ev.F)
@@ -673,6 +686,7 @@ class StationSolver:
                     return x, ev, False, it
             short = short + 1 if alpha < STALL_STEP else 0
             x, ev, phi = xn, self.evaluate(xn, act, s, smoothing=smoothing), phin
+            merits.append(phi)
         return x, ev, bool(np.abs(ev.F / ev.scale).max() < FORCE_TOL), max_iter
 
     # ------------------------------------------------------------------ candidates
