@@ -26,7 +26,7 @@ OUTCOME_COLORS: dict[str, str] = {
     "ok": "#2ca02c", "tips_backward": "#d62728", "tips_forward": "#ff7f0e",
     "spring_bottomed_out": "#9467bd", "body_strikes_terrain": "#8c564b",
     "track_would_stretch": "#e377c2", "no_equilibrium": "#7f7f7f", "invalid_design": "#bcbd22",
-    "error": "#000000",
+    "slips": "#17becf", "error": "#000000",
 }
 
 
