@@ -97,10 +97,15 @@ def test_a_rear_first_sweep_runs_from_the_end_of_its_range_in_the_robot_frame():
 
 
 def test_too_steep_stairs_give_an_honest_verdict():
+    """300 mm risers, 150 mm goings (63 deg): the robot rears up the first riser until it
+    tips backwards (measured: pitch 87 deg at 1.13 m, then a negative margin). The whole
+    flight is swept (a window at the first riser failed only where Newton did, at two BLAS
+    threads, not at one)."""
     steep = Terrain.staircase(0.30, 0.15, 3)
-    res = climb(ROBOT, steep, step=0.05, s_range=(0.45, 0.60))
+    res = climb(ROBOT, steep, step=0.05)
     assert not res.success
     assert res.summary.n_failed >= 1
+    assert "tips_backward" in {outcome for _s, outcome, _m in res.summary.failures}
     for _s, outcome, message in res.summary.failures:
         assert outcome in OUTCOMES and outcome != "ok"
         assert message
