@@ -244,6 +244,60 @@ def test_no_snap_through_without_a_verified_landing(monkeypatch):
     assert not eq.audit.success
     assert NOT_VERIFIED in eq.message
 
+def test_the_robot_lands_where_the_branch_ends_not_at_the_next_station(monkeypatch):
+    """The branch ends at S_END. Just past it the robot lands on a branch pitched +0.3 rad (10 J
+    lower), which goes on to S_NEXT; Newton at S_NEXT itself from the old branch's last pose
+    would reach another equilibrium (pitched -0.3 rad, also lower). The robot falls where the
+    branch ends: the sweep lands just past S_END and follows that landing to S_NEXT."""
+    def landed(t):
+        st = _station(t, E0 + K * t - 10.0, 0.3)
+        st.extras["warm"].lam["branch"] = "landed"
+        return st
+
+    far = _station(S_NEXT, E0 + K * S_NEXT - 8.0, -0.3)
+    calls = []
+
+    def fake_solve(solver, t, warm, allow_fallback=True):
+        calls.append(t)
+        if warm is not None and warm.lam.get("branch") == "landed":
+            return landed(t)  # the landing's branch goes on
+        if t <= S_END + 1e-12:
+            return _station(t, E0 + K * t)
+        if t <= S_END + 2 * climb_module._min_substep(0.01):
+            return landed(t)
+        return far if t == S_NEXT else _station(t, 0.0, verified=False)
+
+    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: None)
+    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
+    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
+    eq, jump = climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    assert eq.s == S_NEXT and eq.pitch == pytest.approx(0.3)
+    assert jump is not None and jump.s_before == S_END and jump.s_after == S_NEXT
+    # the energies are compared just past the end, where both branches exist
+    assert jump.energy_released == pytest.approx(10.0)
+    assert any(S_END < t < S_END + 0.002 for t in calls)
+
+
+def test_a_branch_is_followed_down_to_the_smallest_sub_step(monkeypatch):
+    """The halved sub-steps reach step / 16 itself: between the 5 mm sweep's stations 1.180
+    and 1.185 m (0.38 m + k 5 mm), half the gap halved three times is a hair below 0.005 / 16
+    in floating point, and that last sub-step used to be skipped."""
+    step = 0.005
+    s0, s1 = 0.38 + step * 160, 0.38 + step * 161
+    assert (s1 - s0) / 16 < climb_module._min_substep(step)
+    last = s0 + climb_module._min_substep(step)
+
+    def fake_solve(solver, t, warm, allow_fallback=True):
+        return _station(t, E0 + K * t, verified=t <= last + 1e-12)
+
+    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    at, reached, _ = climb_module._follow(None, _station(s0, E0 + K * s0), None, s1,
+                                          climb_module._min_substep(step), 100)
+    assert at is None
+    assert reached.s == pytest.approx(last, abs=1e-6)
+
+
 def test_energy_released_is_compared_at_the_same_station():
     """Closed form: on an old branch E = E0 + k s (the drive's work k per metre), the energy
     released at a later station is E0 + k s_after - E_after; a landing that is not a verified

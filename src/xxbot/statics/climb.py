@@ -205,7 +205,7 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
             h *= 2
             continue
         h /= 2
-        if abs(h) < min_substep:
+        if abs(h) < min_substep * (1.0 - 1e-9):
             break
     return None, a_eq, b_eq
 
@@ -618,8 +618,9 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
             # the branch went on part of the way: the next station starts from there
             eq.extras["anchor"] = a_eq
         return eq, None
-    # the branch ends at a_eq.s: land on the new one at s
-    new, note, released, s_cmp = _land(solver, a_eq, b_eq, s, step, seen, ahead=ahead)
+    # the branch ends at a_eq.s: the robot falls there; land just past the end and follow
+    # the new branch to s (where that fails, land at s itself)
+    new, note, released, s_cmp = _land_at_end(solver, a_eq, b_eq, s, step, seen, ahead)
     if not new.audit.success:
         # no verified landing: a failed station, not a snap-through (the branch may go on
         # where the solver could not follow it)
@@ -630,6 +631,36 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
             new.extras["anchor"] = a_eq  # the next station starts where the branch got to
         return new, None
     return new, _jump(a_eq, new, s, note, released, s_cmp)
+
+
+#: Where a branch ends, the robot lands this far [m] past the last station reached on it
+#: (at least the sweep's smallest sub-step, :func:`_min_substep`), and the new branch is
+#: followed from there to the station (:func:`_land_at_end`).
+LANDING_OFFSET = 1e-4
+
+
+def _land_at_end(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
+                 s: float, step: float, seen: list[Equilibrium], ahead: list[Equilibrium] | None
+                 ) -> tuple[Equilibrium, str, float, float]:
+    """The landing at ``s`` after the branch of ``end`` ended between ``end.s`` and ``s``.
+
+    The robot falls where the branch ends, at ``end.s`` (the fall is fast, the drive holds
+    ``x_A``), not at the sweep's next station: it lands (:func:`_land`) at ``end.s`` plus
+    :data:`LANDING_OFFSET` (at least one smallest sub-step), and the landing's branch is
+    followed from there to ``s`` (:func:`_follow`). So the state reached at ``s`` does not
+    depend on how far past the end the sweep's station lies, that is on the sweep step. Where
+    the landing is not verified or its branch does not reach ``s`` (it ends again on the way),
+    the robot lands at ``s`` from ``end`` instead. Returns what :func:`_land` returns."""
+    sign = 1.0 if s >= end.s else -1.0
+    s_land = end.s + sign * max(LANDING_OFFSET, _min_substep(step))
+    if sign * (s - s_land) > 1e-12:
+        got = _land(solver, end, before, s_land, step, seen, ahead=ahead)
+        new = got[0]
+        if new.audit.success:
+            at, _, _ = _follow(solver, new, None, s, _min_substep(step), 2 * BACK_SOLVES)
+            if at is not None:
+                return (at, *got[1:])
+    return _land(solver, end, before, s, step, seen, ahead=ahead)
 
 
 def _jump(end: Equilibrium, new: Equilibrium, s: float, note: str, released: float,
