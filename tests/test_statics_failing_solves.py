@@ -6,7 +6,8 @@
   the continuation converging at 0.8131 m after the damped iteration failed), and so does every
   smoothed level (among them one that needs a step of 2^-5);
 * the full-step iteration gives up beyond FULL_DIVERGED: every full-step run of the stretches
-  gives the same answer as without the bound;
+  gives the same answer as without the bound; at its iteration limit it takes no step it would
+  not check;
 * a failed Newton solve hands back the evaluation at its iterate without evaluating again: it is
   the evaluation there;
 * StationSolver.solve and .fallback remember their last calls by their exact inputs: a repeated
@@ -168,6 +169,28 @@ def test_full_steps_that_converge_still_do(stretch, monkeypatch):
         n_converged += ok_old
     assert n_converged >= 50
     assert lost_at_1e3 >= 1
+
+
+def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch, monkeypatch):
+    """A full-step run that converges in k steps converges with max_iter = k + 1 (the k-th
+    iterate is checked at iteration k + 1) and fails with max_iter = k, after k evaluations:
+    the step it would take at its last iteration would not be checked, so it is not taken."""
+    _, calls, _ = stretch
+    n = _counting(monkeypatch)
+    for solver, x0, act, s, max_iter, _quick in calls:
+        x, _, ok, k = solver._newton_full(x0, act, s, 2 * max_iter)
+        if ok and k >= 3:
+            break
+    else:
+        pytest.fail("no full-step run of 3 steps or more")
+    x2, _, ok2, _ = solver._newton_full(x0, act, s, k + 1)
+    assert ok2
+    np.testing.assert_array_equal(x2, x)
+    n[0] = 0
+    x3, ev3, ok3, _ = solver._newton_full(x0, act, s, k)
+    assert not ok3 and n[0] == k
+    np.testing.assert_array_equal(x3, x0)
+    np.testing.assert_array_equal(ev3.F, solver.evaluate(x0, act, s).F)
 
 
 def test_failed_newton_hands_back_the_evaluation_at_its_iterate(stretch):

@@ -622,6 +622,8 @@ class StationSolver:
                     return x, ev, True, it - 1
                 if it > 1 and res > FULL_DIVERGED:
                     break
+                if it == max_iter:
+                    break  # a step now would not be checked: no evaluation for it
                 # close to a solution on a kink of the problem (a wheel on the edge of a
                 # nosing, where the gap's curvature jumps) Newton alternates between the two
                 # sides: the mean of their Jacobians then points at the kink
