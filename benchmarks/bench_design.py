@@ -1,6 +1,6 @@
 """Time the climbability envelope of a 20 x 15 staircase grid: 2 worker processes vs serial.
 
-Run: ``python benchmarks/bench_design.py [--jobs 2] [--steps 3] [--step-mm 10] [--grid 20x15]
+Run: ``python benchmarks/bench_design.py [--jobs 2] [--steps 3] [--step-mm 5] [--grid 20x15]
 [--budget-s 300]`` (``--grid 4x3`` for a quick look: the first rises and runs of the same axes).
 Prints the wall time of the envelope (rises 100..195 mm by 5, runs 200..340 mm by 10: 300
 quasi-static climbs with the default robot) run on ``--jobs`` worker processes and serially in
@@ -34,7 +34,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2, help="worker processes of the parallel run")
     ap.add_argument("--steps", type=int, default=3, help="steps of each staircase")
-    ap.add_argument("--step-mm", type=float, default=10.0, help="sweep step [mm]")
+    ap.add_argument("--step-mm", type=float, default=5.0, help="sweep step [mm]")
     ap.add_argument("--skip-serial", action="store_true", help="time the parallel run only")
     ap.add_argument("--grid", default="20x15", help="RISESxRUNS taken from the axes (20x15)")
     ap.add_argument("--budget-s", type=float, default=300.0,

@@ -25,7 +25,7 @@ def _common(f: Any) -> Any:
     opts = [
         click.option("--steps", "count", type=int, default=3, show_default=True,
                      help="Number of steps of each staircase."),
-        click.option("--step-mm", type=float, default=10.0, show_default=True,
+        click.option("--step-mm", type=float, default=5.0, show_default=True,
                      help="Sweep step of the station s (X of the sprocket centre) [mm]."),
         click.option("--descend", is_flag=True, help="Go down the staircases."),
         click.option("--rear-first/--front-first", "rear_first", default=None,

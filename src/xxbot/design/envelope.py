@@ -33,7 +33,7 @@ EVALUATION = "xxbot.design.envelope:evaluate_staircase"
 
 #: Default settings of an envelope climb (coarser than ``xxbot climb``'s 5 mm: the envelope's
 #: verdicts and peaks are the same to the resolution a grid shows; see docs/design.md).
-DEFAULT_SETTINGS: dict[str, Any] = {"step_m": 0.01, "count": 3, "direction": "ascend"}
+DEFAULT_SETTINGS: dict[str, Any] = {"step_m": 0.005, "count": 3, "direction": "ascend"}
 
 #: Wall-time limit of one staircase's climb [s] (a safety net against a solver that hangs);
 #: the environment variable ``XXBOT_TASK_TIMEOUT_S`` overrides it (0: no limit). It is not part
@@ -322,8 +322,8 @@ def envelope(
     rises_mm, runs_mm
         Grid axes [mm] (positive).
     settings
-        ``step_m`` (sweep step, default 10 mm), ``count`` (steps of each staircase, default 3),
-        ``direction`` (``"ascend"`` / ``"descend"``).
+        ``step_m`` (sweep step, default 5 mm, as ``xxbot climb``), ``count`` (steps of each
+        staircase, default 3), ``direction`` (``"ascend"`` / ``"descend"``).
     out
         Folder: ``envelope.csv`` and the resume store ``.sweep/envelope.jsonl``.
     jobs, scheduler, progress
