@@ -27,7 +27,9 @@ def test_range_is_read_in_degrees_and_round_trips() -> None:
     assert robot_from_dict(robot_to_dict(robot)) == robot
 
 
-@given(lo=st.floats(-170, 170), hi=st.floats(-170, 170))
+# subnormal degrees underflow to 0 rad (a bound of 5e-324 deg is 0 in SI): not drawn
+@given(lo=st.floats(-170, 170, allow_subnormal=False),
+       hi=st.floats(-170, 170, allow_subnormal=False))
 def test_design_pose_must_lie_inside(lo: float, hi: float) -> None:
     d = _data()
     d["bodies"]["BRF"]["rotation_range_deg"] = [lo, hi]
