@@ -1,13 +1,11 @@
 """The cheaper failing solves (statics.equilibrium): what they give up on, and what they reuse.
 
 * a smoothed level of the continuation gives up below SMOOTH_LINE_SEARCH_MIN instead of
-  LINE_SEARCH_MIN, and when its merit stalls (SMOOTH_STALL_DECREASE): on two short stretches of
-  the 10 mm ascent every Newton solve gives the same answer as with the old rules (among them
-  the continuation converging at 0.8131 m after the damped iteration failed), and so does every
-  smoothed level (among them one that needs a step of 2^-5);
-* the full-step iteration gives up beyond FULL_DIVERGED: every full-step run of the stretches
-  gives the same answer as without the bound; at its iteration limit it takes no step it would
-  not check;
+  LINE_SEARCH_MIN, and when its merit stalls (SMOOTH_STALL_DECREASE): in a few solver-only
+  cases of the default ascent (CASES) every Newton solve gives the same answer as with the old
+  rules (among them the continuation converging where the damped iteration failed), and so does
+  every smoothed level;
+* the full-step iteration takes no step at its iteration limit that it would not check;
 * a failed Newton solve hands back the evaluation at its iterate without evaluating again: it is
   the evaluation there;
 * StationSolver.solve and .fallback remember their last calls by their exact inputs: a repeated
@@ -21,15 +19,23 @@ import pytest
 
 import xxbot.statics.equilibrium as eqm
 from xxbot.description.io import default_robot
-from xxbot.statics.climb import climb
-from xxbot.statics.equilibrium import StationSolver
+from xxbot.statics.climb import default_staircase
+from xxbot.statics.equilibrium import StationSolver, solver_solve
+
+#: Solver-only cases (no sweep): a cold start at the first station, then a warm start from it
+#: at the second, on the default ascent. Measured 20 Dec: from 1.24 m at 1.25 m and from 1.46 m
+#: at 1.54 m the damped iteration fails and the smoothing continuation converges; 1.02 m (cold)
+#: and 1.72 -> 1.74 m have convergent smoothed levels that a harsher stall test loses.
+CASES = ((1.24, 1.25), (1.46, 1.54), (1.72, 1.74), (1.02, None))
+#: A bound of the smoothed levels' line search that loses a convergent level of the CASES (one
+#: takes a step of 2^-3, measured 20 Dec; the bound is SMOOTH_LINE_SEARCH_MIN = 2^-8).
+LS_TEETH = 2.0 ** -3
 
 
 @pytest.fixture(scope="module")
 def stretch():
-    """Two short stretches of the default 10 mm ascent (0.75-0.83 m and 1.48-1.56 m, 9
-    stations each), with the inputs of every Newton solve that was not limited to full steps
-    (quick: full steps only) and of every smoothed level of the continuation."""
+    """The CASES solved (solver_solve: cold, then warm-started), with the inputs of every Newton
+    solve (quick: full steps only) and of every smoothed level of the continuation."""
     calls: list = []
     levels: list = []
     orig, orig_damped = StationSolver._newton, StationSolver._newton_damped
@@ -43,13 +49,21 @@ def stretch():
             levels.append((self, x0.copy(), act.copy(), s, max_iter, smoothing))
         return orig_damped(self, x0, act, s, max_iter, smoothing, ev0)
 
+    robot = default_robot()
+    solver = StationSolver(robot, default_staircase("ascend"))
+    solved = []
     StationSolver._newton, StationSolver._newton_damped = record, record_level
     try:
-        runs = [climb(default_robot(), None, "ascend", 0.01, s_range=rng)
-                for rng in ((0.75, 0.83), (1.48, 1.56))]
+        with np.errstate(over="ignore", invalid="ignore"):
+            for s0, s1 in CASES:
+                e = solver_solve(solver, s0, None)
+                solved.append(e)
+                if s1 is not None:
+                    solved.append(solver_solve(solver, s1, e.extras["warm"],
+                                               allow_fallback=False))
     finally:
         StationSolver._newton, StationSolver._newton_damped = orig, orig_damped
-    return runs[0], calls, levels
+    return solved, calls, levels
 
 
 def _counting(monkeypatch):
@@ -64,10 +78,9 @@ def _counting(monkeypatch):
     return n
 
 
-def test_stretch_is_verified(stretch):
-    r, calls, _ = stretch
-    assert len(r.stations) == 9
-    assert all(e.success for e in r.stations)
+def test_cases_are_verified(stretch):
+    solved, calls, _ = stretch
+    assert all(e.audit.success for e in solved)
     assert calls
 
 
@@ -98,8 +111,7 @@ def test_smoothed_levels_keep_every_convergent_solve(stretch, monkeypatch):
             np.testing.assert_array_equal(x_new, x_old)
             if not damped_ok:
                 via_smoothing += 1
-    # the stretch exercises the continuation: at 0.8131 m it converges where the damped
-    # iteration does not (measured 20 Dec)
+    # the cases exercise the continuation: it converges where the damped iteration does not
     assert via_smoothing >= 1
 
 
@@ -111,14 +123,13 @@ def _old_smoothed_rules(mp):
 
 
 def test_smoothed_levels_that_converge_still_do(stretch, monkeypatch):
-    """Every smoothed level of the two stretches that converges with the old stopping rules
-    (line search on to LINE_SEARCH_MIN, no stall test) converges with SMOOTH_LINE_SEARCH_MIN and
-    the stall test to the same iterate, and those that fail still fail. The test has teeth:
-    with the line search's bound at 2^-4 a convergent level is lost (at 1.53 m a level takes a
-    step of 2^-5, measured 20 Dec), and so is one with a stall test that asks for a decrease of
-    the merit by half over two iterations."""
+    """Every smoothed level of the cases that converges with the old stopping rules (line
+    search on to LINE_SEARCH_MIN, no stall test) converges with SMOOTH_LINE_SEARCH_MIN and the
+    stall test to the same iterate, and those that fail still fail. The test has teeth: a
+    harsher rule loses a convergent level (LS_TEETH, and a stall test that asks for a decrease
+    of the merit by half over two iterations)."""
     _, _, levels = stretch
-    lost = {"line search 2^-4": 0, "stall 0.5 over 2": 0}
+    lost = {"line search": 0, "stall 0.5 over 2": 0}
     n_converged = 0
     for solver, x0, act, s, max_iter, smoothing in levels:
         with np.errstate(over="ignore", invalid="ignore"):
@@ -127,8 +138,8 @@ def test_smoothed_levels_that_converge_still_do(stretch, monkeypatch):
                 _old_smoothed_rules(mp)
                 x_old, _, ok_old, _ = solver._newton_damped(x0, act, s, max_iter, smoothing)
                 if ok_old:
-                    mp.setattr(eqm, "SMOOTH_LINE_SEARCH_MIN", 2.0 ** -4)
-                    lost["line search 2^-4"] += not solver._newton_damped(
+                    mp.setattr(eqm, "SMOOTH_LINE_SEARCH_MIN", LS_TEETH)
+                    lost["line search"] += not solver._newton_damped(
                         x0, act, s, max_iter, smoothing)[2]
                     _old_smoothed_rules(mp)
                     mp.setattr(eqm, "SMOOTH_STALL_DECREASE", 0.5)
@@ -141,34 +152,6 @@ def test_smoothed_levels_that_converge_still_do(stretch, monkeypatch):
             np.testing.assert_array_equal(x_new, x_old)
     assert n_converged >= 5
     assert all(n >= 1 for n in lost.values()), lost
-
-
-def test_full_steps_that_converge_still_do(stretch, monkeypatch):
-    """Every full-step run of the two stretches gives the same answer with the divergence bound
-    FULL_DIVERGED as without it. The test has teeth: some convergent runs pass a residual of
-    1e3 on the way (2.6e4 at 1.525 m, measured 20 Dec), and a bound there loses them."""
-    _, calls, _ = stretch
-    seen: set = set()
-    lost_at_1e3 = 0
-    n_converged = 0
-    for solver, x0, act, s, max_iter, _quick in calls:
-        key = (x0.tobytes(), repr(act), s)
-        if key in seen:
-            continue
-        seen.add(key)
-        with np.errstate(over="ignore", invalid="ignore"):
-            x_new, _, ok_new, _ = solver._newton_full(x0, act, s, 2 * max_iter)
-            with monkeypatch.context() as mp:
-                mp.setattr(eqm, "FULL_DIVERGED", np.inf)
-                x_old, _, ok_old, _ = solver._newton_full(x0, act, s, 2 * max_iter)
-                if ok_old:
-                    mp.setattr(eqm, "FULL_DIVERGED", 1e3)
-                    lost_at_1e3 += not solver._newton_full(x0, act, s, 2 * max_iter)[2]
-        assert ok_new == ok_old
-        np.testing.assert_array_equal(x_new, x_old)
-        n_converged += ok_old
-    assert n_converged >= 50
-    assert lost_at_1e3 >= 1
 
 
 def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch, monkeypatch):
@@ -218,18 +201,23 @@ def test_failed_newton_hands_back_the_evaluation_at_its_iterate(stretch):
 
 
 def test_solve_memo_hands_back_the_same_answer(stretch, monkeypatch):
-    r, calls, _ = stretch
+    solved, calls, _ = stretch
     solver = calls[0][0]
-    e = r.stations[3]
-    s = r.stations[4].s
-    q0 = e.q.copy()
-    q0[0] = s
-    act = solver.start_set(q0, e.extras["warm"].active)
-    lam = dict(e.extras["warm"].lam)
     n = _counting(monkeypatch)
-    first = solver.solve(q0, act, s, lam)
-    n_first = n[0]
-    assert first[3] and n_first > 0
+    for e in solved:  # a step of 2 mm from a solved station, not solved before
+        s = e.s + 0.002
+        q0 = e.q.copy()
+        q0[0] = s
+        act = solver.start_set(q0, e.extras["warm"].active)
+        lam = dict(e.extras["warm"].lam)
+        n[0] = 0
+        first = solver.solve(q0, act, s, lam)
+        n_first = n[0]
+        assert n_first > 0
+        if first[3]:
+            break
+    else:
+        pytest.fail("no convergent solve 2 mm on from the cases")
     first[0][:] = np.nan  # the caller's copy: the memo's stays
     again = solver.solve(q0.copy(), act.copy(), s, dict(lam))
     assert n[0] == n_first  # not solved again
@@ -245,9 +233,9 @@ def test_solve_memo_hands_back_the_same_answer(stretch, monkeypatch):
 
 
 def test_fallback_memo_hands_back_the_same_pose(stretch, monkeypatch):
-    r, calls, _ = stretch
+    solved, calls, _ = stretch
     solver = calls[0][0]
-    e = r.stations[2]
+    e = solved[1]
     ran = [0]
     orig = StationSolver._fallback
 

@@ -121,12 +121,6 @@ SMOOTH_STALL_DECREASE = 0.99
 #: Dec: 28 of 995 solves of the 5 mm ascent, 60 of 629 of the 10 mm descent, each within 16
 #: solves of the first); the answer is the same, so it is handed back again.
 SOLVE_MEMO = 16
-#: Residual (x weight) beyond which the full-step iteration has diverged and gives up (its
-#: iterate has left the problem: the damped iteration starts again from x0). Measured on the
-#: default 5 mm ascent, the 10 mm ascent and the 10 mm descent (20 Dec): of 2245 full-step
-#: runs that converged the largest residual on the way was 2.1e8; 149 of the 878 that failed
-#: passed 1e12 and spent 3430 residual evaluations after it.
-FULL_DIVERGED = 1e12
 #: Smallest stability margin of a stable station [m]: a robot balanced on one support point
 #: (margin 0) is in unstable equilibrium.
 MIN_MARGIN = 1e-4
@@ -607,9 +601,11 @@ class StationSolver:
         return x, ev_damped, False, n_it
 
     def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
-        """Full Newton steps (limited in size), at most ``max_iter``, given up once the
-        residual passes :data:`FULL_DIVERGED`. Returns (x, eval, converged, iterations); when it
-        does not converge, ``x0`` and the evaluation at ``x0`` (None if that raised)."""
+        """Full Newton steps (limited in size), at most ``max_iter``. Returns (x, eval,
+        converged, iterations); when it does not converge, ``x0`` and the evaluation at ``x0``
+        (None if that raised). No bound on the residual: a convergent run of the front-first
+        10 mm descent (1.52 m) passes 1e18 x weight and converges a few steps later (its
+        multipliers enter linearly: one step puts them back)."""
         x = x0.copy()
         ev0 = None
         try:
@@ -620,8 +616,6 @@ class StationSolver:
                 res = float(np.abs(ev.F / ev.scale).max())
                 if res < FORCE_TOL:
                     return x, ev, True, it - 1
-                if it > 1 and res > FULL_DIVERGED:
-                    break
                 if it == max_iter:
                     break  # a step now would not be checked: no evaluation for it
                 # close to a solution on a kink of the problem (a wheel on the edge of a
