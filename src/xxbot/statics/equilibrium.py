@@ -101,19 +101,20 @@ STALL_STEP = 2.0 ** -9
 STALL_ITERATIONS = 3
 #: The line search of a smoothed level of the continuation (smoothing > 0, a smooth merit)
 #: gives up below this step. Measured on the default 5 mm ascent, the 10 mm ascent and the
-#: 10 mm descent (20 Dec): the 170 smoothed levels that converged never took a step shorter
-#: than 2^-5; those that reached 2^-9 all failed, and spent 15-27 % of the three climbs'
-#: residual evaluations going on to LINE_SEARCH_MIN. The damped iteration on the exact merit
-#: keeps LINE_SEARCH_MIN: one of its convergent runs (the 10 mm descent at 1.68 m) takes steps
-#: of 2^-12 before it converges.
+#: 10 mm descent (20 Dec): the 170 levels of the continuation that converged never took a
+#: step shorter than 2^-5; those that reached 2^-9 all failed. The failed smoothed levels spent
+#: 25-30 % of the three climbs' residual evaluations; the bound saves 7-9 % of all. The damped
+#: iteration on the exact merit keeps LINE_SEARCH_MIN: one of its convergent runs (the 10 mm
+#: descent at 1.68 m) takes steps of 2^-12 before it converges.
 SMOOTH_LINE_SEARCH_MIN = 2.0 ** -8
 #: A smoothed level also gives up when its merit is above SMOOTH_STALL_DECREASE of what it was
 #: SMOOTH_STALL_ITERATIONS iterations before (it has stalled on a smooth merit: a local minimum
 #: of ``|F|^2`` or a singular Jacobian). Measured on the same three climbs: the convergent
 #: smoothed levels decreased their merit by at least 2.5 % over every three iterations; the
-#: rule saves about 9800 of the 29100 residual evaluations their failed levels spent. (The
-#: damped iteration on the exact merit has no such rule: at 1.68 m of the 10 mm descent it
-#: converges after three iterations that decreased its merit by 0.14 %.)
+#: rule saves about 9800 of the 29100 residual evaluations the failed levels still spent with
+#: SMOOTH_LINE_SEARCH_MIN (the three climbs together). (The damped iteration on the exact merit
+#: has no such rule: at 1.68 m of the 10 mm descent it converges after three iterations that
+#: decreased its merit by 0.14 %.)
 SMOOTH_STALL_ITERATIONS = 3
 SMOOTH_STALL_DECREASE = 0.99
 #: Identical :meth:`StationSolver.solve` calls remembered (most recent first): the sweep solves
@@ -1410,11 +1411,18 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             used.append(edge_names[lp.index[j]])
     if used and float(np.linalg.norm(traction_vec)) > 0:
         Fh = traction_vec
-        c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in set(used)
-                              if u in WHEEL_NAMES) + n_edge_sum, 1e-300)
-        nh = perp(Fh) / np.linalg.norm(Fh)
-        beta = (float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment) / np.linalg.norm(Fh)
-        traction_pt = c0 + beta * nh
+        # the normal forces of the traction's contacts weight its point; on an iterate that did
+        # not converge they may sum to zero or less (a step edge pulling the track: measured on
+        # the front-first descent of one 140 x 250 mm step at 50 mm, -3074 N and -291183 N),
+        # the sum is clamped to 1e-300 and the point overflows to infinity: reported as such
+        # (the station has no equilibrium), not as a floating-point warning
+        with np.errstate(over="ignore", invalid="ignore"):
+            c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in set(used)
+                                  if u in WHEEL_NAMES) + n_edge_sum, 1e-300)
+            nh = perp(Fh) / np.linalg.norm(Fh)
+            beta = ((float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment)
+                    / np.linalg.norm(Fh))
+            traction_pt = c0 + beta * nh
         contact_name = "+".join(dict.fromkeys(used))
     else:
         traction_pt = fr.A.copy()
