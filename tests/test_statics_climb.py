@@ -193,6 +193,17 @@ def _station(s, energy, pitch=0.0, verified=True):
 E0, K, S_END, S_NEXT = 100.0, 500.0, 0.50, 0.51
 
 
+def _advance_past_the_end(monkeypatch, fake_solve, minimum):
+    """The sweep's step from S_END (the old branch E0 + K s, its last station) to S_NEXT with
+    ``fake_solve`` for every Newton solve, ``minimum`` for every energy minimisation and no
+    other track path."""
+    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: minimum)
+    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
+    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
+    return climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+
+
 @pytest.mark.parametrize("minimum, lower", [
     (None, False),                                     # only a higher equilibrium nearby
     (_station(S_NEXT, E0 + K * S_NEXT - 7.0, -0.3), True),  # a lower one from the minimum
@@ -211,11 +222,7 @@ def test_a_snap_through_that_does_not_fall_to_a_lower_state_says_so(monkeypatch,
             return _station(t, E0 + K * t)
         return higher if t == S_NEXT else _station(t, 0.0, verified=False)
 
-    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
-    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: minimum)
-    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
-    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
-    eq, jump = climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    eq, jump = _advance_past_the_end(monkeypatch, fake_solve, minimum)
     assert jump is not None and jump.s_before == S_END and jump.s_after == S_NEXT
     if lower:
         assert eq is minimum
@@ -235,11 +242,7 @@ def test_no_snap_through_without_a_verified_landing(monkeypatch):
             return _station(t, E0 + K * t)
         return _station(t, 0.0, 0.2, verified=False)
 
-    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
-    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: None)
-    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
-    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
-    eq, jump = climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    eq, jump = _advance_past_the_end(monkeypatch, fake_solve, None)
     assert jump is None
     assert not eq.audit.success
     assert NOT_VERIFIED in eq.message
@@ -267,11 +270,7 @@ def test_the_robot_lands_where_the_branch_ends_not_at_the_next_station(monkeypat
             return landed(t)
         return far if t == S_NEXT else _station(t, 0.0, verified=False)
 
-    monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
-    monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: None)
-    monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
-    prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
-    eq, jump = climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    eq, jump = _advance_past_the_end(monkeypatch, fake_solve, None)
     assert eq.s == S_NEXT and eq.pitch == pytest.approx(0.3)
     assert jump is not None and jump.s_before == S_END and jump.s_after == S_NEXT
     # the energies are compared just past the end, where both branches exist
