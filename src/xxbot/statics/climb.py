@@ -551,6 +551,168 @@ def _translated(solver: StationSolver, eq: Equilibrium, k: int,
 
 TIPS = ("tips_forward", "tips_backward")
 
+#: Where the sweep repeats itself one step of a regular flight on (:func:`_periodic_copy`), the
+#: DOFs [m, rad] of the previous station and of its counterpart one step back must agree to
+#: this, and the contact forces of the two warm starts to :data:`COPY_FORCE_TOL` of the weight.
+COPY_DOF_TOL = 1e-9
+COPY_FORCE_TOL = 1e-6
+
+def _periodic_source(out: list[Equilibrium], s: float, period: tuple[np.ndarray, int] | None
+                     ) -> tuple[int, int] | None:
+    """The index in ``out`` of the station one step of the flight behind ``s`` in the sweep's
+    order (``s - k run`` with ``k`` = +1 or -1, whichever lies behind), and ``k``; None when the
+    flight is not regular or that station is not in ``out``."""
+    if period is None or len(out) < 3:
+        return None
+    dx = float(period[0][0])
+    if abs(dx) < 1e-9:
+        return None
+    sign = 1.0 if out[-1].s > out[0].s else -1.0
+    k = 1 if sign * dx > 0 else -1
+    target = s - k * dx
+    # the stations are evenly spaced in the sweep's order: search from the end
+    for i in range(len(out) - 1, -1, -1):
+        d = sign * (out[i].s - target)
+        if abs(d) < 1e-9:
+            return i, k
+        if d < 0:
+            return None
+    return None
+
+
+#: The terrain within this distance [m] of the robot (its wheels, its track, its subframe) must
+#: repeat one step of the flight on for a station to be taken as a translated copy
+#: (:func:`_periodic_reach`): the landing after a snap-through is searched for this far.
+COPY_REACH = 0.1
+#: Gaps and clearances that agree to this [m] are the same.
+COPY_GAP_TOL = 1e-7
+
+
+def _periodic_reach(solver: StationSolver, q_src: np.ndarray, q_dst: np.ndarray, k: int,
+                    period: tuple[np.ndarray, int]) -> bool:
+    """Whether the terrain near the robot at ``q_dst`` is that near it at ``q_src`` moved ``k``
+    steps of the flight on (``q_dst`` the translation of ``q_src``): every wheel's gap to every
+    terrain chain within :data:`COPY_REACH` agrees with its gap to the corresponding chain
+    (both ways: a chain near the robot without a counterpart, the floor or the top landing,
+    fails), no step edge without a counterpart lies within :data:`COPY_REACH` of the track's
+    path, and the subframe's clearance is the same (or beyond :data:`COPY_REACH` in both)."""
+    from xxbot.statics.equilibrium import body_clearance
+
+    m = solver.model
+    dchain = k * period[1]
+    fr_s, fr_d = m.frame(q_src), m.frame(q_dst)
+    g_s, g_d = m.chain_gaps(fr_s)[0], m.chain_gaps(fr_d)[0]
+    n_ch = g_s.shape[1]
+    for c in range(n_ch):
+        c2 = c + dchain
+        near_s = g_s[:, c] < COPY_REACH
+        if 0 <= c2 < n_ch:
+            near = near_s | (g_d[:, c2] < COPY_REACH)
+            if (np.abs(g_s[near, c] - g_d[near, c2]) > COPY_GAP_TOL).any():
+                return False
+        elif near_s.any():
+            return False
+        if not 0 <= c - dchain < n_ch and (g_d[:, c] < COPY_REACH).any():
+            return False
+    n_e = len(m.corners)
+    for fr, lone in ((fr_s, [e for e in range(n_e) if not 0 <= e + k < n_e]),
+                     (fr_d, [e for e in range(n_e) if not 0 <= e - k < n_e])):
+        if lone and _track_distance(m, fr, m.corners[lone]) < COPY_REACH:
+            return False
+    c_s, c_d = body_clearance(m, fr_s), body_clearance(m, fr_d)
+    return abs(c_s - c_d) <= COPY_GAP_TOL or min(c_s, c_d) >= COPY_REACH
+
+
+def _track_distance(m, fr, points: np.ndarray) -> float:
+    """Smallest distance [m] from ``points`` (P, 2) to the track's taut path at ``fr``: its
+    spans (segments) and the wheels it wraps (circles)."""
+    lp = m.loop(fr)
+    a, b = lp.start, lp.end
+    ab = b - a
+    ll = np.maximum(np.einsum("si,si->s", ab, ab), 1e-300)
+    rel = points[:, None, :] - a[None]
+    t = np.clip(np.einsum("psi,si->ps", rel, ab) / ll[None], 0.0, 1.0)
+    d_span = np.linalg.norm(rel - t[..., None] * ab[None], axis=-1).min()
+    d_wheel = (np.linalg.norm(points[:, None, :] - lp.centers[None], axis=-1)
+               - lp.rho[None]).min()
+    return float(min(d_span, d_wheel))
+
+
+def _same_warm(a: WarmStart, b: WarmStart, weight: float) -> bool:
+    """Whether two warm starts (pose, active set, multipliers) are the same state."""
+    if float(np.abs(a.q - b.q).max()) > COPY_DOF_TOL:
+        return False
+    if (sorted(a.active.contacts) != sorted(b.active.contacts)
+            or sorted(a.active.stops) != sorted(b.active.stops)
+            or sorted(a.active.hinges) != sorted(b.active.hinges)):
+        return False
+    keys = set(a.lam)
+    if keys != set(b.lam):
+        return False
+    return all(abs(float(a.lam[k]) - float(b.lam[k])) <= COPY_FORCE_TOL * weight for k in keys)
+
+
+def _periodic_copy(solver: StationSolver, out: list[Equilibrium], s: float,
+                   period: tuple[np.ndarray, int] | None) -> tuple[Equilibrium, Jump | None] | None:
+    """The station at ``s`` as the translation of the one a step of the flight back, where the
+    sweep repeats itself.
+
+    On a regular flight (:func:`_terrain_period`) the robot one step further up (or down) the
+    stairs, moved by one step ``(run, rise)`` with its contacts on the corresponding terrain
+    chains and step edges, is in the same equilibrium again, exactly (gravity is uniform): the
+    physics is periodic. Where the previous station is such a copy of its counterpart one step
+    back (the same DOFs translated to :data:`COPY_DOF_TOL`, the same active set moved along the
+    flight, the same forces to :data:`COPY_FORCE_TOL` of the weight), the sweep has reached the
+    part of the flight where it repeats itself: its station at ``s`` is the counterpart of ``s``
+    translated (:func:`_translated`), what happened between the two included (a snap-through
+    there happens here again, with the same energy released). That pose is not taken on trust:
+    Newton is run at ``s`` from it (without the SLSQP fallback) and the result is built and
+    audited as every station is; it is used only when it verifies, with the counterpart's
+    outcome, at the translated pose (to :data:`COPY_DOF_TOL`). Near the ends of the flight (the
+    floor, the top landing) the translated state is not an equilibrium, or the previous station
+    is no copy, and the station is solved as usual.
+
+    Returns
+    -------
+    (Equilibrium, Jump | None) | None
+        The station and its snap-through (the counterpart's, translated, its ``where`` saying
+        so), or None where the sweep does not repeat itself here."""
+    got = _periodic_source(out, s, period)
+    if got is None:
+        return None
+    i, k = got
+    src, prev = out[i], out[-1]
+    if i < 1 or not (src.success and prev.success and out[i - 1].success):
+        return None
+    if _periodic_source(out[:-1], prev.s, period) != (i - 1, k):
+        return None
+    W = solver.W
+    if not _same_warm(prev.extras["warm"], _translated(solver, out[i - 1], k, period), W):
+        return None
+    warm = _translated(solver, src, k, period)
+    if not (_periodic_reach(solver, out[i - 1].q, prev.q, k, period)
+            and _periodic_reach(solver, src.q, warm.q, k, period)):
+        return None
+    with np.errstate(over="ignore", invalid="ignore"):
+        e = solver_solve(solver, s, warm, allow_fallback=False)
+    if not (e.success and e.outcome == src.outcome
+            and float(np.abs(e.q - warm.q).max()) <= COPY_DOF_TOL):
+        return None
+    e = dataclasses.replace(e, solver=f"{e.solver} from the station one step of the flight "
+                            f"back (s = {src.s:.4f} m), translated")
+    jump = None
+    if src.jump is not None:
+        d = period[0] * k
+        j = src.jump
+        point = None if j.point is None else (float(j.point[0] + d[0]), float(j.point[1] + d[1]))
+        jump = Jump(s_before=j.s_before + float(d[0]), s_after=s, pitch_change=j.pitch_change,
+                    energy_released=j.energy_released, point=point,
+                    where=(f"the snap-through of s = {src.s:.4f} m one step of the flight "
+                           f"back, repeated (robot and terrain translated by "
+                           f"({d[0]:.4f}, {d[1]:.4f}) m): {j.where}"))
+    return e, jump
+
+
 
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
              n_failed: int = 0, before: Equilibrium | None = None,
@@ -928,7 +1090,7 @@ def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
 def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0.005,
           progress: Callable[[int, int, Equilibrium], None] | None = None, *,
           mu_static: float = 0.9, s_range: tuple[float, float] | None = None,
-          rear_first: bool | None = None) -> ClimbResult:
+          rear_first: bool | None = None, reuse_period: bool = True) -> ClimbResult:
     """Sweep the quasi-static equilibrium over a terrain.
 
     Parameters
@@ -961,6 +1123,10 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     s_range
         ``(s_start, s_end)`` [m], ``s_start < s_end``, instead of :func:`sweep_range` (in the
         robot's frame; a rear-first sweep runs it from ``s_end`` down to ``s_start``).
+    reuse_period
+        On a regular flight, where the sweep repeats itself one step on, take each station as
+        the translation of the one a step back, verified by Newton and the audit at its own
+        station (:func:`_periodic_copy`); False solves every station from the previous one.
 
     Returns
     -------
@@ -1016,7 +1182,13 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
         else:
             before = (out[-2] if len(out) >= 2 and out[-1] is prev and prev.jump is None
                       else None)
-            eq, jump = _advance(solver, prev, s, step, n_failed, before, ahead)
+            copied = (_periodic_copy(solver, out, s, period)
+                      if reuse_period and n_failed == 0 and prev is out[-1] and not ahead
+                      else None)
+            if copied is not None:
+                eq, jump = copied
+            else:
+                eq, jump = _advance(solver, prev, s, step, n_failed, before, ahead)
             if not eq.audit.success:
                 got = _recover(solver, out, prev, s, step, n_failed, period, ahead)
                 if got is not None:
