@@ -557,6 +557,7 @@ TIPS = ("tips_forward", "tips_backward")
 COPY_DOF_TOL = 1e-9
 COPY_FORCE_TOL = 1e-6
 
+
 def _periodic_source(out: list[Equilibrium], s: float, period: tuple[np.ndarray, int] | None
                      ) -> tuple[int, int] | None:
     """The index in ``out`` of the station one step of the flight behind ``s`` in the sweep's
@@ -711,7 +712,6 @@ def _periodic_copy(solver: StationSolver, out: list[Equilibrium], s: float,
                            f"back, repeated (robot and terrain translated by "
                            f"({d[0]:.4f}, {d[1]:.4f}) m): {j.where}"))
     return e, jump
-
 
 
 def _advance(solver: StationSolver, prev: Equilibrium, s: float, step: float,
