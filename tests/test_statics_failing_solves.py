@@ -269,3 +269,39 @@ def test_an_unconverged_iterate_builds_without_an_overflow_warning():
     for e in r.stations:
         if not np.isfinite(e.traction.point).all():
             assert not e.success
+
+
+def test_a_cold_start_tries_the_other_track_paths_before_lowering_the_robot_straight_down(
+        monkeypatch):
+    """Where Newton from the first lowered pose (and from its energy minimum) fails, the other
+    track paths from the first start are tried before the robot is lowered straight down and
+    solved again (measured on the four default sweeps: the straight-down starts never gave a
+    verified station there, the other paths did)."""
+    from types import SimpleNamespace
+
+    calls = []
+    winner = SimpleNamespace(success=True)
+
+    class FakeSolver:
+        def initial_guess(self, s, vertical=False):
+            calls.append(("lowered", vertical))
+            return np.zeros(9)
+
+        def fallback(self, q0, s):
+            return q0 + 1.0
+
+        def start_set(self, q0, act=None):
+            return None
+
+    def failing(solver, q0, act, s, lam0):
+        calls.append("newton")
+        return q0, act, None, False, 3, "no consistent track path"
+
+    def other_paths(solver, s, warm, max_tries=24):
+        calls.append("other paths")
+        return winner
+
+    monkeypatch.setattr(eqm, "_safe_solve", failing)
+    monkeypatch.setattr(eqm, "solve_other_paths", other_paths)
+    assert eqm._cold_solve(FakeSolver(), 1.0, True, True) is winner
+    assert calls == [("lowered", False), "newton", "newton", "other paths"]

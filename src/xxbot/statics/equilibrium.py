@@ -1193,10 +1193,11 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
     """A station without a warm start: the energy minimum (SLSQP) reached from the design pose
     lowered onto the terrain, so that the branch is the one the robot settles on naturally,
     polished by Newton; then Newton from the lowered pose itself. The design pose is lowered
-    until a ground wheel touches the nearest terrain, then (if that fails) straight down onto
-    the profile below (with the front wheel beside a riser the first leaves the robot in the
-    air on the nosing). The first verified solution is taken; when none converges to one, the
-    other track paths from the first start (:func:`solve_other_paths`)."""
+    until a ground wheel touches the nearest terrain; where neither start converges to a
+    solution, the other track paths from the first start (:func:`solve_other_paths`); then
+    the design pose lowered straight down onto the profile below (with the front wheel beside
+    a riser the first leaves the robot in the air on the nosing), the same two starts. The
+    first verified solution is taken."""
     converged = None  # the first converged but not verified solution
     first = None  # the first attempt, reported when nothing converges
     iters = 0
@@ -1219,16 +1220,17 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
                 if eq.success or not audit:
                     return eq
                 converged = converged or eq
+        if audit and not vertical and converged is None:
+            # the starts converged to a pose on which the taut track's path is inconsistent (a
+            # wheel wrapped the wrong way, another crossing it): the other track paths from
+            # the first start (the energy minimum when there is one), before lowering the
+            # robot straight down
+            for q0 in cold_starts[:1]:
+                other = solve_other_paths(solver, s, WarmStart(q0, solver.start_set(q0), {}))
+                if other is not None and other.success:
+                    return other
     if converged is not None:
         return converged
-    if audit:
-        # the starts converged to a pose on which the taut track's path is inconsistent (a
-        # wheel wrapped the wrong way, another crossing it): the other track paths from the
-        # first start (the energy minimum when there is one)
-        for q0 in cold_starts[:1]:
-            other = solve_other_paths(solver, s, WarmStart(q0, solver.start_set(q0), {}))
-            if other is not None and other.success:
-                return other
     x, act2, ev, ok, msg, used = first
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
