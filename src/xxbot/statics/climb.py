@@ -685,8 +685,8 @@ def _periodic_copy(solver: StationSolver, out: list[Equilibrium], s: float,
     src, prev = out[i], out[-1]
     if i < 1 or not (src.success and prev.success and out[i - 1].success):
         return None
-    if _periodic_source(out[:-1], prev.s, period) != (i - 1, k):
-        return None
+    if abs(out[i - 1].s - (prev.s - k * float(period[0][0]))) > 1e-9:
+        return None  # the previous station's counterpart one step back is not before src
     W = solver.W
     if not _same_warm(prev.extras["warm"], _translated(solver, out[i - 1], k, period), W):
         return None
