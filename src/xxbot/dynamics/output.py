@@ -89,7 +89,10 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
         the statics): at the second step of the paper's staircase the dynamic robot surges
         50-60 mm forward as W3 passes the tread middle, and a window's mean ``x_A`` straddles
         the surge; the statics changes branch there within 10 mm (measured with the statics
-        of 3782db7: pitch 27.4 deg at x_A = 1.04 m, 23.6 deg at 1.05 m).
+        of 3782db7: pitch 27.4 deg at x_A = 1.04 m, 23.6 deg at 1.05 m). The window's stations
+        are solved in order of ``x_A``, the rearmost from the statics' own start and each other
+        from the verified one before it (a short quasi-static climb into the configuration):
+        cold solves at single stations land on either of two equilibria at some of them.
     """
     from xxbot.description.terrain import tread_middles
     from xxbot.statics.equilibrium import solve_station
@@ -106,9 +109,18 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
         x_mid = mids[k] if by_configuration and 0 <= k < len(mids) else None
         x0 = float(snap["x_m"] if x_mid is None else snap.get("x_event_m", snap["x_m"]))
         best = None
-        for dx in offsets:
+        # at a configuration the window's stations are solved from its rear end forwards, each
+        # from the one before (the way the robot arrived): a cold solve at each lands on either
+        # of two equilibria at some stations (measured at the third step of the paper's
+        # staircase: at x_A = 1.2904 m spring 4 compressed to 0.096 m, 5 mm either side and
+        # warm-started on its stop at 0.110 m)
+        order = sorted(offsets) if x_mid is not None else list(offsets)
+        warm = None
+        for dx in order:
             x = x0 + float(dx)
-            eq = solve_station(robot, terrain, x)
+            eq = solve_station(robot, terrain, x, warm if x_mid is not None else None)
+            if eq.audit.success:
+                warm = eq.extras.get("warm")
             if not (eq.success or (eq.audit.success and eq.outcome == "spring_bottomed_out")):
                 best = best or (math.inf, x, eq)
                 continue
