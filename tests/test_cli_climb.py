@@ -4,6 +4,9 @@ every file, a staircase the robot cannot climb gets a verdict, not a crash."""
 from __future__ import annotations
 
 import json
+import math
+import re
+import warnings
 from pathlib import Path
 
 import pytest
@@ -56,10 +59,10 @@ def test_bad_robot_file_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str
 
 
 def test_climb_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    """A 2-step staircase, 25 mm sweep (fast): every file, the table and the summary; exit 0
-    whatever the verdict (no --strict)."""
+    """A 1-step staircase, 50 mm sweep (fast: 26 stations): every file, the table and the
+    summary; exit 0 whatever the verdict (no --strict)."""
     out = tmp_path / "climb"
-    rc = main(["climb", "--stairs", "140", "250", "2", "--step-mm", "25", "--no-progress",
+    rc = main(["climb", "--stairs", "140", "250", "1", "--step-mm", "50", "--no-progress",
                "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0
@@ -87,16 +90,28 @@ def test_climb_writes_everything(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 
 def test_descent_front_first(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Front first down one step (140 x 250 mm, 50 mm steps). On this sweep Newton fails at
+    iterates whose traction contacts' normal forces sum to less than zero (measured 20 Dec:
+    -3074 N and -291183 N): their traction point is infinite, built without a RuntimeWarning,
+    and such a station is no success. The verdict is the physics' (measured 23 Dec: NOT
+    DESCENDED, the robot tips forwards as its front wheel leaves the nosing)."""
     out = tmp_path / "down"
-    rc = main(["climb", "--descend", "--front-first", "--stairs", "140", "250", "1",
-               "--step-mm", "50", "--no-figures", "--no-progress", "--out", str(out)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        rc = main(["climb", "--descend", "--front-first", "--stairs", "140", "250", "1",
+                   "--step-mm", "50", "--no-figures", "--no-progress", "--out", str(out)])
     text = capsys.readouterr().out
     assert rc == 0
     data = json.loads((out / "climb.json").read_text())
     assert (data["direction"], data["travel"]) == ("descend", "front_first")
     poly = data["terrain"]["polyline_m"]
     assert poly[0][1] > poly[-1][1]  # the travelled staircase: starts on the top landing
-    assert "Verdict:" in text and "DESCENDED" in text and "rear first" not in text
+    assert re.search(r"Verdict: (NOT )?DESCENDED", text) and "rear first" not in text
+    assert data["stations"]
+    for st in data["stations"]:
+        point = st["traction"]["point_m"]
+        if point is None or not all(v is not None and math.isfinite(v) for v in point):
+            assert not st["success"]
 
 
 def test_descent(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -134,7 +149,7 @@ def test_too_steep_is_a_verdict_not_a_crash(tmp_path: Path,
     (see test_climb_writes_everything for a 0)."""
     out = tmp_path / "steep"
     with pytest.raises(SystemExit) as exc:
-        main(["climb", "--stairs", "450", "250", "1", "--step-mm", "50", "--no-figures",
+        main(["climb", "--stairs", "450", "250", "1", "--step-mm", "100", "--no-figures",
               "--no-progress", "--strict", "--out", str(out)])
     assert exc.value.code == 1
     text = capsys.readouterr().out

@@ -10,20 +10,18 @@
   the evaluation there;
 * StationSolver.solve and .fallback remember their last calls by their exact inputs: a repeated
   call gets the same answer (copies), another input (one ulp of the station) is solved;
-* build_equilibrium on an unconverged iterate whose traction contacts pull: no overflow warning.
+* build_equilibrium on an unconverged iterate whose traction contacts pull: no overflow warning
+  (tests/test_cli_climb.py test_descent_front_first: the same sweep, run by the CLI).
 """
 
 from __future__ import annotations
-
-import warnings
 
 import numpy as np
 import pytest
 
 import xxbot.statics.equilibrium as eqm
 from xxbot.description.io import default_robot
-from xxbot.description.terrain import Terrain
-from xxbot.statics.climb import climb, default_staircase
+from xxbot.statics.climb import default_staircase
 from xxbot.statics.equilibrium import StationSolver, solver_solve
 
 #: Solver-only cases (no sweep): a cold start at the first station, then a warm start from it
@@ -267,21 +265,6 @@ def test_fallback_memo_hands_back_the_same_pose(stretch, monkeypatch):
     assert a is not None and b is not a
     np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(a, orig(solver, e.q, e.s))
-
-
-def test_an_unconverged_iterate_builds_without_an_overflow_warning():
-    """On the front-first descent of one step (140 x 250 mm, 50 mm steps) Newton fails at
-    iterates whose traction contacts' normal forces sum to less than zero (measured 20 Dec:
-    -3074 N and -291183 N): their traction point is infinite, without a RuntimeWarning, and
-    such a station is no success."""
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", RuntimeWarning)
-        r = climb(default_robot(), Terrain.staircase(0.14, 0.25, 1), "descend", 0.05,
-                  rear_first=False)
-    assert r.stations
-    for e in r.stations:
-        if not np.isfinite(e.traction.point).all():
-            assert not e.success
 
 
 def test_a_cold_start_tries_the_other_track_paths_before_lowering_the_robot_straight_down(

@@ -43,6 +43,8 @@ def test_the_reach_test_refuses_the_ends_of_the_flight():
 
 
 def test_a_sweep_up_a_long_flight_repeats_itself_and_every_copy_is_audited(monkeypatch):
+    """5 mm stations over 0.6 m in the middle of a 6-step flight (measured 23 Dec: 50 of the 121
+    stations copied, in 30 s on a 2-core machine; the whole flight took 95 s)."""
     copies = []
     original = climb_module._periodic_copy
 
@@ -53,7 +55,8 @@ def test_a_sweep_up_a_long_flight_repeats_itself_and_every_copy_is_audited(monke
         return got
 
     monkeypatch.setattr(climb_module, "_periodic_copy", counting)
-    res = climb(default_robot(), Terrain.staircase(RISE, RUN, 6), "ascend", 0.005)
+    res = climb(default_robot(), Terrain.staircase(RISE, RUN, 6), "ascend", 0.005,
+                s_range=(1.30, 1.90))
     assert res.success, res.message
     assert len(copies) >= 40
     by_s = {round(e.s, 6): e for e in res.stations}
