@@ -114,12 +114,12 @@ def statics_at_snapshots(result: SimulationResult, offsets: Sequence[float] = (0
         # of two equilibria at some stations (measured at the third step of the paper's
         # staircase: at x_A = 1.2904 m spring 4 compressed to 0.096 m, 5 mm either side and
         # warm-started on its stop at 0.110 m)
-        order = sorted(offsets) if x_mid is not None else list(offsets)
+        chained = x_mid is not None
         warm = None
-        for dx in order:
+        for dx in (sorted(offsets) if chained else offsets):
             x = x0 + float(dx)
-            eq = solve_station(robot, terrain, x, warm if x_mid is not None else None)
-            if eq.audit.success:
+            eq = solve_station(robot, terrain, x, warm)
+            if chained and eq.audit.success:
                 warm = eq.extras.get("warm")
             if not (eq.success or (eq.audit.success and eq.outcome == "spring_bottomed_out")):
                 best = best or (math.inf, x, eq)
