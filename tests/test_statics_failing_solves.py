@@ -88,7 +88,10 @@ def test_cases_are_verified(stretch):
     rounds otherwise (1.46 -> 1.54 m failed on one, 23 Dec, verified on another, 20 Dec), but
     then it says so: nothing unverified is reported as a solution, and most cases verify."""
     solved, calls, _ = stretch
-    cold = [solved[i] for i in (0, 2, 4, 6)]
+    cold, k = [], 0  # solved holds each case's cold start, then its warm start if any
+    for _, s1 in CASES:
+        cold.append(solved[k])
+        k += 1 if s1 is None else 2
     assert all(e.audit.success and e.success for e in cold)
     for e in solved:
         assert not e.success or e.audit.success, e.message
