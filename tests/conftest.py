@@ -26,8 +26,8 @@ def _one_blas_thread():
 #: other worker idle at the end (10 min 21 s in collection order against a 9 min 22 s mean of
 #: the two workers' loads), started first it runs beside the short ones.
 SLOWEST_FIRST = (
-    "test_cli_climb.py", "test_cli_design.py", "test_statics_rear_first.py",
-    "test_statics_output.py", "test_statics_periodic.py", "test_statics_climb.py",
+    "test_statics_rear_first.py", "test_cli_climb.py", "test_statics_output.py",
+    "test_cli_design.py", "test_statics_periodic.py", "test_statics_climb.py",
     "test_statics_failing_solves.py", "test_statics_descent.py", "test_dynamics_statics.py",
     "test_dynamics_climb.py",
 )

@@ -99,16 +99,20 @@ def test_envelope_small_grid(capsys, tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(2400)
+@pytest.mark.timeout(600)
 def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
-    """A one-parameter study and a short optimisation on the quasi-static climb: the files are
-    written, the optimised robot file loads, and the optimum is never worse than the start."""
+    """A one-parameter study and a short optimisation on the quasi-static climb of one
+    120 x 250 mm step: the files are written, the optimised robot file loads, and the optimum
+    beats the start. There the worst margin is on the floor and falls smoothly as the S2
+    preload rises (measured 23 Dec: 109.26, 109.04 and 108.81 mm at 320, 400 and 480 N), so
+    two Nelder-Mead iterations find a lower preload that is better (368 N, +0.09 mm); each
+    design's climb takes 0.5-2.2 s there, against 9-13 s for a 140 mm step."""
     pytest.importorskip("xxbot.statics.climb", reason="the quasi-static solver")
     from xxbot.description.io import default_robot, load_robot
 
     p0 = default_robot().spring("S2").preload
     name = "springs.S2.preload_N"
-    common = ["--stairs", "140", "250", "--steps", "1", "--step-mm", "100", "--no-progress",
+    common = ["--stairs", "120", "250", "--steps", "1", "--step-mm", "100", "--no-progress",
               "--jobs", "2"]
     code, stdout, err = _run(capsys, "study", "--param", f"{name}={p0 * 0.8:g},{p0 * 1.2:g}",
                              "--metric", "worst_margin", *common, "--out", str(tmp_path / "s"))
@@ -116,16 +120,20 @@ def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
     ranking = list(csv.DictReader((tmp_path / "s" / "sensitivity.csv").open()))
     assert [r["param"] for r in ranking] == [name]
     assert float(ranking[0]["base"]) == pytest.approx(p0)
+    assert float(ranking[0]["dM_dp"]) < 0
     assert (tmp_path / "s" / "sensitivity.png").is_file()
 
     code, stdout, err = _run(capsys, "optimize", "--param", f"{name}={p0 * 0.8:g}:{p0 * 1.2:g}",
                              "--objective", "worst_margin", "--method", "nelder-mead",
-                             "--maxiter", "1", "--popsize", "1", *common,
+                             "--maxiter", "2", "--popsize", "1", *common,
                              "--out", str(tmp_path / "o"))
+    assert code == 0, err
     data = json.loads((tmp_path / "o" / "optimize.json").read_text())
     robot = load_robot(tmp_path / "o" / "optimized.toml")
     assert robot.spring("S2").preload == pytest.approx(data["best"]["params"][name])
-    if data["start"]["feasible"]:
-        assert code == 0, err
-        assert data["best"]["objective"] >= data["start"]["objective"]
-        assert (tmp_path / "o" / "before_after.png").is_file()
+    assert data["start"]["feasible"] and data["best"]["feasible"]
+    assert data["best"]["objective"] > data["start"]["objective"]
+    assert data["best"]["params"][name] < p0
+    assert data["improvement"] == pytest.approx(
+        data["best"]["objective"] - data["start"]["objective"])
+    assert (tmp_path / "o" / "before_after.png").is_file()
