@@ -20,13 +20,14 @@ def _one_blas_thread():
         yield
 
 
-#: The slowest modules, slowest first (CPU seconds measured 23 Dec on a 2-core CI-like machine:
-#: 190, 179, 147, 120, 102, 51, 45, 37, 35, 35). The suite runs on two workers, a module's tests
-#: on one (``--dist loadscope``) in collection order: started last, a long module leaves the
-#: other worker idle at the end (10 min 21 s in collection order against a 9 min 22 s mean of
-#: the two workers' loads), started first it runs beside the short ones.
+#: The slowest modules, slowest first (the sums of their slowest tests' seconds, measured 23 Dec
+#: evening on a 2-core CI-like machine: about 145, 125, 120, 75, 43, 42, then 5-40 each). The
+#: suite runs on two workers, a module's tests on one (``--dist loadscope``) in collection
+#: order: started last, a long module leaves the other worker idle at the end (10 min 21 s in
+#: collection order against a 9 min 22 s mean of the two workers' loads, measured 23 Dec
+#: morning), started first it runs beside the short ones.
 SLOWEST_FIRST = (
-    "test_statics_rear_first.py", "test_cli_climb.py", "test_statics_output.py",
+    "test_statics_rear_first.py", "test_statics_output.py", "test_cli_climb.py",
     "test_cli_design.py", "test_statics_periodic.py", "test_statics_climb.py",
     "test_statics_failing_solves.py", "test_statics_descent.py", "test_dynamics_statics.py",
     "test_dynamics_climb.py",
