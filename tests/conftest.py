@@ -5,9 +5,18 @@ digits of a solve change with it, and where a branch ends that can change the br
 lands on). The CLI and every sweep worker run BLAS on one thread (cli.common.one_blas_thread,
 design.sweep.limit_blas_threads); so does the suite, so that its results do not depend on the
 machine's core count and match the CLI's. Tests of the thread limit itself set their own.
+
+``XXBOT_TEST_ROUNDOFF=1e-15 pytest`` perturbs every quasi-static residual by that relative
+amount (each entry times 1 +- it, the signs a function of the point), in the test processes
+(not in the workers a parallel sweep starts): the last digits change as they do on another
+machine or BLAS build, or after a compiled port of the residual. The tests that fail then
+depend on round-off (a branch choice), not on the physics.
 """
 
 from __future__ import annotations
+
+import os
+import zlib
 
 import pytest
 
@@ -18,6 +27,32 @@ def _one_blas_thread():
 
     with limit_blas_threads():
         yield
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _roundoff_perturbation():
+    eps = float(os.environ.get("XXBOT_TEST_ROUNDOFF", "0") or 0)
+    if eps == 0.0:
+        yield
+        return
+    import numpy as np
+
+    from xxbot.statics.equilibrium import StationSolver
+
+    evaluate = StationSolver.evaluate
+
+    def perturbed(self, x, act, s, *args, **kwargs):
+        ev = evaluate(self, x, act, s, *args, **kwargs)
+        # the same residual at the same point, as round-off is: signs seeded by the point
+        seed = zlib.crc32(np.asarray(x, dtype=float).tobytes() + np.float64(s).tobytes())
+        ev.F *= 1.0 + eps * np.random.default_rng(seed).choice((-1.0, 1.0), size=ev.F.shape)
+        return ev
+
+    StationSolver.evaluate = perturbed
+    try:
+        yield
+    finally:
+        StationSolver.evaluate = evaluate
 
 
 #: The slowest modules, slowest first (the sums of their slowest tests' seconds, measured 23 Dec
