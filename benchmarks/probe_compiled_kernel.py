@@ -124,7 +124,7 @@ def main() -> int:
         kernel(*a)
     t_numba = (time.perf_counter() - t0) / n
     print(f"numpy {np.__version__}, numba {nb.__version__}; default robot, 20 frames "
-          f"(x_A 0.4-1.2 m, arm angles perturbed), BLAS threads 1")
+          f"(x_A 0.4-1.2 m, the seven angles perturbed by 0.02 rad), BLAS threads 1")
     print(f"numba import {t_import:.2f} s; compile of the kernel {t_compile:.2f} s")
     print(f"springs, numpy (StaticsModel.springs): {t_numpy * 1e6:.1f} us a call ({n} calls)")
     print(f"springs, compiled                    : {t_numba * 1e6:.2f} us a call ({n} calls)")
