@@ -22,7 +22,6 @@ from xxbot.statics.model import (
     BAND_DEPTH,
     StaticsModel,
     belt_loop,
-    diagonal_view,
     fixed_loop,
     perp,
 )
@@ -52,16 +51,6 @@ def test_perp_is_the_rotation_by_90_degrees(v):
     p = perp(v)
     assert np.array_equal(p[:, 0], -v[:, 1]) and np.array_equal(p[:, 1], v[:, 0])
     assert np.array_equal(perp(v[0]), np.array([-v[0, 1], v[0, 0]]))
-
-
-def test_diagonal_view_writes_the_diagonal_only():
-    M = np.arange(36.0).reshape(6, 6)
-    ref = M.copy()
-    diagonal_view(M, 2)[:] += 1.0
-    ref[np.arange(2, 6), np.arange(2, 6)] += 1.0
-    assert np.array_equal(M, ref)
-    with pytest.raises(ValueError):
-        diagonal_view(np.zeros((4, 4)).T[:, ::-1])
 
 
 def test_frame_keeps_the_wheels_rows():

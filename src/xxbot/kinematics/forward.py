@@ -32,11 +32,9 @@ from xxbot.description.robot import (
     WHEEL_NAMES,
     Robot,
 )
+from xxbot.kinematics import kernels
 
 N_DOF = len(DOF_NAMES)
-#: ``v[..., ::-1] * _PERP`` is ``(-v_z, v_x)``, ``v`` turned by +90 deg (a product by -1 or 1:
-#: exact)
-_PERP = np.array([-1.0, 1.0])
 
 
 def rotation(angle: np.ndarray) -> np.ndarray:
@@ -169,23 +167,15 @@ class Kinematics:
         return self.points(q)[..., self._index[name], :]
 
     def _tables(self, idx: np.ndarray) -> tuple[np.ndarray, ...]:
-        """What :meth:`_single` needs of the points ``idx``, built once: their body indices
-        ``(P, 2)`` (both columns alike), local offsets and pivots with their +90 deg rotations
-        ``perp(v) = (-v_z, v_x)``, the flat indices of their rows' DOF entries in a ``(P, 2, 9)``
-        Jacobian and a Jacobian with its constant entries (the ones on x_A, z_A) set."""
+        """What :meth:`_single` needs of the points ``idx``, built once (contiguous, for the
+        compiled kernel): the body angles' DOF indices and design angles, the points' body
+        indices, local offsets and pivots (from A)."""
         bi = self._points.body_index[idx]
-        n = len(bi)
-        loc = self._points.local[idx].copy()
-        piv = self._pivot_local[bi].copy()
-        sign = np.array([-1.0, 1.0])
-        dof = self._dof_of_body[bi]
-        rows = np.arange(n) * 2 * N_DOF
-        jac0 = np.zeros((n, 2, N_DOF))
-        jac0[:, 0, 0] = 1.0
-        jac0[:, 1, 1] = 1.0
-        return (np.repeat(bi[:, None], 2, axis=1), loc, loc[:, ::-1] * sign, piv,
-                piv[:, ::-1] * sign,
-                np.stack([rows + dof, rows + N_DOF + dof], axis=1), jac0)
+        return (np.ascontiguousarray(self._dof_of_body, dtype=np.int64),
+                np.ascontiguousarray(self._design_angle, dtype=float),
+                np.ascontiguousarray(bi, dtype=np.int64),
+                np.ascontiguousarray(self._points.local[idx], dtype=float),
+                np.ascontiguousarray(self._pivot_local[bi], dtype=float))
 
     @cached_property
     def _wheel_tables(self) -> tuple[np.ndarray, ...]:
@@ -198,25 +188,9 @@ class Kinematics:
     def _single(self, q: np.ndarray,
                 tables: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`transform` with its Jacobian for one configuration ``q`` (9,) and the points of
-        ``tables`` (:meth:`_tables`), without the batch machinery (the statics' hot path).
-
-        The same products and sums as :meth:`transform`, per point ``p`` on body ``b``:
-        ``R(theta_b - theta_b0) loc = c loc + s perp(loc)`` (the cosine and sine once per body),
-        ``R(theta1) pivot`` alike, and the Jacobian's columns ``perp(R(theta1) pivot)`` on
-        ``theta1`` plus ``perp(R loc)`` on the body's own angle (``theta1`` for SF)."""
-        body2, loc, loc_perp, piv, piv_perp, dof_flat, jac0 = tables
-        rel = q.take(self._dof_of_body) - self._design_angle  # (7,): one angle per body
-        cs = np.cos(rel)
-        sn = np.sin(rel)
-        arm = cs.take(body2) * loc + sn.take(body2) * loc_perp
-        c1, s1 = np.cos(q[2]), np.sin(q[2])
-        pv = c1 * piv + s1 * piv_perp
-        pos = pv + arm + q[0:2]
-        J = jac0.copy()
-        J[:, :, 2] = pv[:, ::-1] * _PERP
-        Jf = J.reshape(-1)
-        Jf[dof_flat] += arm[:, ::-1] * _PERP  # the SF points' DOF is theta1: added to pv's
-        return pos, J
+        ``tables`` (:meth:`_tables`), compiled (the statics' hot path):
+        :func:`xxbot.kinematics.kernels.points_and_jacobian`."""
+        return kernels.points_and_jacobian(np.ascontiguousarray(q, dtype=float), *tables)
 
     def wheel_centers_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Centres of W1..W8 ``(8, 2)`` and their Jacobians ``(8, 2, 9)`` for one

@@ -55,6 +55,7 @@ from xxbot.description.robot import (
     Robot,
 )
 from xxbot.errors import InputError
+from xxbot.statics import kernels
 from xxbot.statics.model import (
     N_DOF,
     SPAN_CURVATURE_MIN,
@@ -63,7 +64,6 @@ from xxbot.statics.model import (
     Loop,
     StaticsModel,
     belt_loop,
-    diagonal_view,
     near_pinches,
     perp,
 )
@@ -199,9 +199,10 @@ class StationSolver:
         #: per list of stop (hinge) candidates: their springs (arms), signs and bounds
         self._stop_rows: dict = {}
         self._hinge_rows: dict = {}
-        self._traction_rows: dict = {}
-        self._r1e = np.zeros(N_DOF)
-        self._r1e[2] = self.model.radii[0]
+        self._contact_rows: dict = {}
+        self._pinch_rows: dict = {}
+        self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
+        self._no_rotations = np.zeros(len(ARM_NAMES))
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
@@ -237,137 +238,115 @@ class StationSolver:
     # ------------------------------------------------------------------ residual
     def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True,
                  smoothing: float = 0.0) -> _Eval:
+        """The residual ``F`` and its Jacobian ``J`` at ``x`` (the 9 DOFs, the candidates'
+        multipliers in the order track, contacts, stops, hinges, the traction coefficient
+        ``mu`` and the pinches' lifts) for the active set ``act`` at station ``s``: the
+        generalised forces (9), the Fischer-Burmeister function of each candidate, the station
+        and each pinch's identity ``|D| = r sec y``. The loop is built here; the rest is the
+        compiled :func:`xxbot.statics.kernels.residual`."""
         m = self.model
+        x = np.ascontiguousarray(x, dtype=float)
         q = x[:N_DOF]
         fr = m.frame(q)
         nc = act.n
-        lam = x[N_DOF:N_DOF + nc]
         pinches = act.pinches
         n_pin = len(pinches)
-        ys = x[N_DOF + nc + 1:N_DOF + nc + 1 + n_pin]
         # loaded wheels touch the track's line: keep them in the loop (no flicker of the
         # tension steps between equivalent topologies)
         if act.topology is not None:
+            ys = x[N_DOF + nc + 1:N_DOF + nc + 1 + n_pin]
             lp = m.loop(fr, topology=act.topology, lift=dict(zip(pinches, ys, strict=True)))
         else:
+            lam = x[N_DOF:N_DOF + nc]
             lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:],
                                                                   strict=False) if v > 0))
-        E, gE, HE = m.energy(fr, hessian)
-        Ft = x[N_DOF + nc]
-        c = np.zeros(nc)
-        gc = np.zeros((nc, N_DOF))
-        Jq = -HE if hessian else None
-        hess_tol = 1e-14 * self.W
-        qs, dqs = m.span_pulls(fr, lp, hessian)
-        c[0] = m.L_nom - lp.length
-        gc[0] = np.add.reduce(qs, axis=0)
-        # pinches: the length's gradient at fixed lift, its derivative in the lift, the
-        # derivative of the span's pull in the lift, and the identity |D| = r sec y
-        dc0_dy = np.zeros(n_pin)
-        pull_dy: list[tuple[int, np.ndarray]] = []
-        ident = np.zeros(n_pin)
-        ident_q = np.zeros((n_pin, N_DOF))
-        ident_y = np.zeros(n_pin)
-        pin_contact: dict[int, int] = {}
-        span_of = {pair: j for j, pair in lp.pinch_spans().items()} if n_pin else {}
-        for i, pair in enumerate(pinches):
-            j = span_of[pair]
-            q_len, dL_dy, dpull = m.pinch_terms(fr, lp, j)
-            gc[0] += q_len - qs[j]
-            dc0_dy[i] = -dL_dy
-            pull_dy.append((j, dpull))
-            w, e = pair
-            v = fr.pos[m.i_wheel[w]] - m.corners[e]
-            dist = float(np.linalg.norm(v))
-            r_w = m.radii[w]
-            y = float(ys[i])
-            ident[i] = dist - r_w / math.cos(y)
-            ident_q[i] = fr.jac[m.i_wheel[w]].T @ (v / dist)
-            ident_y[i] = -r_w * math.tan(y) / math.cos(y)
-            pin_contact[act.contacts.index((w, m.corner_chain(e)))] = i
-        gaps = m.chain_gaps(fr)
-        gap, normal, closest, interior = gaps
-        K = len(act.contacts)
-        if K:
-            lk = np.where(np.abs(lam[1:1 + K]) > hess_tol, lam[1:1 + K], 0.0)
-            c[1:1 + K], gc[1:1 + K], Hd, Hc = m.contact_terms(fr, act.contacts, lk, hessian)
-            if hessian:
-                diagonal_view(Jq)[:] += Hd
-                Jq += Hc
-        k = 1 + K
-        if act.stops:
-            # spring stops: c = Lmax - L (max) or L - Lmin (min)
-            L, gL, HL = m.springs(fr, hessian)
-            sps, signs, bounds = self._stop_arrays(act.stops)
-            k1 = k + len(sps)
-            c[k:k1] = signs * (L[sps] - bounds)
-            gc[k:k1] = signs[:, None] * gL.take(sps, axis=0)
-            if hessian:
-                # Jq += lam_k sign_k HL_k for each stop in turn (a reduction along the first
-                # axis adds its slices one after the other, Jq first)
-                weights = lam[k:k1] * signs
-                Jq = np.add.reduce(np.concatenate([Jq[None], weights[:, None, None]
-                                                   * HL.take(sps, axis=0)]), axis=0)
-            k = k1
-        if act.hinges:
-            # hinge stops: c = hi - rot (max) or rot - lo (min), linear in q (no Hessian)
-            rot = m.arm_rotations(q)
-            arms, signs, bounds, grads = self._hinge_arrays(act.hinges)
-            k1 = k + len(arms)
-            c[k:k1] = signs * (rot[arms] - bounds)
-            gc[k:k1] = grads
-            k = k1
-        # the track: span tensions stepped by the traction mu N_k at each wheel contact and
-        # multiplied by the capstan factor at each step edge (eqs. 11-20 with friction)
-        mu = Ft
-        tf = self.track_forces(fr, lp, act, lam, mu, gaps, qs, dqs, hessian, pull_dy)
-        G = tf["dmu"]
-        r = -gE + gc[1:].T @ lam[1:] + tf["r"]
-        cfb = c.copy()
-        for kc, i in pin_contact.items():
-            # a pinch's contact is complementary to its lift (y >= 0 is the gap >= 0)
-            cfb[1 + kc] = m.radii[pinches[i][0]] * ys[i]
-        a = KAPPA * np.minimum(cfb, 1.0)  # a gap beyond 1 m is as open as an infinite one
-        b = lam
-        rr = np.hypot(a, b)
-        if smoothing != 0.0:  # hypot(rr, 0) = rr exactly (C99 F.9.4.3)
-            rr = np.hypot(rr, math.sqrt(2.0) * smoothing)
-        phi = a + b - rr
-        safe = rr > 1e-300
-        rr_safe = np.where(safe, rr, 1.0)
-        da = np.where(safe, 1 - a / rr_safe, 1 - 1 / math.sqrt(2))
-        db = np.where(safe, 1 - b / rr_safe, 1 - 1 / math.sqrt(2))
-        n_unk = N_DOF + nc + 1 + n_pin
-        J = np.zeros((n_unk, n_unk))
-        y0 = N_DOF + nc + 1
-        if hessian:
-            J[:N_DOF, :N_DOF] = Jq + tf["dq"]
-            J[:N_DOF, N_DOF:N_DOF + nc] = gc.T
-            J[:N_DOF, N_DOF] = tf["dtau"]
-            if len(act.contacts):
-                J[:N_DOF, N_DOF + 1:N_DOF + 1 + len(act.contacts)] += tf["dlam"].T
-            J[:N_DOF, N_DOF + nc] = tf["dmu"]
-            J[N_DOF:N_DOF + nc, :N_DOF] = (da * KAPPA)[:, None] * gc
-            diagonal_view(J, N_DOF)[:nc] = db  # diag(db)
-            J[N_DOF + nc, 0] = KAPPA
-            if n_pin:
-                J[:N_DOF, y0:] = tf["dy"]
-                J[N_DOF, y0:] = da[0] * KAPPA * dc0_dy
-                for kc, i in pin_contact.items():
-                    row = N_DOF + 1 + kc
-                    J[row, :N_DOF] = 0.0
-                    J[row, y0 + i] = da[1 + kc] * KAPPA * m.radii[pinches[i][0]]
-                J[y0:, :N_DOF] = KAPPA * ident_q
-                diagonal_view(J, y0)[:] = KAPPA * ident_y  # diag
-        F = np.concatenate([r, phi, [KAPPA * (q[0] - s)], KAPPA * ident])
-        scale = np.empty(n_unk)
+        jac_rows, el_is_w, el_idx, el_body = lp.topo.kernel_rows
+        c_wheel, c_chain = self._contact_arrays(act.contacts)
+        c_pos, c_on = self._contact_positions(fr, lp, act.contacts)
+        pin_span, pin_wheel, pin_corner, pin_contact = self._pinch_arrays(lp, act, pinches)
+        sps, st_signs, st_bounds = self._stop_arrays(act.stops)
+        arms, hi_signs, hi_bounds, hi_grads = self._hinge_arrays(act.hinges)
+        arm_rot = m.arm_rotations(q) if act.hinges else self._no_rotations
+        _, gE, HE = fr.energy
+        L, gL, HL = fr.springs
+        gaps = fr.chain_gaps
+        cgap, cnormal, _, cinterior = gaps
+        F, J, c, G = kernels.residual(
+            x, float(s), bool(hessian), float(smoothing), KAPPA, self.W,
+            fr.wheel_pos, fr.wheel_jac, fr.body_ref, fr.lever, gE, HE, L, gL, HL, cgap,
+            cnormal, cinterior, m.body_dof_i, m.radii, WHEEL_BODY_INDEX, m.corners_c,
+            m.L_nom, float(m.radii[0]), SPAN_CURVATURE_MIN, CAPSTAN_DEN_MIN,
+            jac_rows, el_is_w, el_idx, el_body, lp.centers, lp.rho, lp.d, lp.ell, lp.wrap,
+            lp.pinch, lp.dist, lp.lift, lp.length, self._sprocket_position(lp),
+            c_wheel, c_chain, c_pos, c_on, sps, st_signs, st_bounds, arms, hi_signs,
+            hi_bounds, hi_grads, arm_rot, pin_span, pin_wheel, pin_corner, pin_contact)
+        scale = np.empty(len(F))
         scale.fill(self.W)
-        return _Eval(F, J, scale, fr, lp, E, c, G, gaps)
+        return _Eval(F, J, scale, fr, lp, fr.energy[0], c, G, gaps)
+
+    @staticmethod
+    def _sprocket_position(lp: Loop) -> int:
+        p1 = lp.element_position("W", 0)
+        if p1 < 0:
+            raise RuntimeError("the track does not wrap the sprocket")
+        return p1
+
+    def _contact_arrays(self, contacts: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+        """The wheels and chains of a contact list, as arrays (built once per list)."""
+        key = tuple(contacts)
+        rows = self._contact_rows.get(key)
+        if rows is None:
+            rows = self._contact_rows[key] = (
+                np.array([w for w, _ in contacts], dtype=np.int64),
+                np.array([ch for _, ch in contacts], dtype=np.int64))
+        return rows
+
+    def _contact_positions(self, fr: Frame, lp: Loop, contacts: list[tuple[int, int]]
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        """Per contact, the loop position where its traction steps the track's tension (-1:
+        none) and whether it loads its wheel's axle. The traction at a contact of a wheel in
+        the loop loads the wheel at the axle (it turns freely); a wheel outside the loop
+        presses the track onto a wrapped edge (:meth:`StaticsModel.edge_under`): the friction
+        of that extra normal force steps the tension there, the wheel gets none. The sprocket's
+        own contacts step nothing."""
+        m = self.model
+        K = len(contacts)
+        pos = np.full(K, -1, dtype=np.int64)
+        on = np.zeros(K, dtype=bool)
+        for k, (w, ch) in enumerate(contacts):
+            if w == 0:
+                continue
+            p = lp.element_position("W", w)
+            if p < 0:
+                pos[k] = m.edge_under(lp, w, ch, fr.wheel_pos[w])
+            else:
+                pos[k] = p
+                on[k] = True
+        return pos, on
+
+    def _pinch_arrays(self, lp: Loop, act: ActiveSet, pinches: list[tuple[int, int]]):
+        """Per pinch of the held topology: its span in the loop, wheel, corner and the index
+        of its wheel-chain contact in ``act.contacts`` (built once per topology and list)."""
+        if not pinches:
+            return self._no_pinches
+        key = (lp.topo, tuple(pinches), tuple(act.contacts))
+        rows = self._pinch_rows.get(key)
+        if rows is None:
+            m = self.model
+            span_of = {pair: j for j, pair in lp.pinch_spans().items()}
+            rows = self._pinch_rows[key] = (
+                np.array([span_of[pair] for pair in pinches], dtype=np.int64),
+                np.array([w for w, _ in pinches], dtype=np.int64),
+                np.array([e for _, e in pinches], dtype=np.int64),
+                np.array([act.contacts.index((w, m.corner_chain(e))) for w, e in pinches],
+                         dtype=np.int64))
+        return rows
 
     def track_forces(self, fr: Frame, lp: Loop, act: ActiveSet, lam: np.ndarray, mu: float,
                      gaps, qs: np.ndarray, dqs: np.ndarray, hessian: bool = True,
                      pull_dy: list | None = None) -> dict:
-        """Generalised force of the track and the traction on the robot, and its derivatives.
+        """Generalised force of the track and the traction on the robot, and its derivatives
+        (the compiled :func:`xxbot.statics.kernels.track_forces`).
 
         Going round the loop from the sprocket, the span leaving W1 carries ``T_up = tau`` (the
         track's multiplier); across a wheel with terrain contacts the tension steps up by the
@@ -382,185 +361,23 @@ class StationSolver:
         their span and the derivative of its pull) and the span tensions ``T`` (n,) in loop
         order."""
         m = self.model
-        n = len(lp.kind)
         K = len(act.contacts)
-        tau = float(lam[0])
-        lam_c = np.asarray(lam[1:1 + K], dtype=float)
-        p1 = lp.element_position("W", 0)
-        if p1 < 0:
-            raise RuntimeError("the track does not wrap the sprocket")
-        gap, normal, _, interior = gaps
-        at_pos: dict[int, list[int]] = {}
-        r = np.zeros(N_DOF)
-        dq = np.zeros((N_DOF, N_DOF))
-        dmu = np.zeros(N_DOF)
-        dlam = np.zeros((K, N_DOF))
-        # the traction at each contact loads its wheel at the axle (the wheel turns freely);
-        # a wheel outside the loop presses the track onto a wrapped edge: the friction of
-        # that extra normal force steps the tension there, the wheel gets none
-        on: list[int] = []  # the contacts of wheels in the loop (other than the sprocket)
-        for k, (w, ch) in enumerate(act.contacts):
-            if w == 0:
-                continue
-            pos = lp.element_position("W", w)
-            if pos < 0:
-                pe = m.edge_under(lp, w, ch, fr.pos[m.i_wheel[w]])
-                if pe >= 0:
-                    at_pos.setdefault(pe, []).append(k)
-                continue
-            at_pos.setdefault(pos, []).append(k)
-            on.append(k)
-        if on:
-            key = (tuple(act.contacts), tuple(on))
-            rows = self._traction_rows.get(key)
-            if rows is None:
-                ws = np.array([act.contacts[k][0] for k in on])
-                chs = np.array([act.contacts[k][1] for k in on])
-                # (ws, chs) as flat indices into (8, C); the wheels' bodies
-                rows = self._traction_rows[key] = (np.array(on), ws, chs,
-                                                   ws * normal.shape[1] + chs,
-                                                   WHEEL_BODY_INDEX[ws], np.arange(len(on)))
-            on_a, ws, chs, flat, bodies, every = rows
-            nrm = normal.reshape(-1, 2).take(flat, axis=0)
-            t = nrm[:, ::-1] * _TANGENT  # -perp(n): the terrain's tangent (n_z, -n_x)
-            Jw = fr.wheel_jac.take(ws, axis=0)
-            gt = Jw[:, 0, :] * t[:, 0, None] + Jw[:, 1, :] * t[:, 1, None]  # J^T t per contact
-            lk = lam_c[on_a]
-            coef = mu * lk
-            # the sums over the contacts, in their order
-            r += np.add.reduce(coef[:, None] * gt, axis=0)
-            dmu += np.add.reduce(lk[:, None] * gt, axis=0)
-            dlam[on_a] += mu * gt
-            if hessian:
-                # the geometric stiffness of t at the axle (m.geometric_diagonal, per force),
-                # plus the turning of t with the normal at a corner
-                loaded = np.nonzero(coef != 0.0)[0]
-                nl = len(loaded)
-                if nl == len(on):
-                    loaded, t_l, ws_l, b_l = every, t, ws, bodies
-                else:
-                    t_l, ws_l, b_l = t.take(loaded, axis=0), ws[loaded], bodies[loaded]
-                dof, own, pitch = m.geometric_rows(fr, t_l, fr.wheel_pos.take(ws_l, axis=0), b_l)
-                dgt = np.zeros((nl, N_DOF, N_DOF))  # per loaded contact
-                dgt[every[:nl], dof, dof] = 0.0 + own
-                dgt[:, 2, 2] += np.add.reduce(pitch, axis=1)
-                for i in np.nonzero(~interior.take(flat[loaded]))[0]:
-                    h = loaded[i]
-                    w, ch = int(ws[h]), int(chs[h])
-                    J = Jw[h]
-                    dist = gap[w, ch] + m.radii[w]
-                    nh = nrm[h]
-                    dn = (_EYE2 - nh[:, None] * nh[None, :]) / dist
-                    dgt[i] += J.T @ (-(_ROT @ dn)) @ J
-                # dq += coef_h dgt_h for each loaded contact in turn (a reduction along the
-                # first axis adds its slices one after the other, dq first)
-                dq = np.add.reduce(np.concatenate([dq[None], coef[loaded][:, None, None] * dgt]),
-                                   axis=0)
         pull_dy = pull_dy or []
-        n_pin = len(pull_dy)
-        pin_at = {j: i for i, (j, _) in enumerate(pull_dy)}
-        # the derivatives in the multipliers and the lifts as lists of floats (the same
-        # IEEE products and sums as numpy's, without a numpy call per entry)
-        lam_l = lam_c.tolist()
-        dT_y = [0.0] * n_pin
-        T = tau
-        dT_tau, dT_mu = 1.0, 0.0
-        dT_lam = [0.0] * K
-        dT_q = np.zeros(N_DOF)
-        # per span (loop order): the tension and its derivatives in tau, mu, the contacts'
-        # multipliers and the lifts (one row each), and in q, summed against the spans' pulls
-        # after the walk round the loop
-        span_rows: list = [None] * n
-        T_q: list = [None] * n
-        kinds, wrap = lp.kind, lp.wrap.tolist()
-        if hessian and "E" in kinds:
-            # the spans' heading gradients (m.heading_gradient), a pinch's computed where needed
-            pinned = lp.pinch.tolist() if lp.pinch is not None else [False] * n
-            h_grad = perp(lp.d) / np.maximum(lp.ell, SPAN_CURVATURE_MIN)[:, None]
-        for i in range(n):
-            j = (p1 + i) % n
-            if i > 0:
-                if kinds[j] == "W":
-                    for k in at_pos.get(j, ()):
-                        T += mu * lam_l[k]
-                        dT_mu += lam_l[k]
-                        dT_lam[k] += mu
-                else:
-                    phi = max(-wrap[j], 0.0)
-                    u = math.tan(0.5 * phi)
-                    kap = capstan(mu, phi)
-                    if 1.0 - mu * u > CAPSTAN_DEN_MIN:
-                        den = 1.0 - mu * u
-                        dk_dmu = 2.0 * u / den ** 2
-                        dk_du = 2.0 * mu / den ** 2
-                    else:  # the self-locking range of an iterate: the clamped ratio's own
-                        dk_dmu = u / CAPSTAN_DEN_MIN
-                        dk_du = mu / CAPSTAN_DEN_MIN
-                    # an edge the track turns the other way (phi clamped at 0: it is being
-                    # released, a topology defect checked after the solve) passes the tension
-                    # on unchanged: no derivative in phi
-                    dk_dphi = 0.5 * (1.0 + u * u) * dk_du if wrap[j] < 0 else 0.0
-                    jin, jout = (j - 1) % n, j
-                    Tp = T
-                    if hessian:  # dT_q enters dq only
-                        # d(phi) = d(h_out) - d(h_in), dh = m^T (J_b - J_a) dq / l for each span
-                        dphi = np.zeros(N_DOF)
-                        a_el = jin
-                        if kinds[a_el] == "W":
-                            g_in = m.heading_gradient(lp, jin) if pinned[jin] else h_grad[jin]
-                            dphi += g_in @ fr.wheel_jac[lp.index[a_el]]
-                        b_el = (j + 1) % n
-                        if kinds[b_el] == "W":
-                            g_out = m.heading_gradient(lp, jout) if pinned[jout] else h_grad[jout]
-                            dphi += g_out @ fr.wheel_jac[lp.index[b_el]]
-                        dT_q = kap * dT_q + Tp * dk_dphi * dphi
-                    T = kap * Tp
-                    dT_tau *= kap
-                    dT_mu = kap * dT_mu + Tp * dk_dmu
-                    dT_lam = [kap * v for v in dT_lam]
-                    dT_y = [kap * v for v in dT_y]
-                    # a pinch next to the edge turns the track y less round it
-                    for jj in (jin, jout):
-                        if jj in pin_at:
-                            dT_y[pin_at[jj]] -= Tp * dk_dphi
-                    for k in at_pos.get(j, ()):
-                        T += mu * lam_l[k]
-                        dT_mu += lam_l[k]
-                        dT_lam[k] += mu
-            span_rows[j] = [T, dT_tau, dT_mu, *dT_lam, *dT_y]
-            T_q[j] = dT_q  # never changed in place
-        span_rows = np.array(span_rows, dtype=float)  # (n, 3 + K + n_pin)
-        tensions = span_rows[:, 0].copy()
-        T_tau = span_rows[:, 1].copy()
-        T_mu = span_rows[:, 2].copy()
-        T_lam = span_rows[:, 3:3 + K].copy()
-        T_y = span_rows[:, 3 + K:].copy()
-        T_q = np.array(T_q) if hessian else None
-        dT_lam = np.array(dT_lam, dtype=float)
-        dT_y = np.array(dT_y, dtype=float)
-        r += tensions @ qs
-        dmu += T_mu @ qs
-        dlam += T_lam.T @ qs
-        dtau = T_tau @ qs
-        dy = qs.T @ T_y
-        for j, i in pin_at.items():
-            dy[:, i] += tensions[j] * pull_dy[i][1]
-        if hessian:
-            # sum_j T_j dqs_j (np.tensordot(tensions, dqs, axes=1), without its checks)
-            tdq = np.dot(tensions.reshape(1, n), dqs.reshape(n, N_DOF * N_DOF))
-            dq += tdq.reshape(N_DOF, N_DOF) + qs.T @ T_q
-        r1e = self._r1e  # the sprocket's radius on theta1
-        # motor couple on SF: r1 (T_down - T_up)
-        r += (T - tau) * r1e
-        dtau += (dT_tau - 1.0) * r1e
-        dmu += dT_mu * r1e
-        dlam += dT_lam[:, None] * r1e[None, :]
-        if n_pin:
-            dy += r1e[:, None] * dT_y[None, :]
-        if hessian:
-            dq += r1e[:, None] * dT_q[None, :]
-        return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "dy": dy,
-                "T": tensions}
+        pin_span = np.array([j for j, _ in pull_dy], dtype=np.int64)
+        dpull = np.array([v for _, v in pull_dy], dtype=float).reshape(len(pull_dy), N_DOF)
+        _, el_is_w, el_idx, _ = lp.topo.kernel_rows
+        c_wheel, c_chain = self._contact_arrays(act.contacts)
+        c_pos, c_on = self._contact_positions(fr, lp, act.contacts)
+        gap, normal, _, interior = gaps
+        lam = np.asarray(lam, dtype=float)
+        r, dq, dtau, dmu, dlam, dy, T = kernels.track_forces(
+            float(lam[0]), np.ascontiguousarray(lam[1:1 + K]), float(mu), bool(hessian),
+            fr.wheel_pos, fr.wheel_jac, fr.body_ref, fr.lever, m.body_dof_i, m.radii,
+            WHEEL_BODY_INDEX, gap, normal, interior, float(m.radii[0]), SPAN_CURVATURE_MIN,
+            CAPSTAN_DEN_MIN, el_is_w, el_idx, lp.centers, lp.d, lp.ell, lp.wrap, lp.pinch,
+            lp.dist, self._sprocket_position(lp), np.ascontiguousarray(qs),
+            np.ascontiguousarray(dqs), c_wheel, c_chain, c_pos, c_on, pin_span, dpull)
+        return {"r": r, "dq": dq, "dtau": dtau, "dmu": dmu, "dlam": dlam, "dy": dy, "T": T}
 
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
@@ -1043,9 +860,6 @@ class StationSolver:
 #: (``mu tan(phi/2) >= 1``, a self-locking edge, met only by Newton iterates) the ratio is
 #: clamped.
 CAPSTAN_DEN_MIN = 1e-3
-_ROT = np.array([[0.0, -1.0], [1.0, 0.0]])
-_EYE2 = np.eye(2)
-_TANGENT = np.array([1.0, -1.0])
 
 
 # ---------------------------------------------------------------------- public API

@@ -36,7 +36,6 @@ d_out`` and ``dd/dD = m m^T / l``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -53,6 +52,7 @@ from xxbot.description.robot import (
 )
 from xxbot.errors import InputError
 from xxbot.kinematics.forward import Kinematics, arm_rotations
+from xxbot.statics import kernels
 
 N_DOF = 9
 #: Depth below a segment's line beyond which a wheel is not considered against it [m].
@@ -85,25 +85,12 @@ CROSS_ACCEPT_TOL = 1e-7
 #: A wheel and a step edge next to each other in the loop, closer than this, start a solve as a
 #: pinch (:func:`fixed_loop`) [m].
 PINCH_GAP = 2e-3
-_ROT90 = np.array([[0.0, -1.0], [1.0, 0.0]])
-_EYE2 = np.eye(2)
-_DIAG = np.arange(9)
 _PERP = np.array([-1.0, 1.0])
 # np.add.reduce(x, axis=k) below is x.sum(axis=k) without the method's Python wrapper (the
 # residual's hot path evaluates tens of thousands of times per climb)
-_SPRINGS = np.arange(4)
 
 BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
-WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES])
-
-
-def diagonal_view(M: np.ndarray, offset: int = 0) -> np.ndarray:
-    """Writable view of the diagonal of a C-contiguous square matrix ``M`` from entry
-    ``(offset, offset)`` (``M[i, i] += d`` without fancy indexing)."""
-    if not M.flags.c_contiguous:
-        raise ValueError("diagonal_view needs a C-contiguous matrix")
-    n = M.shape[0]
-    return M.reshape(-1)[offset * (n + 1)::n + 1]
+WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES], dtype=np.int64)
 
 
 def perp(v: np.ndarray) -> np.ndarray:
@@ -118,21 +105,29 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 @dataclass
 class Frame:
-    """Kinematic state at one ``q``: named points, their Jacobians, body reference points."""
+    """Everything that depends on ``q`` alone, computed at once by the compiled
+    :func:`xxbot.statics.kernels.frame_terms`: named points, their Jacobians, body reference
+    points, the energy, the springs and the wheel-terrain gaps."""
 
     q: np.ndarray
     pos: np.ndarray  # (P, 2)
     jac: np.ndarray  # (P, 2, 9)
     A: np.ndarray  # (2,)
     body_ref: np.ndarray  # (7, 2): A for SF, the pivot for an arm
-    #: quantities computed once per frame (the springs, the chain gaps)
-    cache: dict = field(default_factory=dict, repr=False, compare=False)
     #: (8, 2) the wheel centres (rows ``i_wheel`` of ``pos``)
-    wheel_pos: np.ndarray | None = field(default=None, repr=False, compare=False)
+    wheel_pos: np.ndarray
     #: (9, 2, 9) their Jacobians (rows ``i_wheel`` of ``jac``) and a zero row (a step edge)
-    wheel_jac: np.ndarray | None = field(default=None, repr=False, compare=False)
+    wheel_jac: np.ndarray
     #: (7, 2) ``body_ref - A``: each body's reference point from A
-    lever: np.ndarray | None = field(default=None, repr=False, compare=False)
+    lever: np.ndarray
+    #: the potential energy (eq. 10), its gradient (9,) and Hessian (9, 9)
+    energy: tuple = field(repr=False, compare=False)
+    #: the spring lengths (4,), gradients (4, 9) and Hessians (4, 9, 9)
+    springs: tuple = field(repr=False, compare=False)
+    #: gap, normal, closest point, interior of every wheel to every segment (8, S)
+    segment_gaps: tuple = field(repr=False, compare=False)
+    #: the same to every chain (8, C)
+    chain_gaps: tuple = field(repr=False, compare=False)
 
 
 @dataclass
@@ -257,6 +252,13 @@ class _Topology:
         self.center_rows: dict[int, np.ndarray] = {}
         #: the row of each element in Frame.wheel_jac (a step edge: the zero row 8)
         self.jac_rows = np.where(is_w, idx, 8)
+        #: what the compiled kernels take (contiguous int64 / bool): each element's row in
+        #: Frame.wheel_jac, whether it is a wheel, its index and its body (-1: a step edge)
+        self.kernel_rows = (np.ascontiguousarray(self.jac_rows, dtype=np.int64),
+                            np.ascontiguousarray(is_w),
+                            np.ascontiguousarray(idx, dtype=np.int64),
+                            np.ascontiguousarray(np.where(is_w, WHEEL_BODY_INDEX[idx * is_w], -1),
+                                                 dtype=np.int64))
 
 
 #: Topologies met so far (a climb meets a few hundred).
@@ -596,6 +598,8 @@ class StaticsModel:
         self.kspring = np.array([s.stiffness for s in sp])
         self.L_nom = robot.track.nominal_length
         self.body_dof = np.array([BODY_DOF[b] for b in BODY_NAMES])
+        self.body_dof_i = np.ascontiguousarray(self.body_dof, dtype=np.int64)
+        self.corners_c = np.ascontiguousarray(self.corners, dtype=float).reshape(-1, 2)
         # hinge stops: arms (index into ARM_NAMES) with a rotation range, and the constant
         # gradient of every arm rotation (+1 on the arm's DOF, -1 on theta1)
         ranges = [robot.body(a).rotation_range for a in ARM_NAMES]
@@ -606,85 +610,41 @@ class StaticsModel:
         for i, a in enumerate(ARM_NAMES):
             self.rot_grad[i, BODY_DOF[a]] = 1.0
             self.rot_grad[i, 2] = -1.0
-        # constants of the hot path: the weights of the bodies (a force (0, m g) at each CoG),
-        # index arrays of the chain gaps, and the index arrays of each contact list
+        # constants of the hot path: the weights of the bodies (a force (0, m g) at each CoG)
+        # and the index arrays of each contact list
         self._w_grav = self.masses * self.g
-        self._f_grav = np.zeros((len(BODY_NAMES), 2))
-        self._f_grav[:, 1] = self._w_grav
-        self._bodies = np.arange(len(BODY_NAMES))
-        self._inf_col = np.full((8, 1), np.inf)
-        # flat indices of pad[c, 0] and of row w of an (8, S) array
-        self._chain_base = np.arange(self.n_chains)[None, :] * self.chain_segments.shape[1]
-        self._row_base = np.arange(8)[:, None] * len(self.seg_len)
         self._contact_rows: dict = {}
         self._arm_dof = np.array([BODY_DOF[a] for a in ARM_NAMES])
         self._arm_design = np.array([robot.body(a).design_angle for a in ARM_NAMES])
-        # springs: flat index of H[s, 0, 0] per end (b then a), the ends' points, bodies, signs
-        self._spring_diag = np.concatenate((_SPRINGS, _SPRINGS)) * N_DOF * N_DOF
-        self._spring_ends = np.concatenate((self.i_spring[:, 1], self.i_spring[:, 0]))
-        self._spring_end_bodies = np.concatenate((self.spring_bodies[:, 1],
-                                                  self.spring_bodies[:, 0]))
-        self._end_sign = np.repeat([1.0, -1.0], 4)[:, None]
-        # per (wheel, segment): the segments' start points, directions, normals and lengths,
-        # the wheels' radii (contact_gaps, which works on contiguous (8, S) components)
-        tile = np.ones((8, len(self.seg_len)))
-        self._seg_tiles = tuple(tile * col for col in (
-            self.seg_a[:, 0], self.seg_a[:, 1], self.seg_u[:, 0], self.seg_u[:, 1],
-            self.seg_n[:, 0], self.seg_n[:, 1], self.seg_len))
-        self._radii_tile = tile * self.radii[:, None]
+        # the tables of the compiled frame (kernels.frame_terms), contiguous and of one dtype
+        # each: the kinematics' (all points); the bodies' reference points, the wheels and the
+        # CoGs; the weights; the springs' ends (end b of each spring, then end a), their bodies
+        # and signs; the springs' constants; the wheels' radii; the segments and the chains
+        ints = np.int64
+
+        def c(a, dtype=float):
+            return np.ascontiguousarray(a, dtype=dtype)
+
+        self._frame_tables = (
+            *self.kin._all_tables, c(self.i_ref, ints), c(self.i_wheel, ints),
+            c(self.i_cog, ints), c(self._w_grav), c(self.body_dof, ints),
+            c(np.concatenate((self.i_spring[:, 1], self.i_spring[:, 0])), ints),
+            c(np.concatenate((self.spring_bodies[:, 1], self.spring_bodies[:, 0])), ints),
+            c(np.repeat([1.0, -1.0], 4)), c(self.Lmax), c(self.Fpre), c(self.kspring),
+            c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n), c(self.seg_len),
+            float(BAND_DEPTH), c(self.chain_segments, ints))
 
     # ------------------------------------------------------------------ kinematics
     def frame(self, q: np.ndarray) -> Frame:
-        """Points and Jacobians at ``q``."""
-        q = np.asarray(q, dtype=float)
-        pos, jac = self.kin.points_and_jacobian(q)
-        A = pos[self.i_ref[0]]
-        body_ref = pos.take(self.i_ref, axis=0)
-        wheel_jac = np.zeros((9, 2, N_DOF))
-        jac.take(self.i_wheel, axis=0, out=wheel_jac[:8])
-        return Frame(q, pos, jac, A, body_ref, wheel_pos=pos.take(self.i_wheel, axis=0),
-                     wheel_jac=wheel_jac, lever=body_ref - A)
-
-    def point_jacobian(self, fr: Frame, p: np.ndarray, body: int) -> np.ndarray:
-        """Jacobian ``(2, 9)`` of a point fixed to body ``body`` currently at ``p``."""
-        J = np.zeros((2, N_DOF))
-        J[0, 0] = J[1, 1] = 1.0
-        if body == 0:
-            J[:, 2] = perp(p - fr.A)
-        else:
-            J[:, 2] = perp(fr.body_ref[body] - fr.A)
-            J[:, self.body_dof[body]] = perp(p - fr.body_ref[body])
-        return J
-
-    def geometric(self, fr: Frame, f: np.ndarray, p: np.ndarray, body: np.ndarray) -> np.ndarray:
-        """``d(J_p^T f)/dq`` with the forces ``f`` (n, 2) at points ``p`` (n, 2) held fixed."""
-        K = np.zeros((N_DOF, N_DOF))
-        diag = self.geometric_diagonal(fr, f, p, body)
-        K[_DIAG, _DIAG] = diag
-        return K
-
-    def geometric_diagonal(self, fr: Frame, f: np.ndarray, p: np.ndarray,
-                           body: np.ndarray) -> np.ndarray:
-        """The diagonal (9,) of :meth:`geometric` (its only non-zero entries): the sum of
-        :meth:`geometric_rows`."""
-        dof, own, pitch = self.geometric_rows(fr, f, p, body)
-        out = np.bincount(dof, weights=own, minlength=N_DOF)
-        out[2] += float(np.add.reduce(pitch, axis=None))
-        return out
-
-    def geometric_rows(self, fr: Frame, f: np.ndarray, p: np.ndarray, body: np.ndarray):
-        """Per force ``f_i`` (n, 2) at ``p_i`` on body ``body_i``, its geometric stiffness:
-        ``-f . v`` on the body's own angle (``dof``; ``theta1`` for SF) and ``-f . w`` on
-        ``theta1``, with ``v = p - ref`` (the point from its body's reference point: A for SF,
-        the pivot for an arm) and ``w = ref - A`` (the arm's pivot swings with SF). Returns
-        ``(dof (n,), own (n,), pitch (n, 2))``; ``pitch`` holds the two products of each
-        ``-f . w`` (summed by the caller: per force, or all at once)."""
-        f = np.asarray(f, dtype=float).reshape(-1, 2)
-        p = np.asarray(p, dtype=float).reshape(-1, 2)
-        body = np.asarray(body).reshape(-1)
-        ref = fr.body_ref.take(body, axis=0)
-        return (self.body_dof[body], -np.add.reduce(f * (p - ref), axis=1),
-                -(f * fr.lever.take(body, axis=0)))  # fr.lever: ref - A
+        """Points, Jacobians, energy, springs and gaps at ``q`` (one compiled call)."""
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.shape != (N_DOF,):
+            raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
+        (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, seg,
+         chain) = kernels.frame_terms(q, *self._frame_tables)
+        return Frame(q, pos, jac, pos[self.i_ref[0]], body_ref, wheel_pos, wheel_jac, lever,
+                     energy=(E, gE, HE), springs=(L, gL, HL), segment_gaps=seg,
+                     chain_gaps=chain)
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
@@ -697,64 +657,18 @@ class StaticsModel:
 
     # ------------------------------------------------------------------ energy
     def energy(self, fr: Frame, hessian: bool = True):
-        """Gravity plus spring energy (eq. 10), gradient (9,), Hessian (9, 9).
+        """Gravity plus spring energy (eq. 10), gradient (9,), Hessian (9, 9)
+        (:func:`xxbot.statics.kernels.energy`, computed with the frame; ``hessian`` is kept for
+        the callers that do not need it).
 
         The spring energy is the elastic branch extended beyond ``Lmax`` (the stop is a
         constraint)."""
-        cog = fr.pos.take(self.i_cog, axis=0)
-        Jc = fr.jac.take(self.i_cog, axis=0)
-        w = self._w_grav
-        E = float(w @ cog[:, 1])
-        gE = np.einsum("b,bk->k", w, Jc[:, 1, :])
-        H = np.zeros((N_DOF, N_DOF))
-        if hessian:
-            # the geometric stiffness of the weights (diagonal: self.geometric)
-            diagonal_view(H)[:] += self.geometric_diagonal(fr, self._f_grav, cog, self._bodies)
-        L, gL, HL = self.springs(fr, hessian)
-        c = self.Lmax - L
-        E += float(np.add.reduce(self.Fpre * c + 0.5 * self.kspring * c * c, axis=None))
-        dE = -(self.Fpre + self.kspring * c)  # dE/dL
-        gE += dE @ gL
-        if hessian:
-            # sum_s dE_s HL_s + k_s gL_s gL_s^T, the sums over the four springs written out
-            # in the order of np.einsum's ("s,sij->ij", "s,si,sj->ij")
-            kg = self.kspring[:, None] * gL
-            H += (np.add.reduce(dE[:, None, None] * HL, axis=0)
-                  + np.add.reduce(kg[:, :, None] * gL[:, None, :], axis=0))
-        return E, gE, H
+        return fr.energy
 
     def springs(self, fr: Frame, hessian: bool = True):
-        """Spring lengths (4,), gradients (4, 9), Hessians (4, 9, 9) (computed once per frame)."""
-        key = ("springs", hessian)
-        if key in fr.cache:
-            return fr.cache[key]
-        if not hessian and ("springs", True) in fr.cache:
-            return fr.cache[("springs", True)]
-        a, b = self.i_spring[:, 0], self.i_spring[:, 1]
-        p_ends = fr.pos.take(self._spring_ends, axis=0)  # end b of each spring, then end a
-        pb, pa = p_ends[:4], p_ends[4:]
-        v = pb - pa
-        L = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
-        u = v / L[:, None]
-        dJ = fr.jac.take(b, axis=0) - fr.jac.take(a, axis=0)  # (4, 2, 9)
-        gL = u[:, 0, None] * dJ[:, 0, :] + u[:, 1, None] * dJ[:, 1, :]  # u^T dJ per spring
-        if hessian:
-            P = (_EYE2 - u[:, :, None] * u[:, None, :]) / L[:, None, None]
-            H = np.transpose(dJ, (0, 2, 1)) @ (P @ dJ)
-            # the geometric term of the pull u at end b and -u at end a (both at once, added
-            # end by end)
-            dof, own, pitch = self.geometric_rows(fr, np.concatenate((u, u)) * self._end_sign,
-                                                  p_ends, self._spring_end_bodies)
-            own_index = self._spring_diag + dof * (N_DOF + 1)  # H[s, dof, dof]
-            pitch_sum = np.add.reduce(pitch, axis=1)
-            for rows in (slice(0, 4), slice(4, 8)):
-                H.reshape(-1)[own_index[rows]] += own[rows]
-                H[:, 2, 2] += pitch_sum[rows]
-        else:
-            H = np.zeros((4, N_DOF, N_DOF))
-        out = (L, gL, H)
-        fr.cache[key] = out
-        return out
+        """Spring lengths (4,), gradients (4, 9), Hessians (4, 9, 9)
+        (:func:`xxbot.statics.kernels.springs`, computed with the frame)."""
+        return fr.springs
 
     # ------------------------------------------------------------------ track
     def loop(self, fr: Frame, keep: frozenset[int] = frozenset(), topology=None,
@@ -827,35 +741,12 @@ class StaticsModel:
         gap = self.chain_gaps(fr)[0]
         return [(w, e) for w, e in sorted(lp.pinched) if not self.on_corner(fr, gap, w, e)]
 
-    def heading_gradient(self, lp: Loop, j: int) -> np.ndarray:
-        """``g`` with ``d(heading of span j) = g . (dc_b - dc_a)`` (2,) at fixed lift: ``m / l``
-        (``l`` at least :data:`SPAN_CURVATURE_MIN`); for a pinch ``R u / |D|``."""
-        if lp.pinch is not None and lp.pinch[j]:
-            u = (lp.centers[(j + 1) % len(lp.kind)] - lp.centers[j]) / lp.dist[j]
-            return perp(u) / lp.dist[j]
-        dx, dz = lp.d[j]
-        return np.array((-dz, dx)) / max(lp.ell[j], SPAN_CURVATURE_MIN)  # perp(d) / l
-
     def pinch_terms(self, fr: Frame, lp: Loop, j: int):
         """For the pinch on span ``j``: ``-grad_q`` of the loop length at fixed lift (9,), its
         derivative in the lift ``dL/dy`` (scalar), and the derivative of the span's pull
-        ``-(J_b - J_a)^T d`` in the lift (9,)."""
-        n = len(lp.kind)
-        a, b = j, (j + 1) % n
-        Delta = np.zeros((2, N_DOF))
-        if lp.kind[b] == "W":
-            Delta += fr.jac[self.i_wheel[lp.index[b]]]
-        if lp.kind[a] == "W":
-            Delta -= fr.jac[self.i_wheel[lp.index[a]]]
-        dr = lp.rho[b] - lp.rho[a]
-        u = (lp.centers[b] - lp.centers[a]) / lp.dist[j]
-        t = np.sign(dr) * perp(u)
-        y = lp.lift[j]
-        # length term drho * heading: gradient |drho| / |D| t; r (tan y - y) in the lift
-        q_len = -Delta.T @ (abs(dr) / lp.dist[j] * t)
-        dL_dy = abs(dr) * math.tan(y) ** 2
-        dd_dy = -math.sin(y) * t + math.cos(y) * u
-        return q_len, dL_dy, -Delta.T @ dd_dy
+        ``-(J_b - J_a)^T d`` in the lift (9,) (:func:`xxbot.statics.kernels.pinch_terms`)."""
+        return kernels.pinch_terms(fr.wheel_jac, lp.topo.kernel_rows[0], lp.centers, lp.rho,
+                                   lp.dist, lp.lift, int(j))
 
     def span_terms(self, fr: Frame, lp: Loop, spans, hessian: bool = True):
         """Sum over ``spans`` (indices) of ``-(J_b - J_a)^T d`` and its derivative.
@@ -869,129 +760,30 @@ class StaticsModel:
 
     def span_pulls(self, fr: Frame, lp: Loop, hessian: bool = True):
         """Per span ``j`` (from element ``a = j`` to ``b = j + 1``): ``-(J_b - J_a)^T d_j``
-        (its pull at unit tension) and its derivative.
+        (its pull at unit tension) and its derivative (:func:`xxbot.statics.kernels.span_pulls`).
 
         The derivative is ``-(J_b - J_a)^T P (J_b - J_a)`` with ``P = dd/dD`` (``m m^T / l``
         for a free span, ``l`` at least :data:`SPAN_CURVATURE_MIN`; at fixed lift for a pinch:
         ``d = cos y t + sin y u``), plus the geometric stiffness of ``d`` at ``c_a`` and ``-d``
         at ``c_b``. Returns (q (n, 9), dq (n, 9, 9)); :meth:`span_terms` sums them."""
-        tp = lp.topo if lp.topo is not None else _Topology(lp.signature, lp.pinched)
-        n = tp.n
-        Jel = fr.wheel_jac.take(tp.jac_rows, axis=0)  # a step edge: the zero row
-        nxt = tp.nxt
-        Delta = Jel.take(nxt, axis=0) - Jel
-        d = lp.d
-        # -(J_b - J_a)^T d per span, the sum over the two components written out
-        qs = -(Delta[:, 0, :] * d[:, 0, None] + Delta[:, 1, :] * d[:, 1, None])
-        if not hessian:
-            return qs, np.zeros((n, N_DOF, N_DOF))
-        m = perp(d)
-        P = m[:, :, None] * m[:, None, :] / np.maximum(lp.ell, SPAN_CURVATURE_MIN)[:, None, None]
-        if lp.pinch is not None and lp.pinch.any():
-            for j in np.nonzero(lp.pinch)[0]:
-                b = nxt[j]
-                u = (lp.centers[b] - lp.centers[j]) / lp.dist[j]
-                Pu = (_EYE2 - u[:, None] * u[None, :]) / lp.dist[j]
-                y = lp.lift[j]
-                sg = np.sign(lp.rho[b] - lp.rho[j])
-                P[j] = math.cos(y) * sg * _ROT90 @ Pu + math.sin(y) * Pu
-        dqs = -(np.transpose(Delta, (0, 2, 1)) @ (P @ Delta))
-        # geometric stiffness: d at the wheel starting the span, -d at the one ending it (the
-        # forces of both ends at once, added end by end)
-        dof, own, pitch = self.geometric_rows(fr, d.take(tp.pull_span, axis=0) * tp.pull_sign,
-                                              lp.centers.take(tp.pull_el, axis=0), tp.pull_body)
-        own_index = tp.pull_span * N_DOF * N_DOF + dof * (N_DOF + 1)  # dqs[span, dof, dof]
-        pitch_sum = np.add.reduce(pitch, axis=1)
-        flat = dqs.reshape(-1)  # a view
-        for rows in (slice(0, tp.pull_split), slice(tp.pull_split, None)):
-            flat[own_index[rows]] += own[rows]
-            flat[tp.pull_pitch_index[rows]] += pitch_sum[rows]
-        return qs, dqs
+        jac_rows, _, _, el_body = lp.topo.kernel_rows
+        return kernels.span_pulls(fr.wheel_jac, jac_rows, el_body, lp.centers, lp.rho, lp.d,
+                                  lp.ell, lp.pinch, lp.dist, lp.lift, fr.body_ref, fr.lever,
+                                  self.body_dof_i, SPAN_CURVATURE_MIN, bool(hessian))
 
     # ------------------------------------------------------------------ contacts
     def contact_gaps(self, fr: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Gap ``distance - r`` of every wheel to every terrain segment.
+        """Gap ``distance - r`` of every wheel to every terrain segment
+        (:func:`xxbot.statics.kernels.contact_gaps`, computed with the frame).
 
         Returns gap (8, S), normal (8, S, 2) (unit, from the closest point to the centre),
         closest (8, S, 2), interior (8, S) bool (closest point inside the segment, not at an
         end). Pairs deeper than :data:`BAND_DEPTH` below a segment's line are given +inf."""
-        # x and z components, (8, S) each: rel = c - a, t = rel . u, closest = a + clip(t) u
-        ax, az, ux, uz, nx, nz, seg_len = self._seg_tiles
-        cx, cz = fr.wheel_pos[:, 0:1], fr.wheel_pos[:, 1:2]
-        rx, rz = cx - ax, cz - az
-        t = rx * ux + rz * uz
-        interior = (t > 0) & (t < seg_len)
-        tc = t.clip(0, seg_len)
-        closest = np.empty(t.shape + (2,))
-        closest[..., 0] = px = ax + tc * ux
-        closest[..., 1] = pz = az + tc * uz
-        dx, dz = cx - px, cz - pz  # c - closest
-        dist_pt = np.sqrt(dx * dx + dz * dz)
-        dist_line = rx * nx + rz * nz  # rel . n
-        normal = np.empty(t.shape + (2,))
-        with np.errstate(invalid="ignore", divide="ignore"):
-            normal[..., 0] = np.where(interior, nx, dx / dist_pt)
-            normal[..., 1] = np.where(interior, nz, dz / dist_pt)
-        dist = np.where(interior, dist_line, dist_pt)
-        gap = dist - self._radii_tile
-        gap = np.where(interior & (dist_line < -BAND_DEPTH), np.inf, gap)
-        return gap, normal, closest, interior
+        return fr.segment_gaps
 
     def chain_gaps(self, fr: Frame):
-        """Gap of every wheel to every chain (min over the chain's segments, C1 outside),
-        computed once per frame.
+        """Gap of every wheel to every chain (min over the chain's segments, C1 outside)
+        (:func:`xxbot.statics.kernels.chain_gaps`, computed with the frame).
 
         Returns gap (8, C), normal (8, C, 2), closest (8, C, 2), interior (8, C)."""
-        if "chain_gaps" in fr.cache:
-            return fr.cache["chain_gaps"]
-        gap, normal, closest, interior = self.contact_gaps(fr)
-        # the segments of each chain, padded with a segment index of an infinite gap
-        pad = self.chain_segments
-        gp = np.concatenate([gap, self._inf_col], axis=1).take(pad, axis=1)  # (8, C, M)
-        k = pad.take(self._chain_base + np.argmin(gp, axis=2))  # (8, C): pad[c, argmin]
-        # (w, k[w, c]) as flat indices into the (8, S) arrays
-        flat = (self._row_base + k).ravel()
-        shape = k.shape
-        out = (gap.take(flat).reshape(shape), normal.reshape(-1, 2).take(flat, axis=0).reshape(
-            shape + (2,)), closest.reshape(-1, 2).take(flat, axis=0).reshape(shape + (2,)),
-            interior.take(flat).reshape(shape))
-        fr.cache["chain_gaps"] = out
-        return out
-
-    def contact_terms(self, fr: Frame, contacts: list[tuple[int, int]], weights: np.ndarray,
-                      hessian: bool = True):
-        """Gaps (K,) of the wheel-chain pairs ``contacts``, their gradients (K, 9) and the sum
-        of their Hessians weighted by ``weights`` (K,) (the contact forces), as its diagonal
-        (9,) and the rest (9, 9).
-
-        A gap's Hessian is the geometric stiffness of its normal at the wheel centre (diagonal,
-        :meth:`geometric_diagonal`), plus, where the closest point is a corner (not inside a
-        segment), the normal's turning ``J^T (I - n n^T) J / distance``."""
-        K = len(contacts)
-        key = tuple(contacts)
-        rows = self._contact_rows.get(key)
-        if rows is None:
-            ws = np.fromiter((w for w, _ in contacts), dtype=int, count=K)
-            chs = np.fromiter((ch for _, ch in contacts), dtype=int, count=K)
-            rows = self._contact_rows[key] = (ws, chs, ws * self.n_chains + chs,
-                                              WHEEL_BODY_INDEX[ws])
-        ws, chs, flat, bodies = rows  # flat: (ws, chs) as flat indices into (8, C)
-        gap, normal, _, interior = self.chain_gaps(fr)
-        nrm = normal.reshape(-1, 2).take(flat, axis=0)
-        gk = gap.take(flat)
-        Jw = fr.wheel_jac.take(ws, axis=0)
-        g = Jw[:, 0, :] * nrm[:, 0, None] + Jw[:, 1, :] * nrm[:, 1, None]  # J^T n per contact
-        diag = np.zeros(N_DOF)
-        H = np.zeros((N_DOF, N_DOF))
-        if not hessian or not K:
-            return gk, g, diag, H
-        diag = self.geometric_diagonal(fr, weights[:, None] * nrm, fr.wheel_pos.take(ws, axis=0),
-                                       bodies)
-        corner = ~interior.take(flat) & (weights != 0.0)
-        if corner.any():
-            dist = gk[corner] + self.radii[ws[corner]]
-            nc = nrm[corner]
-            P = (_EYE2 - nc[:, :, None] * nc[:, None, :]) * (weights[corner] / dist)[:, None, None]
-            Jc = Jw[corner]
-            H = np.einsum("kai,kab,kbj->ij", Jc, P, Jc)
-        return gap[ws, chs], g, diag, H
+        return fr.chain_gaps

@@ -1,0 +1,709 @@
+"""Compiled kernels of the quasi-static model: everything that depends on ``q`` alone.
+
+One call of :func:`frame_terms` per configuration computes the kinematics (Appendix A), the
+potential energy of eq. 10 with its gradient and Hessian, the spring lengths (A28-A31) with
+theirs, and the gap of every wheel to every terrain segment and chain (eqs. 3-8 as
+inequalities), the quantities :class:`~xxbot.statics.model.StaticsModel` documents. numba
+compiles them once and caches the machine code on disk (``cache=True``), so that later
+processes (the CLI, sweep workers, test workers) load it instead of compiling.
+
+The loops follow the order of the operations of the numpy formulation they replaced (sums over
+bodies, springs and components in index order), so the results agree with it to the last digit
+or two, not bit for bit (docs/climb.md, "Speed (measured)").
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from xxbot.kinematics.kernels import points_and_jacobian
+
+N_DOF = 9
+
+
+@numba.njit(cache=True)
+def springs(pos: np.ndarray, jac: np.ndarray, ends: np.ndarray, end_bodies: np.ndarray,
+            end_sign: np.ndarray, body_ref: np.ndarray, lever: np.ndarray,
+            body_dof: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Spring lengths (4,), gradients (4, 9) and Hessians (4, 9, 9) (A28-A31, eq. 10).
+
+    ``ends`` (8,): the point of end b of each spring, then of end a; ``end_bodies`` their
+    bodies, ``end_sign`` +1 for end b and -1 for end a. The Hessian of ``L = |p_b - p_a|`` is
+    ``dJ^T (I - u u^T) dJ / L`` plus the geometric stiffness of the pull ``u`` at end b and
+    ``-u`` at end a (on each body's own angle and, through its pivot, on ``theta1``)."""
+    n_sp = ends.shape[0] // 2
+    L = np.empty(n_sp)
+    gL = np.zeros((n_sp, N_DOF))
+    H = np.zeros((n_sp, N_DOF, N_DOF))
+    dJ = np.empty((2, N_DOF))
+    for s in range(n_sp):
+        b, a = ends[s], ends[n_sp + s]
+        vx, vz = pos[b, 0] - pos[a, 0], pos[b, 1] - pos[a, 1]
+        length = math.sqrt(vx * vx + vz * vz)
+        ux, uz = vx / length, vz / length
+        L[s] = length
+        for r in range(2):
+            for k in range(N_DOF):
+                dJ[r, k] = jac[b, r, k] - jac[a, r, k]
+        for k in range(N_DOF):
+            gL[s, k] = ux * dJ[0, k] + uz * dJ[1, k]
+        p00 = (1.0 - ux * ux) / length
+        p01 = (0.0 - ux * uz) / length
+        p11 = (1.0 - uz * uz) / length
+        for j in range(N_DOF):
+            a0 = p00 * dJ[0, j] + p01 * dJ[1, j]
+            a1 = p01 * dJ[0, j] + p11 * dJ[1, j]
+            for i in range(N_DOF):
+                H[s, i, j] = dJ[0, i] * a0 + dJ[1, i] * a1
+        for e in range(2):
+            row = s + n_sp * e
+            fx, fz = ux * end_sign[row], uz * end_sign[row]
+            bd, pt = end_bodies[row], ends[row]
+            d = body_dof[bd]
+            H[s, d, d] += -(fx * (pos[pt, 0] - body_ref[bd, 0])
+                            + fz * (pos[pt, 1] - body_ref[bd, 1]))
+        for e in range(2):
+            row = s + n_sp * e
+            fx, fz = ux * end_sign[row], uz * end_sign[row]
+            bd = end_bodies[row]
+            H[s, 2, 2] += -(fx * lever[bd, 0]) + -(fz * lever[bd, 1])
+    return L, gL, H
+
+
+@numba.njit(cache=True)
+def energy(pos: np.ndarray, jac: np.ndarray, i_cog: np.ndarray, weights: np.ndarray,
+           body_ref: np.ndarray, lever: np.ndarray, body_dof: np.ndarray, L: np.ndarray,
+           gL: np.ndarray, HL: np.ndarray, Lmax: np.ndarray, Fpre: np.ndarray,
+           kspring: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Potential energy (eq. 10: the bodies' weights and the preloaded springs, the elastic
+    branch extended beyond ``Lmax``), its gradient (9,) and Hessian (9, 9).
+
+    The weights' Hessian is their geometric stiffness: ``-w_b (p - ref)_z`` on each body's own
+    angle and ``-w_b lever_z`` on ``theta1``."""
+    E = 0.0
+    gE = np.zeros(N_DOF)
+    H = np.zeros((N_DOF, N_DOF))
+    pitch = 0.0
+    for b in range(i_cog.shape[0]):
+        p = i_cog[b]
+        w = weights[b]
+        E += w * pos[p, 1]
+        for k in range(N_DOF):
+            gE[k] += w * jac[p, 1, k]
+        d = body_dof[b]
+        H[d, d] += -(0.0 * (pos[p, 0] - body_ref[b, 0]) + w * (pos[p, 1] - body_ref[b, 1]))
+        pitch += -(0.0 * lever[b, 0]) + -(w * lever[b, 1])
+    H[2, 2] += pitch
+    n_sp = L.shape[0]
+    spring_energy = 0.0
+    # sum_s dE_s HL_s and sum_s k_s gL_s gL_s^T, each over the springs in turn, then both
+    curv = np.zeros((N_DOF, N_DOF))
+    stiff = np.zeros((N_DOF, N_DOF))
+    for s in range(n_sp):
+        c = Lmax[s] - L[s]
+        spring_energy += Fpre[s] * c + 0.5 * kspring[s] * c * c
+        dE = -(Fpre[s] + kspring[s] * c)  # dE/dL
+        for k in range(N_DOF):
+            gE[k] += dE * gL[s, k]
+        for i in range(N_DOF):
+            kg = kspring[s] * gL[s, i]
+            for j in range(N_DOF):
+                curv[i, j] += dE * HL[s, i, j]
+                stiff[i, j] += kg * gL[s, j]
+    for i in range(N_DOF):
+        for j in range(N_DOF):
+            H[i, j] += curv[i, j] + stiff[i, j]
+    return E + spring_energy, gE, H
+
+
+@numba.njit(cache=True)
+def contact_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
+                 seg_u: np.ndarray, seg_n: np.ndarray, seg_len: np.ndarray,
+                 band_depth: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Gap ``distance - r`` of every wheel to every terrain segment (eqs. 3-8), the unit normal
+    from the closest point to the centre, the closest point and whether it lies inside the
+    segment; pairs deeper than ``band_depth`` below a segment's line get ``+inf``."""
+    n_w, n_s = wheel_pos.shape[0], seg_len.shape[0]
+    gap = np.empty((n_w, n_s))
+    normal = np.empty((n_w, n_s, 2))
+    closest = np.empty((n_w, n_s, 2))
+    interior = np.empty((n_w, n_s), dtype=np.bool_)
+    for w in range(n_w):
+        cx, cz = wheel_pos[w, 0], wheel_pos[w, 1]
+        for j in range(n_s):
+            rx, rz = cx - seg_a[j, 0], cz - seg_a[j, 1]
+            t = rx * seg_u[j, 0] + rz * seg_u[j, 1]
+            inside = t > 0.0 and t < seg_len[j]
+            tc = min(max(t, 0.0), seg_len[j])
+            px = seg_a[j, 0] + tc * seg_u[j, 0]
+            pz = seg_a[j, 1] + tc * seg_u[j, 1]
+            closest[w, j, 0] = px
+            closest[w, j, 1] = pz
+            dist_line = rx * seg_n[j, 0] + rz * seg_n[j, 1]
+            if inside:
+                normal[w, j, 0] = seg_n[j, 0]
+                normal[w, j, 1] = seg_n[j, 1]
+                dist = dist_line
+            else:
+                dx, dz = cx - px, cz - pz
+                dist = math.sqrt(dx * dx + dz * dz)
+                if dist > 0.0:
+                    normal[w, j, 0] = dx / dist
+                    normal[w, j, 1] = dz / dist
+                else:
+                    normal[w, j, 0] = np.nan
+                    normal[w, j, 1] = np.nan
+            interior[w, j] = inside
+            if inside and dist_line < -band_depth:
+                gap[w, j] = np.inf
+            else:
+                gap[w, j] = dist - radii[w]
+    return gap, normal, closest, interior
+
+
+@numba.njit(cache=True)
+def chain_gaps(gap: np.ndarray, normal: np.ndarray, closest: np.ndarray, interior: np.ndarray,
+               chain_segments: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The gap of every wheel to every chain (runs of segments joined by convex corners): the
+    smallest over the chain's segments (the first of equal ones; a NaN wins, as in
+    ``numpy.argmin``), with that segment's normal, closest point and interior flag.
+    ``chain_segments`` (C, M) lists each chain's segments, padded with ``S`` (no segment)."""
+    n_w, n_s = gap.shape
+    n_c, width = chain_segments.shape
+    cgap = np.empty((n_w, n_c))
+    cnormal = np.empty((n_w, n_c, 2))
+    cclosest = np.empty((n_w, n_c, 2))
+    cinterior = np.empty((n_w, n_c), dtype=np.bool_)
+    for w in range(n_w):
+        for c in range(n_c):
+            best = chain_segments[c, 0]
+            best_v = np.inf
+            for m in range(width):
+                j = chain_segments[c, m]
+                v = gap[w, j] if j < n_s else np.inf
+                if np.isnan(v):
+                    best = j
+                    break
+                if v < best_v:
+                    best, best_v = j, v
+            cgap[w, c] = gap[w, best]
+            cnormal[w, c, 0] = normal[w, best, 0]
+            cnormal[w, c, 1] = normal[w, best, 1]
+            cclosest[w, c, 0] = closest[w, best, 0]
+            cclosest[w, c, 1] = closest[w, best, 1]
+            cinterior[w, c] = interior[w, best]
+    return cgap, cnormal, cclosest, cinterior
+
+
+@numba.njit(cache=True)
+def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
+                i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
+                kspring, radii, seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments):
+    """Everything :class:`~xxbot.statics.model.Frame` holds at ``q``: the points and their
+    Jacobians, the bodies' reference points and levers from A, the wheel centres and Jacobians
+    (with a zero row for a step edge), the energy with its derivatives, the springs with theirs,
+    and the segment and chain gaps."""
+    pos, jac = points_and_jacobian(q, dof_of_body, design_angle, point_body, point_loc,
+                                   point_piv)
+    a = i_ref[0]
+    n_b = i_ref.shape[0]
+    body_ref = np.empty((n_b, 2))
+    lever = np.empty((n_b, 2))
+    for b in range(n_b):
+        for k in range(2):
+            body_ref[b, k] = pos[i_ref[b], k]
+            lever[b, k] = pos[i_ref[b], k] - pos[a, k]
+    n_w = i_wheel.shape[0]
+    wheel_pos = np.empty((n_w, 2))
+    wheel_jac = np.zeros((n_w + 1, 2, N_DOF))
+    for w in range(n_w):
+        wheel_pos[w, 0] = pos[i_wheel[w], 0]
+        wheel_pos[w, 1] = pos[i_wheel[w], 1]
+        wheel_jac[w] = jac[i_wheel[w]]
+    L, gL, HL = springs(pos, jac, spring_ends, spring_end_bodies, end_sign, body_ref, lever,
+                        body_dof)
+    E, gE, HE = energy(pos, jac, i_cog, weights, body_ref, lever, body_dof, L, gL, HL, Lmax,
+                       Fpre, kspring)
+    gap, normal, closest, interior = contact_gaps(wheel_pos, radii, seg_a, seg_u, seg_n,
+                                                  seg_len, band_depth)
+    chain = chain_gaps(gap, normal, closest, interior, chain_segments)
+    return (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL,
+            (gap, normal, closest, interior), chain)
+
+
+@numba.njit(cache=True)
+def _geometric(H: np.ndarray, fx: float, fz: float, px: float, pz: float, bd: int,
+               body_ref: np.ndarray, lever: np.ndarray, body_dof: np.ndarray) -> None:
+    """Add the geometric stiffness of a force ``(fx, fz)`` held fixed at ``(px, pz)`` on body
+    ``bd`` to ``H`` (9, 9): ``-f . (p - ref)`` on the body's own angle, then ``-f . lever`` on
+    ``theta1`` (the arm's pivot swings with SF)."""
+    d = body_dof[bd]
+    H[d, d] += -(fx * (px - body_ref[bd, 0]) + fz * (pz - body_ref[bd, 1]))
+    H[2, 2] += -(fx * lever[bd, 0]) + -(fz * lever[bd, 1])
+
+
+@numba.njit(cache=True)
+def span_pulls(wheel_jac: np.ndarray, jac_rows: np.ndarray, el_body: np.ndarray,
+               centers: np.ndarray, rho: np.ndarray, d: np.ndarray, ell: np.ndarray,
+               pinch: np.ndarray, dist: np.ndarray, lift: np.ndarray, body_ref: np.ndarray,
+               lever: np.ndarray, body_dof: np.ndarray, span_curvature_min: float,
+               hessian: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Per span ``j`` of the loop (element ``j`` to ``j + 1``): its pull at unit tension
+    ``-(J_b - J_a)^T d_j`` (9,) and its derivative (9, 9) (A13-A19 generalised: see
+    :meth:`xxbot.statics.model.StaticsModel.span_pulls`). ``jac_rows``: each element's row of
+    ``wheel_jac`` (a step edge: the zero row), ``el_body`` its body (-1 for a step edge)."""
+    n = jac_rows.shape[0]
+    qs = np.zeros((n, N_DOF))
+    dqs = np.zeros((n, N_DOF, N_DOF))
+    Delta = np.empty((2, N_DOF))
+    P = np.empty((2, 2))
+    PD = np.empty((2, N_DOF))
+    for j in range(n):
+        b = (j + 1) % n
+        for r in range(2):
+            for k in range(N_DOF):
+                Delta[r, k] = wheel_jac[jac_rows[b], r, k] - wheel_jac[jac_rows[j], r, k]
+        dx, dz = d[j, 0], d[j, 1]
+        for k in range(N_DOF):
+            qs[j, k] = -(Delta[0, k] * dx + Delta[1, k] * dz)
+        if not hessian:
+            continue
+        if pinch[j]:
+            ux = (centers[b, 0] - centers[j, 0]) / dist[j]
+            uz = (centers[b, 1] - centers[j, 1]) / dist[j]
+            p00 = (1.0 - ux * ux) / dist[j]
+            p01 = (0.0 - ux * uz) / dist[j]
+            p11 = (1.0 - uz * uz) / dist[j]
+            y = lift[j]
+            dr = rho[b] - rho[j]
+            sg = 1.0 if dr > 0 else (-1.0 if dr < 0 else 0.0)
+            cy, sy = math.cos(y) * sg, math.sin(y)
+            # cos y sg R90 Pu + sin y Pu (R90 Pu: rows (-Pu_1, Pu_0))
+            P[0, 0] = cy * -p01 + sy * p00
+            P[0, 1] = cy * -p11 + sy * p01
+            P[1, 0] = cy * p00 + sy * p01
+            P[1, 1] = cy * p01 + sy * p11
+        else:
+            mx, mz = -dz, dx
+            den = max(ell[j], span_curvature_min)
+            P[0, 0] = mx * mx / den
+            P[0, 1] = mx * mz / den
+            P[1, 0] = mz * mx / den
+            P[1, 1] = mz * mz / den
+        for k in range(N_DOF):
+            PD[0, k] = P[0, 0] * Delta[0, k] + P[0, 1] * Delta[1, k]
+            PD[1, k] = P[1, 0] * Delta[0, k] + P[1, 1] * Delta[1, k]
+        for i in range(N_DOF):
+            for k in range(N_DOF):
+                dqs[j, i, k] = -(Delta[0, i] * PD[0, k] + Delta[1, i] * PD[1, k])
+        # geometric stiffness: d at the wheel starting the span, -d at the one ending it
+        if el_body[j] >= 0:
+            _geometric(dqs[j], dx, dz, centers[j, 0], centers[j, 1], el_body[j], body_ref,
+                       lever, body_dof)
+        if el_body[b] >= 0:
+            _geometric(dqs[j], -dx, -dz, centers[b, 0], centers[b, 1], el_body[b], body_ref,
+                       lever, body_dof)
+    return qs, dqs
+
+
+@numba.njit(cache=True)
+def pinch_terms(wheel_jac: np.ndarray, jac_rows: np.ndarray, centers: np.ndarray,
+                rho: np.ndarray, dist: np.ndarray, lift: np.ndarray, j: int
+                ) -> tuple[np.ndarray, float, np.ndarray]:
+    """For the pinch on span ``j`` (a wheel and a step edge next to each other, parametrised
+    by the lift angle ``y``: :func:`xxbot.statics.model.fixed_loop`): ``-grad_q`` of the loop
+    length at fixed lift (9,), its derivative in the lift ``dL/dy`` and the derivative of the
+    span's pull ``-(J_b - J_a)^T d`` in the lift (9,)."""
+    n = jac_rows.shape[0]
+    b = (j + 1) % n
+    dr = rho[b] - rho[j]
+    ux = (centers[b, 0] - centers[j, 0]) / dist[j]
+    uz = (centers[b, 1] - centers[j, 1]) / dist[j]
+    sg = 1.0 if dr > 0 else (-1.0 if dr < 0 else 0.0)
+    tx, tz = sg * -uz, sg * ux  # the wheel's tangent towards the edge
+    y = lift[j]
+    f = abs(dr) / dist[j]
+    ddx = -math.sin(y) * tx + math.cos(y) * ux
+    ddz = -math.sin(y) * tz + math.cos(y) * uz
+    q_len = np.empty(N_DOF)
+    dpull = np.empty(N_DOF)
+    for k in range(N_DOF):
+        D0 = wheel_jac[jac_rows[b], 0, k] - wheel_jac[jac_rows[j], 0, k]
+        D1 = wheel_jac[jac_rows[b], 1, k] - wheel_jac[jac_rows[j], 1, k]
+        q_len[k] = -(D0 * (f * tx) + D1 * (f * tz))
+        dpull[k] = -(D0 * ddx + D1 * ddz)
+    return q_len, abs(dr) * math.tan(y) ** 2, dpull
+
+
+@numba.njit(cache=True)
+def _capstan(mu: float, u: float, den_min: float) -> float:
+    return (1.0 + mu * u) / max(1.0 - mu * u, den_min)
+
+
+@numba.njit(cache=True)
+def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever, body_dof,
+                 radii, wheel_body, cgap, cnormal, cinterior, r1, span_curvature_min,
+                 capstan_den_min, el_is_w, el_idx, centers, d, ell, wrap, pinch, dist, p1, qs,
+                 dqs, c_wheel, c_chain, c_pos, c_on, pin_span, pull_dy):
+    """Generalised force of the track and the traction on the robot (eqs. 11-20 with
+    friction), and its derivatives: ``r`` (9,), ``dq`` (9, 9), ``dtau`` (9,), ``dmu`` (9,),
+    ``dlam`` (K, 9), ``dy`` (9, P) and the span tensions ``T`` (n,) in loop order
+    (:meth:`xxbot.statics.equilibrium.StationSolver.track_forces` documents the model).
+
+    ``tau``: the tension of the span leaving the sprocket (the track's multiplier); ``lam_c``
+    the contacts' normal forces; ``mu`` the traction coefficient; ``qs``, ``dqs`` the spans'
+    pulls (:func:`span_pulls`); ``pull_dy`` (P, 9) the derivative of each pinch's span pull
+    in its lift (:func:`pinch_terms`)."""
+    K = c_wheel.shape[0]
+    n = el_is_w.shape[0]
+    n_pin = pin_span.shape[0]
+    r = np.zeros(N_DOF)
+    dq = np.zeros((N_DOF, N_DOF))
+    dmu = np.zeros(N_DOF)
+    dlam = np.zeros((K, N_DOF))
+    dgt = np.zeros((N_DOF, N_DOF))
+    gt = np.empty(N_DOF)
+    for k in range(K):
+        if not c_on[k]:
+            continue
+        w, ch = c_wheel[k], c_chain[k]
+        nx, nz = cnormal[w, ch, 0], cnormal[w, ch, 1]
+        tx, tz = nz, -nx  # the terrain's tangent
+        for i in range(N_DOF):
+            gt[i] = wheel_jac[w, 0, i] * tx + wheel_jac[w, 1, i] * tz
+        lk = lam_c[k]
+        coef = mu * lk
+        for i in range(N_DOF):
+            r[i] += coef * gt[i]
+            dmu[i] += lk * gt[i]
+            dlam[k, i] += mu * gt[i]
+        if hessian and coef != 0.0:
+            dgt[:, :] = 0.0
+            _geometric(dgt, tx, tz, wheel_pos[w, 0], wheel_pos[w, 1], wheel_body[w], body_ref,
+                       lever, body_dof)
+            if not cinterior[w, ch]:
+                # the tangent turns with the normal at a corner: -J^T R dn J, dn = (I - n n^T)/dist
+                inv = 1.0 / (cgap[w, ch] + radii[w])
+                n00, n01, n11 = (1.0 - nx * nx) * inv, (0.0 - nx * nz) * inv, (1.0 - nz * nz) * inv
+                # -(R dn) with R = [[0, -1], [1, 0]]: rows (n01, n11), (-n00, -n01)
+                m00, m01, m10, m11 = n01, n11, -n00, -n01
+                for i in range(N_DOF):
+                    a0 = m00 * wheel_jac[w, 0, i] + m10 * wheel_jac[w, 1, i]
+                    a1 = m01 * wheel_jac[w, 0, i] + m11 * wheel_jac[w, 1, i]
+                    for jj in range(N_DOF):
+                        dgt[i, jj] += a0 * wheel_jac[w, 0, jj] + a1 * wheel_jac[w, 1, jj]
+            for i in range(N_DOF):
+                for jj in range(N_DOF):
+                    dq[i, jj] += coef * dgt[i, jj]
+    # the walk round the loop from the sprocket: the span tensions and their derivatives in
+    # tau, mu, the contacts' multipliers, the lifts and q
+    pin_at = np.full(n, -1)
+    for i in range(n_pin):
+        pin_at[pin_span[i]] = i
+    T_rows = np.zeros((n, 3 + K + n_pin))
+    T_q = np.zeros((n, N_DOF))
+    T = tau
+    dT_tau, dT_mu = 1.0, 0.0
+    dT_lam = np.zeros(K)
+    dT_y = np.zeros(n_pin)
+    dT_q = np.zeros(N_DOF)
+    dphi = np.zeros(N_DOF)
+    for i in range(n):
+        j = (p1 + i) % n
+        if i > 0:
+            if el_is_w[j]:
+                for k in range(K):
+                    if c_pos[k] == j:
+                        T += mu * lam_c[k]
+                        dT_mu += lam_c[k]
+                        dT_lam[k] += mu
+            else:
+                phi = max(-wrap[j], 0.0)
+                u = math.tan(0.5 * phi)
+                kap = _capstan(mu, u, capstan_den_min)
+                if 1.0 - mu * u > capstan_den_min:
+                    den = 1.0 - mu * u
+                    dk_dmu = 2.0 * u / den ** 2
+                    dk_du = 2.0 * mu / den ** 2
+                else:  # the self-locking range of an iterate: the clamped ratio's own
+                    dk_dmu = u / capstan_den_min
+                    dk_du = mu / capstan_den_min
+                # an edge the track turns the other way passes the tension on unchanged
+                dk_dphi = 0.5 * (1.0 + u * u) * dk_du if wrap[j] < 0 else 0.0
+                jin, jout = (j - 1) % n, j
+                Tp = T
+                if hessian:
+                    # d(phi) = d(h_out) - d(h_in), dh = g . (dc_b - dc_a) per span
+                    dphi[:] = 0.0
+                    for side in range(2):
+                        sp = jin if side == 0 else jout
+                        el = jin if side == 0 else (j + 1) % n
+                        if not el_is_w[el]:
+                            continue
+                        if pinch[sp]:
+                            spb = (sp + 1) % n
+                            ux = (centers[spb, 0] - centers[sp, 0]) / dist[sp]
+                            uz = (centers[spb, 1] - centers[sp, 1]) / dist[sp]
+                            g0, g1 = -uz / dist[sp], ux / dist[sp]
+                        else:
+                            den2 = max(ell[sp], span_curvature_min)
+                            g0, g1 = -d[sp, 1] / den2, d[sp, 0] / den2
+                        row = el_idx[el]
+                        for k in range(N_DOF):
+                            dphi[k] += g0 * wheel_jac[row, 0, k] + g1 * wheel_jac[row, 1, k]
+                    for k in range(N_DOF):
+                        dT_q[k] = kap * dT_q[k] + Tp * dk_dphi * dphi[k]
+                T = kap * Tp
+                dT_tau *= kap
+                dT_mu = kap * dT_mu + Tp * dk_dmu
+                for k in range(K):
+                    dT_lam[k] = kap * dT_lam[k]
+                for k in range(n_pin):
+                    dT_y[k] = kap * dT_y[k]
+                # a pinch next to the edge turns the track y less round it
+                if pin_at[jin] >= 0:
+                    dT_y[pin_at[jin]] -= Tp * dk_dphi
+                if pin_at[jout] >= 0:
+                    dT_y[pin_at[jout]] -= Tp * dk_dphi
+                for k in range(K):
+                    if c_pos[k] == j:
+                        T += mu * lam_c[k]
+                        dT_mu += lam_c[k]
+                        dT_lam[k] += mu
+        T_rows[j, 0] = T
+        T_rows[j, 1] = dT_tau
+        T_rows[j, 2] = dT_mu
+        for k in range(K):
+            T_rows[j, 3 + k] = dT_lam[k]
+        for k in range(n_pin):
+            T_rows[j, 3 + K + k] = dT_y[k]
+        for k in range(N_DOF):
+            T_q[j, k] = dT_q[k]
+    dtau = np.zeros(N_DOF)
+    dy = np.zeros((N_DOF, n_pin))
+    for j in range(n):
+        Tj = T_rows[j, 0]
+        for k in range(N_DOF):
+            r[k] += Tj * qs[j, k]
+            dmu[k] += T_rows[j, 2] * qs[j, k]
+            dtau[k] += T_rows[j, 1] * qs[j, k]
+            for kc in range(K):
+                dlam[kc, k] += T_rows[j, 3 + kc] * qs[j, k]
+            for p in range(n_pin):
+                dy[k, p] += qs[j, k] * T_rows[j, 3 + K + p]
+    for p in range(n_pin):
+        j = pin_span[p]
+        for k in range(N_DOF):
+            dy[k, p] += T_rows[j, 0] * pull_dy[p, k]
+    if hessian:
+        for j in range(n):
+            Tj = T_rows[j, 0]
+            for i in range(N_DOF):
+                for k in range(N_DOF):
+                    dq[i, k] += Tj * dqs[j, i, k] + qs[j, i] * T_q[j, k]
+    # the motor couple on SF: r1 (T_down - T_up) on theta1
+    r[2] += (T - tau) * r1
+    dtau[2] += (dT_tau - 1.0) * r1
+    dmu[2] += dT_mu * r1
+    for kc in range(K):
+        dlam[kc, 2] += dT_lam[kc] * r1
+    for p in range(n_pin):
+        dy[2, p] += r1 * dT_y[p]
+    if hessian:
+        for k in range(N_DOF):
+            dq[2, k] += r1 * dT_q[k]
+    return r, dq, dtau, dmu, dlam, dy, T_rows[:, 0].copy()
+
+
+
+@numba.njit(cache=True)
+def residual(x, s, hessian, smoothing, kappa, weight,
+             # the frame
+             wheel_pos, wheel_jac, body_ref, lever, gE, HE, L, gL, HL, cgap, cnormal,
+             cinterior,
+             # the model
+             body_dof, radii, wheel_body, corners, L_nom, r1, span_curvature_min,
+             capstan_den_min,
+             # the loop (loop order; p1: the sprocket's position)
+             jac_rows, el_is_w, el_idx, el_body, centers, rho, d, ell, wrap, pinch, dist,
+             lift, length, p1,
+             # the active set: contacts (wheel, chain), the loop position where each steps
+             # the tension (-1: none) and whether its traction loads its wheel's axle
+             c_wheel, c_chain, c_pos, c_on,
+             # spring stops, hinge stops
+             st_spring, st_sign, st_bound, hi_arm, hi_sign, hi_bound, hi_grad, arm_rot,
+             # pinches: span, wheel, corner, contact index
+             pin_span, pin_wheel, pin_corner, pin_contact):
+    """The residual ``F`` and its Jacobian ``J`` of the station equations of one active set
+    (:meth:`xxbot.statics.equilibrium.StationSolver.evaluate`, which documents the unknowns
+    and rows), with the constraint values ``c`` and the derivative ``G`` of the generalised
+    force in the traction coefficient.
+
+    The rows: the equilibrium of the 9 generalised forces (eqs. 11-22 through the energy's
+    gradient, the constraints' forces and the track's tensions, stepped by the traction at each
+    contact and by the capstan factor at each step edge); the Fischer-Burmeister function of
+    each candidate constraint; the station ``x_A = s`` (eq. 2); the identity
+    ``|D| = r sec y`` of each pinch."""
+    K = c_wheel.shape[0]
+    n_st = st_spring.shape[0]
+    n_hi = hi_arm.shape[0]
+    n_pin = pin_span.shape[0]
+    nc = 1 + K + n_st + n_hi
+    n = jac_rows.shape[0]
+    y0 = N_DOF + nc + 1
+    n_unk = y0 + n_pin
+    lam = x[N_DOF:N_DOF + nc]
+    mu = x[N_DOF + nc]
+    hess_tol = 1e-14 * weight
+    c = np.zeros(nc)
+    gc = np.zeros((nc, N_DOF))
+    Jq = np.empty((N_DOF, N_DOF))
+    for i in range(N_DOF):
+        for k in range(N_DOF):
+            Jq[i, k] = -HE[i, k]
+    qs, dqs = span_pulls(wheel_jac, jac_rows, el_body, centers, rho, d, ell, pinch, dist,
+                         lift, body_ref, lever, body_dof, span_curvature_min, hessian)
+    c[0] = L_nom - length
+    for j in range(n):
+        for k in range(N_DOF):
+            gc[0, k] += qs[j, k]
+    # pinches: the length's gradient at fixed lift, its derivative in the lift, the derivative
+    # of the span's pull in the lift, and the identity |D| = r sec y
+    dc0_dy = np.zeros(n_pin)
+    pull_dy = np.zeros((n_pin, N_DOF))
+    ident = np.zeros(n_pin)
+    ident_q = np.zeros((n_pin, N_DOF))
+    ident_y = np.zeros(n_pin)
+    for i in range(n_pin):
+        j = pin_span[i]
+        q_len, dL_dy, dpull = pinch_terms(wheel_jac, jac_rows, centers, rho, dist, lift, j)
+        for k in range(N_DOF):
+            gc[0, k] += q_len[k] - qs[j, k]
+            pull_dy[i, k] = dpull[k]
+        dc0_dy[i] = -dL_dy
+        w, e = pin_wheel[i], pin_corner[i]
+        vx = wheel_pos[w, 0] - corners[e, 0]
+        vz = wheel_pos[w, 1] - corners[e, 1]
+        dd = math.sqrt(vx * vx + vz * vz)
+        y = x[y0 + i]
+        ident[i] = dd - radii[w] / math.cos(y)
+        for k in range(N_DOF):
+            ident_q[i, k] = wheel_jac[w, 0, k] * (vx / dd) + wheel_jac[w, 1, k] * (vz / dd)
+        ident_y[i] = -radii[w] * math.tan(y) / math.cos(y)
+    # contacts: the gaps, their gradients J^T n and the Hessian of sum_k lam_k g_k
+    diag = np.zeros((N_DOF, N_DOF))
+    Hc = np.zeros((N_DOF, N_DOF))
+    for k in range(K):
+        w, ch = c_wheel[k], c_chain[k]
+        nx, nz = cnormal[w, ch, 0], cnormal[w, ch, 1]
+        c[1 + k] = cgap[w, ch]
+        for i in range(N_DOF):
+            gc[1 + k, i] = wheel_jac[w, 0, i] * nx + wheel_jac[w, 1, i] * nz
+        if hessian:
+            lk = lam[1 + k] if abs(lam[1 + k]) > hess_tol else 0.0
+            _geometric(diag, lk * nx, lk * nz, wheel_pos[w, 0], wheel_pos[w, 1], wheel_body[w],
+                       body_ref, lever, body_dof)
+            if not cinterior[w, ch] and lk != 0.0:
+                # the normal's turning at a corner: J^T (I - n n^T) J lam / distance
+                sc = lk / (cgap[w, ch] + radii[w])
+                p00, p01, p11 = (1.0 - nx * nx) * sc, (0.0 - nx * nz) * sc, (1.0 - nz * nz) * sc
+                for i in range(N_DOF):
+                    a0 = p00 * wheel_jac[w, 0, i] + p01 * wheel_jac[w, 1, i]
+                    a1 = p01 * wheel_jac[w, 0, i] + p11 * wheel_jac[w, 1, i]
+                    for jj in range(N_DOF):
+                        Hc[i, jj] += a0 * wheel_jac[w, 0, jj] + a1 * wheel_jac[w, 1, jj]
+    if hessian:
+        for i in range(N_DOF):
+            Jq[i, i] += diag[i, i]
+        for i in range(N_DOF):
+            for k in range(N_DOF):
+                Jq[i, k] += Hc[i, k]
+    kk = 1 + K
+    # spring stops: c = Lmax - L (max) or L - Lmin (min)
+    for t in range(n_st):
+        sp, sgn = st_spring[t], st_sign[t]
+        c[kk + t] = sgn * (L[sp] - st_bound[t])
+        for i in range(N_DOF):
+            gc[kk + t, i] = sgn * gL[sp, i]
+        if hessian:
+            wgt = lam[kk + t] * sgn
+            for i in range(N_DOF):
+                for k in range(N_DOF):
+                    Jq[i, k] += wgt * HL[sp, i, k]
+    kk += n_st
+    # hinge stops: c = hi - rot (max) or rot - lo (min), linear in q
+    for t in range(n_hi):
+        c[kk + t] = hi_sign[t] * (arm_rot[hi_arm[t]] - hi_bound[t])
+        for i in range(N_DOF):
+            gc[kk + t, i] = hi_grad[t, i]
+    tau = lam[0]
+    r, dq, dtau, dmu, dlam, dy, _ = track_forces(
+        tau, lam[1:1 + K], mu, hessian, wheel_pos, wheel_jac, body_ref, lever, body_dof, radii,
+        wheel_body, cgap, cnormal, cinterior, r1, span_curvature_min, capstan_den_min,
+        el_is_w, el_idx, centers, d, ell, wrap, pinch, dist, p1, qs, dqs, c_wheel, c_chain,
+        c_pos, c_on, pin_span, pull_dy)
+    # ---- assembly
+    F = np.empty(n_unk)
+    for i in range(N_DOF):
+        acc = -gE[i]
+        for kc in range(1, nc):
+            acc += gc[kc, i] * lam[kc]
+        F[i] = acc + r[i]
+    cfb = c.copy()
+    for p in range(n_pin):
+        if pin_contact[p] >= 0:
+            cfb[1 + pin_contact[p]] = radii[pin_wheel[p]] * x[y0 + p]
+    da = np.empty(nc)
+    db = np.empty(nc)
+    for i in range(nc):
+        a = kappa * min(cfb[i], 1.0)  # a gap beyond 1 m is as open as an infinite one
+        b = lam[i]
+        rr = math.hypot(a, b)
+        if smoothing != 0.0:
+            rr = math.hypot(rr, math.sqrt(2.0) * smoothing)
+        F[N_DOF + i] = a + b - rr
+        if rr > 1e-300:
+            da[i] = 1.0 - a / rr
+            db[i] = 1.0 - b / rr
+        else:
+            da[i] = 1.0 - 1.0 / math.sqrt(2.0)
+            db[i] = 1.0 - 1.0 / math.sqrt(2.0)
+    F[N_DOF + nc] = kappa * (x[0] - s)
+    for p in range(n_pin):
+        F[y0 + p] = kappa * ident[p]
+    J = np.zeros((n_unk, n_unk))
+    if hessian:
+        for i in range(N_DOF):
+            for k in range(N_DOF):
+                J[i, k] = Jq[i, k] + dq[i, k]
+            for kc in range(nc):
+                J[i, N_DOF + kc] = gc[kc, i]
+            J[i, N_DOF] = dtau[i]
+            for kc in range(K):
+                J[i, N_DOF + 1 + kc] += dlam[kc, i]
+            J[i, N_DOF + nc] = dmu[i]
+        for kc in range(nc):
+            for k in range(N_DOF):
+                J[N_DOF + kc, k] = da[kc] * kappa * gc[kc, k]
+            J[N_DOF + kc, N_DOF + kc] = db[kc]
+        J[N_DOF + nc, 0] = kappa
+        for p in range(n_pin):
+            for i in range(N_DOF):
+                J[i, y0 + p] = dy[i, p]
+            J[N_DOF, y0 + p] = da[0] * kappa * dc0_dy[p]
+        for p in range(n_pin):
+            if pin_contact[p] >= 0:
+                row = N_DOF + 1 + pin_contact[p]
+                for k in range(N_DOF):
+                    J[row, k] = 0.0
+                J[row, y0 + p] = da[1 + pin_contact[p]] * kappa * radii[pin_wheel[p]]
+        for p in range(n_pin):
+            for k in range(N_DOF):
+                J[y0 + p, k] = kappa * ident_q[p, k]
+            J[y0 + p, y0 + p] = kappa * ident_y[p]
+    return F, J, c, dmu
