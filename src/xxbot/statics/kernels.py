@@ -707,3 +707,210 @@ def residual(x, s, hessian, smoothing, kappa, weight,
                 J[y0 + p, k] = kappa * ident_q[p, k]
             J[y0 + p, y0 + p] = kappa * ident_y[p]
     return F, J, c, dmu
+
+
+@numba.njit(cache=True)
+def spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray, lift: np.ndarray):
+    """The spans of a closed loop of elements (centres ``c`` (n, 2), signed radii ``rho``
+    (n,)), span ``j`` from element ``j`` to ``j + 1`` (cyclic; A13-A19 generalised:
+    :mod:`xxbot.statics.model`): direction ``d`` (n, 2), length ``ell``, tangent points
+    ``start`` and ``end`` (n, 2), the clockwise turn ``wrap`` at each element (in (-pi, pi])
+    and the centres' distance ``dist``. A span with ``pinch[j]`` leaves its wheel at the lift
+    angle ``lift[j]`` short of the edge's direction ``u``: ``d = cos y t + sin y u`` with ``t``
+    the wheel's tangent towards the edge, length ``|drho| tan y``."""
+    n = c.shape[0]
+    d = np.empty((n, 2))
+    ell = np.empty(n)
+    start = np.empty((n, 2))
+    end = np.empty((n, 2))
+    dist = np.empty(n)
+    h = np.empty(n)
+    for j in range(n):
+        k = (j + 1) % n
+        Dx, Dz = c[k, 0] - c[j, 0], c[k, 1] - c[j, 1]
+        dr = rho[k] - rho[j]
+        D2 = Dx * Dx + Dz * Dz
+        dist[j] = math.sqrt(D2)
+        ell[j] = math.sqrt(max(D2 - dr * dr, 1e-24))
+        dx = (ell[j] * Dx + dr * -Dz) / D2
+        dz = (ell[j] * Dz + dr * Dx) / D2
+        if pinch[j]:
+            ux, uz = Dx / dist[j], Dz / dist[j]
+            sg = 1.0 if dr > 0 else (-1.0 if dr < 0 else 0.0)
+            y = lift[j]
+            dx = math.cos(y) * (sg * -uz) + math.sin(y) * ux
+            dz = math.cos(y) * (sg * ux) + math.sin(y) * uz
+            ell[j] = abs(dr) * math.tan(y)
+        d[j, 0] = dx
+        d[j, 1] = dz
+        mx, mz = -dz, dx  # perp(d), the outward normal
+        start[j, 0] = c[j, 0] + rho[j] * mx
+        start[j, 1] = c[j, 1] + rho[j] * mz
+        end[j, 0] = c[k, 0] + rho[k] * mx
+        end[j, 1] = c[k, 1] + rho[k] * mz
+        h[j] = math.atan2(dz, dx)
+    wrap = np.empty(n)
+    two_pi = 2.0 * math.pi
+    for j in range(n):
+        # a wheel wrapped by the belt turns it clockwise (> 0); a step edge pushing the belt
+        # inwards turns it counter-clockwise (< 0)
+        wrap[j] = math.pi - (math.pi - (h[j - 1] - h[j])) % two_pi
+    return d, ell, start, end, wrap, dist
+
+
+@numba.njit(cache=True)
+def elements(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
+             is_w: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (n, 2) and signed radii (n,) of a loop's elements: wheel ``idx[j]`` where
+    ``is_w[j]``, else convex corner ``idx[j]`` (radius 0)."""
+    n = is_w.shape[0]
+    c = np.empty((n, 2))
+    rho = np.zeros(n)
+    for j in range(n):
+        i = idx[j]
+        if is_w[j]:
+            c[j, 0], c[j, 1] = wheel_centers[i, 0], wheel_centers[i, 1]
+            rho[j] = wheel_radii[i]
+        else:
+            c[j, 0], c[j, 1] = corners[i, 0], corners[i, 1]
+    return c, rho
+
+
+@numba.njit(cache=True)
+def point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Whether each point ``pts`` (m, 2) lies inside the closed polygon ``poly`` (P, 2): the
+    even-odd rule (an odd number of its edges cross the horizontal ray to +x)."""
+    m, n = pts.shape[0], poly.shape[0]
+    out = np.zeros(m, dtype=np.bool_)
+    for i in range(m):
+        x, z = pts[i, 0], pts[i, 1]
+        inside = False
+        for k in range(n):
+            x1, z1 = poly[k, 0], poly[k, 1]
+            k2 = k + 1 if k + 1 < n else 0
+            x2, z2 = poly[k2, 0], poly[k2, 1]
+            if (z1 > z) != (z2 > z) and x < x1 + (z - z1) * (x2 - x1) / (z2 - z1):
+                inside = not inside
+        out[i] = inside
+    return out
+
+
+@numba.njit(cache=True)
+def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
+              lo_row: np.ndarray, hi_row: np.ndarray, excluded: np.ndarray,
+              corner_rim_tol: float, cross_tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """The elements of the taut track round the wheels (clockwise, W1..W8) and the step edges
+    it must wrap (:func:`xxbot.statics.model.belt_loop` documents the rules), as ``is_w``
+    (n,) and ``idx`` (n,) in loop order.
+
+    Per element row (a wheel's number, 8 for a step edge), an element is dropped when its wrap
+    is below ``lo_row`` or above ``hi_row`` (worst first); a convex corner inside the loop and
+    outside every wheel's rim (by ``corner_rim_tol``) goes into the span it cuts (the deepest
+    first); then a wheel outside the loop whose rim crosses a span by more than ``cross_tol``
+    goes back in, into the span it crosses most. Twelve rounds at most."""
+    n_corner = corners.shape[0]
+    cap = 8 + 2 * n_corner + 16
+    is_w = np.zeros(cap, dtype=np.bool_)
+    idx = np.zeros(cap, dtype=np.int64)
+    n = 0
+    for w in range(8):
+        if w == 0 or not excluded[w]:
+            is_w[n] = True
+            idx[n] = w
+            n += 1
+    for _ in range(12):
+        changed = False
+        while True:
+            c, rho = elements(wheel_centers, wheel_radii, corners, is_w[:n], idx[:n])
+            d, ell, start, end, wrap, _ = spans(c, rho, np.zeros(n, dtype=np.bool_),
+                                                np.zeros(n))
+            worst, k = -1.0, -1
+            for j in range(n):
+                row = idx[j] if is_w[j] else 8
+                bad = wrap[j] < lo_row[row] or wrap[j] > hi_row[row]
+                if bad and abs(wrap[j]) > worst:
+                    worst, k = abs(wrap[j]), j
+            if k < 0 or n <= 3:
+                break
+            for j in range(k, n - 1):
+                is_w[j] = is_w[j + 1]
+                idx[j] = idx[j + 1]
+            n -= 1
+            changed = True
+        if n_corner and n + 1 < cap:
+            poly = np.empty((2 * n, 2))
+            for j in range(n):
+                poly[2 * j, 0], poly[2 * j, 1] = start[j, 0], start[j, 1]
+                poly[2 * j + 1, 0], poly[2 * j + 1, 1] = end[j, 0], end[j, 1]
+            best_dep, best_span, best_corner = 0.0, -1, -1
+            for e in range(n_corner):
+                present = False
+                for j in range(n):
+                    if not is_w[j] and idx[j] == e:
+                        present = True
+                if present:
+                    continue
+                pc = corners[e:e + 1]
+                if not point_in_polygon(pc, poly)[0]:
+                    continue
+                clear = True
+                for j in range(n):
+                    if is_w[j]:
+                        dx = pc[0, 0] - c[j, 0]
+                        dz = pc[0, 1] - c[j, 1]
+                        if not math.sqrt(dx * dx + dz * dz) - rho[j] > -corner_rim_tol:
+                            clear = False
+                if not clear:
+                    continue
+                span, dep = -1, np.inf
+                for j in range(n):
+                    rx, rz = pc[0, 0] - start[j, 0], pc[0, 1] - start[j, 1]
+                    t = rx * d[j, 0] + rz * d[j, 1]
+                    depth = -(rx * -d[j, 1] + rz * d[j, 0])
+                    if t > 0 and t < ell[j] and depth > 0 and depth < dep:
+                        span, dep = j, depth
+                if span < 0:
+                    continue
+                if best_span < 0 or dep > best_dep:
+                    best_dep, best_span, best_corner = dep, span, e
+            if best_span >= 0:
+                for j in range(n, best_span + 1, -1):
+                    is_w[j] = is_w[j - 1]
+                    idx[j] = idx[j - 1]
+                is_w[best_span + 1] = False
+                idx[best_span + 1] = best_corner
+                n += 1
+                changed = True
+        if not changed:
+            # a wheel dropped earlier may cross the path that the corners made: it goes back
+            # in, into the span it crosses most (the spans above are this loop's)
+            best_w, best_span, best_depth = -1, -1, 0.0
+            for w in range(8):
+                if excluded[w]:
+                    continue
+                present = False
+                for j in range(n):
+                    if is_w[j] and idx[j] == w:
+                        present = True
+                if present:
+                    continue
+                jmax, dmax = -1, -np.inf
+                for j in range(n):
+                    rx = wheel_centers[w, 0] - start[j, 0]
+                    rz = wheel_centers[w, 1] - start[j, 1]
+                    t = rx * d[j, 0] + rz * d[j, 1]
+                    inward = -(rx * -d[j, 1] + rz * d[j, 0])
+                    depth = wheel_radii[w] - inward if (t > 0 and t < ell[j]) else -np.inf
+                    if jmax < 0 or depth > dmax:
+                        jmax, dmax = j, depth
+                if dmax > cross_tol and (best_w < 0 or dmax > best_depth):
+                    best_w, best_span, best_depth = w, jmax, dmax
+            if best_w < 0 or n + 1 >= cap:
+                break
+            for j in range(n, best_span + 1, -1):
+                is_w[j] = is_w[j - 1]
+                idx[j] = idx[j - 1]
+            is_w[best_span + 1] = True
+            idx[best_span + 1] = best_w
+            n += 1
+    return is_w[:n].copy(), idx[:n].copy()

@@ -212,13 +212,6 @@ class _Topology:
         idx = np.asarray(self.index, dtype=int)
         self.is_w = is_w
         self.idx = idx
-        self.w_pos = np.nonzero(is_w)[0]  # loop positions of the wheels
-        self.w_idx = idx[is_w]  # their wheel numbers 0..7
-        self.e_pos = np.nonzero(~is_w)[0]  # loop positions of the step edges
-        self.e_idx = idx[~is_w]  # their corner numbers
-        self.spans = np.arange(n)
-        self.nxt = (np.arange(n) + 1) % n
-        self.prv = np.arange(-1, n - 1) % n
         #: first position of each element
         self.position: dict[tuple[str, int], int] = {}
         for k, el in enumerate(signature):
@@ -234,22 +227,6 @@ class _Topology:
                     self.pin_pairs.append((j, pair))
         self.pinch_spans = {int(j): wheel_edge_pair(signature, int(j))
                             for j in np.nonzero(self.pin)[0]}
-        #: the wheels that start (``el = spans``) and end (``el = nxt``) a span, for the
-        #: geometric stiffness of the spans' pulls (:meth:`StaticsModel.span_pulls`)
-        ends = [(self.spans[is_w[el]], sign, el[is_w[el]])
-                for el, sign in ((self.spans, 1.0), (self.nxt, -1.0))]
-        #: all of them at once: the span, the sign of d, the wheel's loop position and body,
-        #: and where the second end's rows start
-        self.pull_span = np.concatenate([sp for sp, _, _ in ends])
-        self.pull_sign = np.concatenate([np.full(len(sp), sg) for sp, sg, _ in ends])[:, None]
-        self.pull_el = np.concatenate([el for _, _, el in ends])
-        self.pull_body = WHEEL_BODY_INDEX[idx[self.pull_el]]
-        self.pull_split = len(ends[0][0])
-        #: flat index of dqs[span, 2, 2] of each row
-        self.pull_pitch_index = self.pull_span * N_DOF * N_DOF + 2 * (N_DOF + 1)
-        #: per number of wheels: the row of each element in the wheels' centres followed by
-        #: the corners (:func:`_elements`)
-        self.center_rows: dict[int, np.ndarray] = {}
         #: the row of each element in Frame.wheel_jac (a step edge: the zero row 8)
         self.jac_rows = np.where(is_w, idx, 8)
         #: what the compiled kernels take (contiguous int64 / bool): each element's row in
@@ -279,15 +256,11 @@ def _topology(signature: tuple[tuple[str, int], ...],
 def _elements(tp: _Topology, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
               corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centres (n, 2) and signed radii (n,) of the elements of a loop topology (a step edge:
-    its corner, radius 0)."""
-    rows = tp.center_rows.get(len(wheel_centers))
-    if rows is None:  # the element's row in the wheel centres followed by the corners
-        rows = tp.center_rows[len(wheel_centers)] = np.where(tp.is_w, tp.idx,
-                                                             len(wheel_centers) + tp.idx)
-    c = np.concatenate((wheel_centers, corners)).take(rows, axis=0)
-    rho = np.zeros(tp.n)
-    rho[tp.w_pos] = wheel_radii[tp.w_idx]
-    return c, rho
+    its corner, radius 0): :func:`xxbot.statics.kernels.elements`."""
+    _, is_w, idx, _ = tp.kernel_rows
+    return kernels.elements(np.ascontiguousarray(wheel_centers, dtype=float),
+                            np.ascontiguousarray(wheel_radii, dtype=float),
+                            np.ascontiguousarray(corners, dtype=float).reshape(-1, 2), is_w, idx)
 
 
 def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int, int] | None:
@@ -302,54 +275,26 @@ def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int
 
 
 def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
-           lift: np.ndarray | None = None, nxt: np.ndarray | None = None,
-           prv: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+           lift: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
     """The spans of a loop of elements (centres ``c`` (n, 2), signed radii ``rho`` (n,)), span
-    ``j`` from element ``j`` to element ``nxt[j]``: direction ``d`` (A13-A19 generalised, see the
-    module's docstring), length ``ell``, tangent points ``start`` and ``end``, the clockwise turn
-    ``wrap`` at each element and the centres' distance ``|D|``. ``pinch``: spans parametrised by
-    their lift angle ``lift`` (:func:`fixed_loop`)."""
+    ``j`` from element ``j`` to element ``j + 1`` (cyclic): direction ``d`` (A13-A19
+    generalised, see the module's docstring), length ``ell``, tangent points ``start`` and
+    ``end``, the clockwise turn ``wrap`` at each element and the centres' distance ``|D|``.
+    ``pinch``: spans parametrised by their lift angle ``lift`` (:func:`fixed_loop`). The
+    compiled :func:`xxbot.statics.kernels.spans`."""
     n = len(c)
-    if nxt is None:
-        nxt = np.arange(1, n + 1) % n
-        prv = np.arange(-1, n - 1) % n
-    c_next, rho_next = c.take(nxt, axis=0), rho.take(nxt)
-    D = c_next - c
-    dr = rho_next - rho
-    D2 = np.add.reduce(D * D, axis=1)  # D_x D_x + D_z D_z
-    dist = np.sqrt(D2)
-    ell = np.sqrt(np.maximum(D2 - dr * dr, 1e-24))
-    d = (ell[:, None] * D + dr[:, None] * (D[:, ::-1] * _PERP)) / D2[:, None]
-    if pinch is not None and pinch.any():
-        # a pinch (wheel -> edge or edge -> wheel): the span leaves the wheel at the angle y
-        # (the lift) short of the edge's direction u = D / |D|: d = cos y t + sin y u, t the
-        # wheel's tangent towards the edge (sign(drho) R u), length r tan y
-        y = lift[pinch] if lift is not None else np.zeros(int(pinch.sum()))
-        u = D[pinch] / dist[pinch][:, None]
-        t = np.sign(dr[pinch])[:, None] * perp(u)
-        d[pinch] = np.cos(y)[:, None] * t + np.sin(y)[:, None] * u
-        ell[pinch] = np.abs(dr[pinch]) * np.tan(y)
-    m = d[:, ::-1] * _PERP  # perp(d), the outward normal
-    start = c + rho[:, None] * m
-    end = c_next + rho_next[:, None] * m
-    h = np.arctan2(d[:, 1], d[:, 0])
-    # clockwise turn at each element, in (-pi, pi]: a wheel wrapped by the belt turns it
-    # clockwise (> 0); a step edge pushing the belt inwards turns it counter-clockwise (< 0)
-    wrap = np.pi - np.mod(np.pi - (h.take(prv) - h), 2 * np.pi)
-    return d, ell, start, end, wrap, dist
+    pinch = np.zeros(n, dtype=bool) if pinch is None else np.ascontiguousarray(pinch, dtype=bool)
+    lift = np.zeros(n) if lift is None else np.ascontiguousarray(lift, dtype=float)
+    return kernels.spans(np.ascontiguousarray(c, dtype=float),
+                         np.ascontiguousarray(rho, dtype=float), pinch, lift)
 
 
 def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Whether each point ``pts`` (m, 2) lies inside the closed polygon ``poly`` (P, 2) (the
-    even-odd rule: an odd number of its edges cross the horizontal ray to +x), ``(m,)``."""
-    x, z = pts[:, 0:1], pts[:, 1:2]
-    x1, z1 = poly[:, 0], poly[:, 1]
-    p2 = np.concatenate((poly[1:], poly[:1]))  # each edge's second vertex
-    x2, z2 = p2[:, 0], p2[:, 1]
-    cond = (z1 > z) != (z2 > z)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xint = x1 + (z - z1) * (x2 - x1) / (z2 - z1)
-    return np.logical_xor.reduce(cond & (x < xint), axis=1)  # the parity of the crossings
+    even-odd rule: an odd number of its edges cross the horizontal ray to +x), ``(m,)``:
+    :func:`xxbot.statics.kernels.point_in_polygon`."""
+    return kernels.point_in_polygon(np.ascontiguousarray(pts, dtype=float).reshape(-1, 2),
+                                    np.ascontiguousarray(poly, dtype=float).reshape(-1, 2))
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
@@ -364,8 +309,6 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     the loop unless their wrap is below ``-KEEP_TOL``; wheels in ``force`` stay whatever their
     wrap, wheels in ``exclude`` are left out (candidate topologies for a solve that failed).
     """
-    index = [i for i in range(8) if i == 0 or i not in exclude]
-    kind = ["W"] * len(index)
     # per row of _Topology.jac_rows (a wheel's number, 8 for a step edge): an element is
     # dropped if its wrap is below lo (a wheel: -KEEP_TOL if kept, -WRAP_TOL otherwise; never
     # the sprocket W1, always at position 0, nor a forced wheel) or above hi (a step edge the
@@ -376,74 +319,15 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     lo_row[0] = lo_row[8] = -np.inf
     hi_row = np.full(9, np.inf)
     hi_row[8] = WRAP_TOL
-    lp = None  # the loop of the last check for dropped wheels, while it is the current one
-    for _ in range(12):
-        changed = False
-        # drop untouched wheels (negative wrap), worst first
-        while True:
-            tp = _topology(tuple(zip(kind, index, strict=True)), frozenset())
-            c, rho = _elements(tp, wheel_centers, wheel_radii, corners)
-            d, ell, start, end, wrap, _ = _spans(c, rho, nxt=tp.nxt, prv=tp.prv)
-            is_w = tp.is_w
-            bad = (wrap < lo_row.take(tp.jac_rows)) | (wrap > hi_row.take(tp.jac_rows))
-            if not bad.any() or len(kind) <= 3:
-                break
-            score = np.where(bad, np.abs(wrap), -1.0)
-            k = int(np.argmax(score))
-            del kind[k], index[k]
-            changed = True
-        if len(corners):
-            present = {i for k, i in zip(kind, index, strict=True) if k == "E"}
-            cand = np.array([j for j in range(len(corners)) if j not in present], dtype=int)
-            if len(cand):
-                pc = corners[cand]
-                # the loop's spans, start and end point of each in turn
-                poly = np.empty((2 * len(kind), 2))
-                poly[0::2] = start
-                poly[1::2] = end
-                inside = _point_in_polygon(pc, poly)
-                wc = c[is_w]
-                wr = rho[is_w]
-                diff = pc[:, None, :] - wc[None, :, :]
-                dist_w = np.sqrt(np.add.reduce(diff * diff, axis=-1)) - wr[None, :]  # norm - r
-                inside &= (dist_w > -CORNER_RIM_TOL).all(axis=1)
-                if inside.any():
-                    best = None
-                    m_out = perp(d)
-                    for j in np.nonzero(inside)[0]:
-                        p = pc[j]
-                        rel = p[None, :] - start
-                        t = rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]  # rel . d
-                        depth = -(rel[:, 0] * m_out[:, 0] + rel[:, 1] * m_out[:, 1])
-                        ok = (t > 0) & (t < ell) & (depth > 0)
-                        if not ok.any():
-                            continue
-                        span = int(np.argmin(np.where(ok, depth, np.inf)))
-                        dep = float(depth[span])
-                        if best is None or dep > best[0]:
-                            best = (dep, span, int(cand[j]))
-                    if best is not None:
-                        _, span, cj = best
-                        kind.insert(span + 1, "E")
-                        index.insert(span + 1, cj)
-                        changed = True
-        if not changed:
-            # a wheel dropped earlier may cross the path that the corners made: it goes back
-            # in, into the span it crosses most
-            lp = fixed_loop(wheel_centers, wheel_radii, corners,
-                            tuple(zip(kind, index, strict=True)))
-            crossing = [cr for cr in wheel_crossings(lp, wheel_centers, wheel_radii)
-                        if cr[0] not in exclude]
-            if not crossing:
-                break
-            w, span, _ = max(crossing, key=lambda c: c[2])
-            kind.insert(span + 1, "W")
-            index.insert(span + 1, w)
-        lp = None
-    sig = tuple(zip(kind, index, strict=True))
+    excluded = np.zeros(8, dtype=bool)
+    excluded[[w for w in exclude if 0 < w < 8]] = True
+    is_w, idx = kernels.taut_loop(np.ascontiguousarray(wheel_centers, dtype=float),
+                                  np.ascontiguousarray(wheel_radii, dtype=float),
+                                  np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
+                                  lo_row, hi_row, excluded, CORNER_RIM_TOL, CROSS_TOL)
+    sig = tuple(("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(),
+                                                       strict=True))
     pinch = near_pinches(sig, wheel_centers, wheel_radii, corners)
-    if lp is not None and not pinch:
-        return lp  # fixed_loop(.., sig) without pinches: just built (wheel_crossings reads it)
     return fixed_loop(wheel_centers, wheel_radii, corners, sig, pinch)
 
 
@@ -511,8 +395,7 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     y = np.zeros(n)
     for j, pair in tp.pin_pairs:
         y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
-    d, ell, start, end, wrap, dist = _spans(c, rho, pin if tp.pin_pairs else None, y, tp.nxt,
-                                            tp.prv)
+    d, ell, start, end, wrap, dist = _spans(c, rho, pin, y)
     length = float(np.add.reduce(ell, axis=None) + np.add.reduce(rho * wrap, axis=None))
     return Loop(list(tp.kind), list(tp.index), c, rho, d, ell, start, end, wrap, length, pin,
                 dist, y, tp)
