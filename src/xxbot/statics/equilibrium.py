@@ -310,19 +310,10 @@ class StationSolver:
         of that extra normal force steps the tension there, the wheel gets none. The sprocket's
         own contacts step nothing."""
         m = self.model
-        K = len(contacts)
-        pos = np.full(K, -1, dtype=np.int64)
-        on = np.zeros(K, dtype=bool)
-        for k, (w, ch) in enumerate(contacts):
-            if w == 0:
-                continue
-            p = lp.element_position("W", w)
-            if p < 0:
-                pos[k] = m.edge_under(lp, w, ch, fr.wheel_pos[w])
-            else:
-                pos[k] = p
-                on[k] = True
-        return pos, on
+        _, el_is_w, el_idx, _ = lp.topo.kernel_rows
+        c_wheel, c_chain = self._contact_arrays(contacts)
+        return kernels.contact_positions(c_wheel, c_chain, el_is_w, el_idx, m.corner_chains_i,
+                                         m.corners_c, fr.wheel_pos)
 
     def _pinch_arrays(self, lp: Loop, act: ActiveSet, pinches: list[tuple[int, int]]):
         """Per pinch of the held topology: its span in the loop, wheel, corner and the index

@@ -914,3 +914,37 @@ def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nd
             idx[best_span + 1] = best_w
             n += 1
     return is_w[:n].copy(), idx[:n].copy()
+
+
+@numba.njit(cache=True)
+def contact_positions(c_wheel: np.ndarray, c_chain: np.ndarray, el_is_w: np.ndarray,
+                      el_idx: np.ndarray, corner_chains: np.ndarray, corners: np.ndarray,
+                      wheel_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per wheel-chain contact, the loop position where its traction steps the track's
+    tension (-1: none) and whether the wheel is in the loop (then the traction loads its
+    axle). A wheel outside the loop presses the track onto the nearest wrapped corner of the
+    chain it touches (:meth:`xxbot.statics.model.StaticsModel.edge_under`); the sprocket's
+    contacts step nothing."""
+    K, n = c_wheel.shape[0], el_is_w.shape[0]
+    pos = np.full(K, -1, dtype=np.int64)
+    on = np.zeros(K, dtype=np.bool_)
+    for k in range(K):
+        w = c_wheel[k]
+        if w == 0:
+            continue
+        for j in range(n):
+            if el_is_w[j] and el_idx[j] == w:
+                pos[k] = j
+                on[k] = True
+                break
+        if on[k]:
+            continue
+        best_d = np.inf
+        for j in range(n):
+            if not el_is_w[j] and corner_chains[el_idx[j]] == c_chain[k]:
+                dx = corners[el_idx[j], 0] - wheel_pos[w, 0]
+                dz = corners[el_idx[j], 1] - wheel_pos[w, 1]
+                dist = math.sqrt(dx * dx + dz * dz)
+                if dist < best_d:
+                    pos[k], best_d = j, dist
+    return pos, on

@@ -461,6 +461,8 @@ class StaticsModel:
         self.corner_chains = np.array(
             [int(self.seg_chain[np.nonzero(np.linalg.norm(self.seg_b - c, axis=1) < 1e-12)[0][0]])
              for c in self.corners], dtype=int)
+        self.corners_c = np.ascontiguousarray(self.corners, dtype=float).reshape(-1, 2)
+        self.corner_chains_i = np.ascontiguousarray(self.corner_chains, dtype=np.int64)
 
         self.kin = Kinematics(robot)
         k = self.kin
@@ -482,7 +484,6 @@ class StaticsModel:
         self.L_nom = robot.track.nominal_length
         self.body_dof = np.array([BODY_DOF[b] for b in BODY_NAMES])
         self.body_dof_i = np.ascontiguousarray(self.body_dof, dtype=np.int64)
-        self.corners_c = np.ascontiguousarray(self.corners, dtype=float).reshape(-1, 2)
         # hinge stops: arms (index into ARM_NAMES) with a rotation range, and the constant
         # gradient of every arm rotation (+1 on the arm's DOF, -1 on theta1)
         ranges = [robot.body(a).rotation_range for a in ARM_NAMES]
