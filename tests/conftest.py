@@ -30,6 +30,19 @@ def _one_blas_thread():
 
 
 @pytest.fixture(scope="session", autouse=True)
+def _compiled_kernels():
+    """Compile the statics' numba kernels (or load them from their on-disk cache) once per
+    test process, before its first test: in a fresh clone the compile takes about half a
+    minute, which no test's timeout, hypothesis deadline or kill-halfway timing should see."""
+    from xxbot.description.io import default_robot
+    from xxbot.description.terrain import Terrain
+    from xxbot.statics.equilibrium import solve_station
+
+    solve_station(default_robot(), Terrain.staircase(0.14, 0.25, 1), 0.6)
+    yield
+
+
+@pytest.fixture(scope="session", autouse=True)
 def _roundoff_perturbation():
     eps = float(os.environ.get("XXBOT_TEST_ROUNDOFF", "0") or 0)
     if eps == 0.0:

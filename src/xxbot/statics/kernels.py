@@ -796,6 +796,27 @@ def point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def _in_loop(is_w: np.ndarray, idx: np.ndarray, n: int, wheel: bool, i: int) -> bool:
+    """Element ``i`` (a wheel if ``wheel``, else a corner) is among the first ``n``."""
+    for j in range(n):  # noqa: SIM110 (a loop: numba compiles no any() of a generator)
+        if is_w[j] == wheel and idx[j] == i:
+            return True
+    return False
+
+
+@numba.njit(cache=True)
+def _insert(is_w: np.ndarray, idx: np.ndarray, n: int, at: int, wheel: bool, i: int) -> int:
+    """Insert element ``i`` (a wheel if ``wheel``) at position ``at`` of the first ``n``;
+    returns the new count."""
+    for j in range(n, at, -1):
+        is_w[j] = is_w[j - 1]
+        idx[j] = idx[j - 1]
+    is_w[at] = wheel
+    idx[at] = i
+    return n + 1
+
+
+@numba.njit(cache=True)
 def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
               lo_row: np.ndarray, hi_row: np.ndarray, excluded: np.ndarray,
               corner_rim_tol: float, cross_tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -844,11 +865,7 @@ def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nd
                 poly[2 * j + 1, 0], poly[2 * j + 1, 1] = end[j, 0], end[j, 1]
             best_dep, best_span, best_corner = 0.0, -1, -1
             for e in range(n_corner):
-                present = False
-                for j in range(n):
-                    if not is_w[j] and idx[j] == e:
-                        present = True
-                if present:
+                if _in_loop(is_w, idx, n, False, e):
                     continue
                 pc = corners[e:e + 1]
                 if not point_in_polygon(pc, poly)[0]:
@@ -874,25 +891,14 @@ def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nd
                 if best_span < 0 or dep > best_dep:
                     best_dep, best_span, best_corner = dep, span, e
             if best_span >= 0:
-                for j in range(n, best_span + 1, -1):
-                    is_w[j] = is_w[j - 1]
-                    idx[j] = idx[j - 1]
-                is_w[best_span + 1] = False
-                idx[best_span + 1] = best_corner
-                n += 1
+                n = _insert(is_w, idx, n, best_span + 1, False, best_corner)
                 changed = True
         if not changed:
             # a wheel dropped earlier may cross the path that the corners made: it goes back
             # in, into the span it crosses most (the spans above are this loop's)
             best_w, best_span, best_depth = -1, -1, 0.0
             for w in range(8):
-                if excluded[w]:
-                    continue
-                present = False
-                for j in range(n):
-                    if is_w[j] and idx[j] == w:
-                        present = True
-                if present:
+                if excluded[w] or _in_loop(is_w, idx, n, True, w):
                     continue
                 jmax, dmax = -1, -np.inf
                 for j in range(n):
@@ -907,12 +913,7 @@ def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nd
                     best_w, best_span, best_depth = w, jmax, dmax
             if best_w < 0 or n + 1 >= cap:
                 break
-            for j in range(n, best_span + 1, -1):
-                is_w[j] = is_w[j - 1]
-                idx[j] = idx[j - 1]
-            is_w[best_span + 1] = True
-            idx[best_span + 1] = best_w
-            n += 1
+            n = _insert(is_w, idx, n, best_span + 1, True, best_w)
     return is_w[:n].copy(), idx[:n].copy()
 
 
