@@ -207,7 +207,7 @@ def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, 
     """Everything :class:`~xxbot.statics.model.Frame` holds at ``q``: the points and their
     Jacobians, the bodies' reference points and levers from A, the wheel centres and Jacobians
     (with a zero row for a step edge), the energy with its derivatives, the springs with theirs,
-    and the segment and chain gaps."""
+    and the chain gaps (gap, normal, closest point, interior)."""
     pos, jac = points_and_jacobian(q, dof_of_body, design_angle, point_body, point_loc,
                                    point_piv)
     a = i_ref[0]
@@ -231,9 +231,11 @@ def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, 
                        Fpre, kspring)
     gap, normal, closest, interior = contact_gaps(wheel_pos, radii, seg_a, seg_u, seg_n,
                                                   seg_len, band_depth)
-    chain = chain_gaps(gap, normal, closest, interior, chain_segments)
-    return (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL,
-            (gap, normal, closest, interior), chain)
+    cgap, cnormal, cclosest, cinterior = chain_gaps(gap, normal, closest, interior,
+                                                    chain_segments)
+    # the segment gaps are not returned: every array handed back to Python costs its boxing
+    return (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap,
+            cnormal, cclosest, cinterior)
 
 
 @numba.njit(cache=True)
@@ -949,3 +951,48 @@ def contact_positions(c_wheel: np.ndarray, c_chain: np.ndarray, el_is_w: np.ndar
                 if dist < best_d:
                     pos[k], best_d = j, dist
     return pos, on
+
+
+@numba.njit(cache=True)
+def _numpy_sum(a: np.ndarray) -> float:
+    """``numpy.add.reduce`` of a short contiguous float array, in numpy's order (sequential
+    below 8 entries; eight running sums combined pairwise up to 128), so that a loop's length
+    is the same to the bit as numpy's."""
+    n = a.shape[0]
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[i]
+        return res
+    if n > 128:
+        half = n // 2
+        half -= half % 8
+        return _numpy_sum(a[:half]) + _numpy_sum(a[half:])
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True)
+def loop_geometry(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
+                  is_w: np.ndarray, idx: np.ndarray, pinch: np.ndarray, lift: np.ndarray):
+    """The belt round the elements ``is_w``, ``idx`` of a loop (:func:`elements`, then
+    :func:`spans`), with its length: the spans' lengths plus each element's signed radius times
+    its wrap (A19 generalised). Returns centres, signed radii, the spans' directions, lengths,
+    tangent points, the wraps, the centres' distances and the length."""
+    c, rho = elements(wheel_centers, wheel_radii, corners, is_w, idx)
+    d, ell, start, end, wrap, dist = spans(c, rho, pinch, lift)
+    arc = np.empty(rho.shape[0])
+    for j in range(rho.shape[0]):
+        arc[j] = rho[j] * wrap[j]
+    return c, rho, d, ell, start, end, wrap, dist, _numpy_sum(ell) + _numpy_sum(arc)

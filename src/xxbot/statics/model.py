@@ -124,9 +124,7 @@ class Frame:
     energy: tuple = field(repr=False, compare=False)
     #: the spring lengths (4,), gradients (4, 9) and Hessians (4, 9, 9)
     springs: tuple = field(repr=False, compare=False)
-    #: gap, normal, closest point, interior of every wheel to every segment (8, S)
-    segment_gaps: tuple = field(repr=False, compare=False)
-    #: the same to every chain (8, C)
+    #: gap, normal, closest point, interior of every wheel to every chain (8, C)
     chain_gaps: tuple = field(repr=False, compare=False)
 
 
@@ -251,16 +249,6 @@ def _topology(signature: tuple[tuple[str, int], ...],
             _TOPOLOGIES.clear()
         topo = _TOPOLOGIES[key] = _Topology(*key)
     return topo
-
-
-def _elements(tp: _Topology, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
-              corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centres (n, 2) and signed radii (n,) of the elements of a loop topology (a step edge:
-    its corner, radius 0): :func:`xxbot.statics.kernels.elements`."""
-    _, is_w, idx, _ = tp.kernel_rows
-    return kernels.elements(np.ascontiguousarray(wheel_centers, dtype=float),
-                            np.ascontiguousarray(wheel_radii, dtype=float),
-                            np.ascontiguousarray(corners, dtype=float).reshape(-1, 2), is_w, idx)
 
 
 def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int, int] | None:
@@ -389,14 +377,15 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     track wraps). ``y = 0`` is the wheel pressing the edge through the track.
     """
     tp = _topology(topology, pinch)
-    n = tp.n
-    c, rho = _elements(tp, wheel_centers, wheel_radii, corners)
     pin = tp.pin.copy()
-    y = np.zeros(n)
+    y = np.zeros(tp.n)
     for j, pair in tp.pin_pairs:
         y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
-    d, ell, start, end, wrap, dist = _spans(c, rho, pin, y)
-    length = float(np.add.reduce(ell, axis=None) + np.add.reduce(rho * wrap, axis=None))
+    _, is_w, idx, _ = tp.kernel_rows
+    c, rho, d, ell, start, end, wrap, dist, length = kernels.loop_geometry(
+        np.ascontiguousarray(wheel_centers, dtype=float),
+        np.ascontiguousarray(wheel_radii, dtype=float),
+        np.ascontiguousarray(corners, dtype=float).reshape(-1, 2), is_w, idx, pin, y)
     return Loop(list(tp.kind), list(tp.index), c, rho, d, ell, start, end, wrap, length, pin,
                 dist, y, tp)
 
@@ -509,14 +498,16 @@ class StaticsModel:
         def c(a, dtype=float):
             return np.ascontiguousarray(a, dtype=dtype)
 
+        #: what kernels.contact_gaps takes besides the wheel centres
+        self._gap_tables = (c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n),
+                            c(self.seg_len), float(BAND_DEPTH))
         self._frame_tables = (
             *self.kin._all_tables, c(self.i_ref, ints), c(self.i_wheel, ints),
             c(self.i_cog, ints), c(self._w_grav), c(self.body_dof, ints),
             c(np.concatenate((self.i_spring[:, 1], self.i_spring[:, 0])), ints),
             c(np.concatenate((self.spring_bodies[:, 1], self.spring_bodies[:, 0])), ints),
             c(np.repeat([1.0, -1.0], 4)), c(self.Lmax), c(self.Fpre), c(self.kspring),
-            c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n), c(self.seg_len),
-            float(BAND_DEPTH), c(self.chain_segments, ints))
+            *self._gap_tables, c(self.chain_segments, ints))
 
     # ------------------------------------------------------------------ kinematics
     def frame(self, q: np.ndarray) -> Frame:
@@ -524,11 +515,11 @@ class StaticsModel:
         q = np.ascontiguousarray(q, dtype=float)
         if q.shape != (N_DOF,):
             raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
-        (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, seg,
-         chain) = kernels.frame_terms(q, *self._frame_tables)
+        (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap, cnormal,
+         cclosest, cinterior) = kernels.frame_terms(q, *self._frame_tables)
         return Frame(q, pos, jac, pos[self.i_ref[0]], body_ref, wheel_pos, wheel_jac, lever,
-                     energy=(E, gE, HE), springs=(L, gL, HL), segment_gaps=seg,
-                     chain_gaps=chain)
+                     energy=(E, gE, HE), springs=(L, gL, HL),
+                     chain_gaps=(cgap, cnormal, cclosest, cinterior))
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
@@ -658,12 +649,12 @@ class StaticsModel:
     # ------------------------------------------------------------------ contacts
     def contact_gaps(self, fr: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Gap ``distance - r`` of every wheel to every terrain segment
-        (:func:`xxbot.statics.kernels.contact_gaps`, computed with the frame).
+        (:func:`xxbot.statics.kernels.contact_gaps`; the frame keeps only the chain gaps).
 
         Returns gap (8, S), normal (8, S, 2) (unit, from the closest point to the centre),
         closest (8, S, 2), interior (8, S) bool (closest point inside the segment, not at an
         end). Pairs deeper than :data:`BAND_DEPTH` below a segment's line are given +inf."""
-        return fr.segment_gaps
+        return kernels.contact_gaps(fr.wheel_pos, *self._gap_tables)
 
     def chain_gaps(self, fr: Frame):
         """Gap of every wheel to every chain (min over the chain's segments, C1 outside)
