@@ -141,13 +141,13 @@ def _plain_spans(c, rho, pinch, lift):
     arrays(float, n, elements=st.sampled_from([0.0, 0.05, 0.08, 0.1])),
     arrays(bool, n), arrays(float, n, elements=st.floats(-1.0, 1.0)))))
 def test_spans_are_the_plain_formulas(loop):
-    from xxbot.statics.model import _spans
+    from xxbot.statics.kernels import spans
 
     c, rho, pinch, lift = loop
     D = np.roll(c, -1, axis=0) - c
     if (np.hypot(D[:, 0], D[:, 1]) < 1e-3).any():
         return  # coincident elements: no span
-    got = _spans(c, rho, pinch, lift)
+    got = spans(c, rho, pinch, lift)
     ref = _plain_spans(c, rho, pinch, lift)
     for g, r in zip(got, ref, strict=True):
         assert np.array_equal(g, r)

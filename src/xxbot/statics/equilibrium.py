@@ -262,7 +262,7 @@ class StationSolver:
                                                                   strict=False) if v > 0))
         jac_rows, el_is_w, el_idx, el_body = lp.topo.kernel_rows
         c_wheel, c_chain = self._contact_arrays(act.contacts)
-        c_pos, c_on = self._contact_positions(fr, lp, act.contacts)
+        c_pos, c_on = self._contact_positions(fr, lp, c_wheel, c_chain)
         pin_span, pin_wheel, pin_corner, pin_contact = self._pinch_arrays(lp, act, pinches)
         sps, st_signs, st_bounds = self._stop_arrays(act.stops)
         arms, hi_signs, hi_bounds, hi_grads = self._hinge_arrays(act.hinges)
@@ -274,7 +274,7 @@ class StationSolver:
         F, J, c, G = kernels.residual(
             x, float(s), bool(hessian), float(smoothing), KAPPA, self.W,
             fr.wheel_pos, fr.wheel_jac, fr.body_ref, fr.lever, gE, HE, L, gL, HL, cgap,
-            cnormal, cinterior, m.body_dof_i, m.radii, WHEEL_BODY_INDEX, m.corners_c,
+            cnormal, cinterior, m.body_dof, m.radii, WHEEL_BODY_INDEX, m.corners,
             m.L_nom, float(m.radii[0]), SPAN_CURVATURE_MIN, CAPSTAN_DEN_MIN,
             jac_rows, el_is_w, el_idx, el_body, lp.centers, lp.rho, lp.d, lp.ell, lp.wrap,
             lp.pinch, lp.dist, lp.lift, lp.length, self._sprocket_position(lp),
@@ -301,8 +301,8 @@ class StationSolver:
                 np.array([ch for _, ch in contacts], dtype=np.int64))
         return rows
 
-    def _contact_positions(self, fr: Frame, lp: Loop, contacts: list[tuple[int, int]]
-                           ) -> tuple[np.ndarray, np.ndarray]:
+    def _contact_positions(self, fr: Frame, lp: Loop, c_wheel: np.ndarray,
+                           c_chain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per contact, the loop position where its traction steps the track's tension (-1:
         none) and whether it loads its wheel's axle. The traction at a contact of a wheel in
         the loop loads the wheel at the axle (it turns freely); a wheel outside the loop
@@ -311,9 +311,8 @@ class StationSolver:
         own contacts step nothing."""
         m = self.model
         _, el_is_w, el_idx, _ = lp.topo.kernel_rows
-        c_wheel, c_chain = self._contact_arrays(contacts)
-        return kernels.contact_positions(c_wheel, c_chain, el_is_w, el_idx, m.corner_chains_i,
-                                         m.corners_c, fr.wheel_pos)
+        return kernels.contact_positions(c_wheel, c_chain, el_is_w, el_idx, m.corner_chains,
+                                         m.corners, fr.wheel_pos)
 
     def _pinch_arrays(self, lp: Loop, act: ActiveSet, pinches: list[tuple[int, int]]):
         """Per pinch of the held topology: its span in the loop, wheel, corner and the index
@@ -358,12 +357,12 @@ class StationSolver:
         dpull = np.array([v for _, v in pull_dy], dtype=float).reshape(len(pull_dy), N_DOF)
         _, el_is_w, el_idx, _ = lp.topo.kernel_rows
         c_wheel, c_chain = self._contact_arrays(act.contacts)
-        c_pos, c_on = self._contact_positions(fr, lp, act.contacts)
+        c_pos, c_on = self._contact_positions(fr, lp, c_wheel, c_chain)
         gap, normal, _, interior = gaps
         lam = np.asarray(lam, dtype=float)
         r, dq, dtau, dmu, dlam, dy, T = kernels.track_forces(
             float(lam[0]), np.ascontiguousarray(lam[1:1 + K]), float(mu), bool(hessian),
-            fr.wheel_pos, fr.wheel_jac, fr.body_ref, fr.lever, m.body_dof_i, m.radii,
+            fr.wheel_pos, fr.wheel_jac, fr.body_ref, fr.lever, m.body_dof, m.radii,
             WHEEL_BODY_INDEX, gap, normal, interior, float(m.radii[0]), SPAN_CURVATURE_MIN,
             CAPSTAN_DEN_MIN, el_is_w, el_idx, lp.centers, lp.d, lp.ell, lp.wrap, lp.pinch,
             lp.dist, self._sprocket_position(lp), np.ascontiguousarray(qs),

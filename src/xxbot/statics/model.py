@@ -262,21 +262,6 @@ def wheel_edge_pair(signature: tuple[tuple[str, int], ...], j: int) -> tuple[int
     return None
 
 
-def _spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray | None = None,
-           lift: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
-    """The spans of a loop of elements (centres ``c`` (n, 2), signed radii ``rho`` (n,)), span
-    ``j`` from element ``j`` to element ``j + 1`` (cyclic): direction ``d`` (A13-A19
-    generalised, see the module's docstring), length ``ell``, tangent points ``start`` and
-    ``end``, the clockwise turn ``wrap`` at each element and the centres' distance ``|D|``.
-    ``pinch``: spans parametrised by their lift angle ``lift`` (:func:`fixed_loop`). The
-    compiled :func:`xxbot.statics.kernels.spans`."""
-    n = len(c)
-    pinch = np.zeros(n, dtype=bool) if pinch is None else np.ascontiguousarray(pinch, dtype=bool)
-    lift = np.zeros(n) if lift is None else np.ascontiguousarray(lift, dtype=float)
-    return kernels.spans(np.ascontiguousarray(c, dtype=float),
-                         np.ascontiguousarray(rho, dtype=float), pinch, lift)
-
-
 def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Whether each point ``pts`` (m, 2) lies inside the closed polygon ``poly`` (P, 2) (the
     even-odd rule: an odd number of its edges cross the horizontal ray to +x), ``(m,)``:
@@ -450,8 +435,6 @@ class StaticsModel:
         self.corner_chains = np.array(
             [int(self.seg_chain[np.nonzero(np.linalg.norm(self.seg_b - c, axis=1) < 1e-12)[0][0]])
              for c in self.corners], dtype=int)
-        self.corners_c = np.ascontiguousarray(self.corners, dtype=float).reshape(-1, 2)
-        self.corner_chains_i = np.ascontiguousarray(self.corner_chains, dtype=np.int64)
 
         self.kin = Kinematics(robot)
         k = self.kin
@@ -472,7 +455,6 @@ class StaticsModel:
         self.kspring = np.array([s.stiffness for s in sp])
         self.L_nom = robot.track.nominal_length
         self.body_dof = np.array([BODY_DOF[b] for b in BODY_NAMES])
-        self.body_dof_i = np.ascontiguousarray(self.body_dof, dtype=np.int64)
         # hinge stops: arms (index into ARM_NAMES) with a rotation range, and the constant
         # gradient of every arm rotation (+1 on the arm's DOF, -1 on theta1)
         ranges = [robot.body(a).rotation_range for a in ARM_NAMES]
@@ -644,7 +626,7 @@ class StaticsModel:
         jac_rows, _, _, el_body = lp.topo.kernel_rows
         return kernels.span_pulls(fr.wheel_jac, jac_rows, el_body, lp.centers, lp.rho, lp.d,
                                   lp.ell, lp.pinch, lp.dist, lp.lift, fr.body_ref, fr.lever,
-                                  self.body_dof_i, SPAN_CURVATURE_MIN, bool(hessian))
+                                  self.body_dof, SPAN_CURVATURE_MIN, bool(hessian))
 
     # ------------------------------------------------------------------ contacts
     def contact_gaps(self, fr: Frame) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
