@@ -798,6 +798,23 @@ def point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
+def deepest_crossing(cx: float, cz: float, radius: float, start: np.ndarray, d: np.ndarray,
+                     ell: np.ndarray) -> tuple[int, float]:
+    """The span (its index, the first of equal ones) that the rim of a wheel centred at
+    ``(cx, cz)`` crosses most, and by how much [m]: the radius minus the centre's inward
+    distance from the span's line, for a centre beside the span (``-inf`` for the others)."""
+    jmax, dmax = -1, -np.inf
+    for j in range(start.shape[0]):
+        rx, rz = cx - start[j, 0], cz - start[j, 1]
+        t = rx * d[j, 0] + rz * d[j, 1]
+        inward = -(rx * -d[j, 1] + rz * d[j, 0])  # rel . perp(d)
+        depth = radius - inward if (t > 0 and t < ell[j]) else -np.inf
+        if jmax < 0 or depth > dmax:
+            jmax, dmax = j, depth
+    return jmax, dmax
+
+
+@numba.njit(cache=True)
 def _in_loop(is_w: np.ndarray, idx: np.ndarray, n: int, wheel: bool, i: int) -> bool:
     """Element ``i`` (a wheel if ``wheel``, else a corner) is among the first ``n``."""
     for j in range(n):  # noqa: SIM110 (a loop: numba compiles no any() of a generator)
@@ -902,15 +919,8 @@ def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nd
             for w in range(8):
                 if excluded[w] or _in_loop(is_w, idx, n, True, w):
                     continue
-                jmax, dmax = -1, -np.inf
-                for j in range(n):
-                    rx = wheel_centers[w, 0] - start[j, 0]
-                    rz = wheel_centers[w, 1] - start[j, 1]
-                    t = rx * d[j, 0] + rz * d[j, 1]
-                    inward = -(rx * -d[j, 1] + rz * d[j, 0])
-                    depth = wheel_radii[w] - inward if (t > 0 and t < ell[j]) else -np.inf
-                    if jmax < 0 or depth > dmax:
-                        jmax, dmax = j, depth
+                jmax, dmax = deepest_crossing(wheel_centers[w, 0], wheel_centers[w, 1],
+                                              wheel_radii[w], start[:n], d[:n], ell[:n])
                 if dmax > cross_tol and (best_w < 0 or dmax > best_depth):
                     best_w, best_span, best_depth = w, jmax, dmax
             if best_w < 0 or n + 1 >= cap:
@@ -940,17 +950,26 @@ def contact_positions(c_wheel: np.ndarray, c_chain: np.ndarray, el_is_w: np.ndar
                 pos[k] = j
                 on[k] = True
                 break
-        if on[k]:
-            continue
-        best_d = np.inf
-        for j in range(n):
-            if not el_is_w[j] and corner_chains[el_idx[j]] == c_chain[k]:
-                dx = corners[el_idx[j], 0] - wheel_pos[w, 0]
-                dz = corners[el_idx[j], 1] - wheel_pos[w, 1]
-                dist = math.sqrt(dx * dx + dz * dz)
-                if dist < best_d:
-                    pos[k], best_d = j, dist
+        if not on[k]:
+            pos[k] = nearest_wrapped_corner(el_is_w, el_idx, corner_chains, corners, c_chain[k],
+                                            wheel_pos[w, 0], wheel_pos[w, 1])
     return pos, on
+
+
+@numba.njit(cache=True)
+def nearest_wrapped_corner(el_is_w: np.ndarray, el_idx: np.ndarray, corner_chains: np.ndarray,
+                           corners: np.ndarray, chain: int, cx: float, cz: float) -> int:
+    """Loop position of the wrapped corner of terrain chain ``chain`` nearest to the point
+    ``(cx, cz)`` (the first of equal ones), -1 if the loop wraps none of that chain's corners."""
+    best, best_d = -1, np.inf
+    for j in range(el_is_w.shape[0]):
+        if not el_is_w[j] and corner_chains[el_idx[j]] == chain:
+            dx = corners[el_idx[j], 0] - cx
+            dz = corners[el_idx[j], 1] - cz
+            dist = math.sqrt(dx * dx + dz * dz)
+            if dist < best_d:
+                best, best_d = j, dist
+    return best
 
 
 @numba.njit(cache=True)

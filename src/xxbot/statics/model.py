@@ -86,8 +86,6 @@ CROSS_ACCEPT_TOL = 1e-7
 #: pinch (:func:`fixed_loop`) [m].
 PINCH_GAP = 2e-3
 _PERP = np.array([-1.0, 1.0])
-# np.add.reduce(x, axis=k) below is x.sum(axis=k) without the method's Python wrapper (the
-# residual's hot path evaluates tens of thousands of times per climb)
 
 BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
 WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES], dtype=np.int64)
@@ -207,9 +205,7 @@ class _Topology:
         self.index = [i for _, i in signature]
         self.n = n
         is_w = np.array([k == "W" for k in self.kind], dtype=bool)
-        idx = np.asarray(self.index, dtype=int)
-        self.is_w = is_w
-        self.idx = idx
+        idx = np.asarray(self.index, dtype=np.int64)
         #: first position of each element
         self.position: dict[tuple[str, int], int] = {}
         for k, el in enumerate(signature):
@@ -225,15 +221,11 @@ class _Topology:
                     self.pin_pairs.append((j, pair))
         self.pinch_spans = {int(j): wheel_edge_pair(signature, int(j))
                             for j in np.nonzero(self.pin)[0]}
-        #: the row of each element in Frame.wheel_jac (a step edge: the zero row 8)
-        self.jac_rows = np.where(is_w, idx, 8)
-        #: what the compiled kernels take (contiguous int64 / bool): each element's row in
-        #: Frame.wheel_jac, whether it is a wheel, its index and its body (-1: a step edge)
-        self.kernel_rows = (np.ascontiguousarray(self.jac_rows, dtype=np.int64),
-                            np.ascontiguousarray(is_w),
-                            np.ascontiguousarray(idx, dtype=np.int64),
-                            np.ascontiguousarray(np.where(is_w, WHEEL_BODY_INDEX[idx * is_w], -1),
-                                                 dtype=np.int64))
+        #: what the compiled kernels take (int64 / bool): each element's row in
+        #: Frame.wheel_jac (a step edge: the zero row 8), whether it is a wheel, its index
+        #: and its body (-1: a step edge)
+        self.kernel_rows = (np.where(is_w, idx, 8), is_w, idx,
+                            np.where(is_w, WHEEL_BODY_INDEX[idx * is_w], -1))
 
 
 #: Topologies met so far (a climb meets a few hundred).
@@ -282,7 +274,7 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     the loop unless their wrap is below ``-KEEP_TOL``; wheels in ``force`` stay whatever their
     wrap, wheels in ``exclude`` are left out (candidate topologies for a solve that failed).
     """
-    # per row of _Topology.jac_rows (a wheel's number, 8 for a step edge): an element is
+    # per element row (a wheel's number, 8 for a step edge; _Topology.kernel_rows): an element is
     # dropped if its wrap is below lo (a wheel: -KEEP_TOL if kept, -WRAP_TOL otherwise; never
     # the sprocket W1, always at position 0, nor a forced wheel) or above hi (a step edge the
     # belt turns clockwise around no longer presses on it)
@@ -330,17 +322,14 @@ def wheel_crossings(lp: Loop, wheel_centers: np.ndarray, wheel_radii: np.ndarray
     such wheel (its deepest crossing; depth in m)."""
     present = {i for k, i in zip(lp.kind, lp.index, strict=True) if k == "W"}
     out = []
-    d, m_out = lp.d, perp(lp.d)
     for w in range(len(wheel_centers)):
         if w in present:
             continue
-        rel = wheel_centers[w][None, :] - lp.start
-        t = rel[:, 0] * d[:, 0] + rel[:, 1] * d[:, 1]  # rel . d
-        inward = -(rel[:, 0] * m_out[:, 0] + rel[:, 1] * m_out[:, 1])  # rel . perp(d)
-        depth = np.where((t > 0) & (t < lp.ell), wheel_radii[w] - inward, -np.inf)
-        j = int(np.argmax(depth))
-        if depth[j] > tol:
-            out.append((w, j, float(depth[j])))
+        j, depth = kernels.deepest_crossing(float(wheel_centers[w][0]),
+                                            float(wheel_centers[w][1]), float(wheel_radii[w]),
+                                            lp.start, lp.d, lp.ell)
+        if depth > tol:
+            out.append((w, j, float(depth)))
     return out
 
 
@@ -575,13 +564,9 @@ class StaticsModel:
 
         A wheel the track does not wrap can touch the terrain only where the track does, at a
         wrapped corner: it presses the track onto the edge there."""
-        best, best_d = -1, np.inf
-        for j, (k, i) in enumerate(zip(lp.kind, lp.index, strict=True)):
-            if k == "E" and self.corner_chains[i] == chain:
-                dist = float(np.linalg.norm(self.corners[i] - center))
-                if dist < best_d:
-                    best, best_d = j, dist
-        return best
+        _, is_w, idx, _ = lp.topo.kernel_rows
+        return kernels.nearest_wrapped_corner(is_w, idx, self.corner_chains, self.corners,
+                                              int(chain), float(center[0]), float(center[1]))
 
     def corner_gap(self, fr: Frame, w: int, e: int) -> float:
         """Gap between wheel ``w`` and convex corner ``e`` [m]."""
