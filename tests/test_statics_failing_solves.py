@@ -172,12 +172,15 @@ def test_smoothed_levels_that_converge_still_do(stretch, monkeypatch):
     assert all(n >= 1 for n in lost.values()), lost
 
 
-def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch, monkeypatch):
+def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch):
     """A full-step run that converges in k steps converges with max_iter = k + 1 (the k-th
-    iterate is checked at iteration k + 1) and fails with max_iter = k, after k evaluations:
-    the step it would take at its last iteration would not be checked, so it is not taken."""
+    iterate is checked at iteration k + 1) and fails with max_iter = k, after k evaluations
+    (counted by the compiled iteration): the step it would take at its last iteration would
+    not be checked, so it is not taken."""
+    from xxbot.statics import kernels
+    from xxbot.statics.equilibrium import FORCE_TOL, KINK_RES
+
     _, calls, _ = stretch
-    n = _counting(monkeypatch)
     for solver, x0, act, s, max_iter, _quick in calls:
         x, _, ok, k = solver._newton_full(x0, act, s, 2 * max_iter)
         if ok and k >= 3:
@@ -187,11 +190,17 @@ def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch, monke
     x2, _, ok2, _ = solver._newton_full(x0, act, s, k + 1)
     assert ok2
     np.testing.assert_array_equal(x2, x)
-    n[0] = 0
     x3, ev3, ok3, _ = solver._newton_full(x0, act, s, k)
-    assert not ok3 and n[0] == k
+    assert not ok3
     np.testing.assert_array_equal(x3, x0)
     np.testing.assert_array_equal(ev3.F, solver.evaluate(x0, act, s).F)
+    tables = solver._solve_tables(act)
+    x4, ok4, _, n_eval = kernels.newton_full(x0, float(s), k, FORCE_TOL, KINK_RES, *tables)
+    assert not ok4 and n_eval == k
+    np.testing.assert_array_equal(x4, x0)
+    _, ok5, k5, n_eval5 = kernels.newton_full(x0, float(s), k + 1, FORCE_TOL, KINK_RES,
+                                              *tables)
+    assert ok5 and k5 == k and n_eval5 == k + 1
 
 
 def test_failed_newton_hands_back_the_evaluation_at_its_iterate(stretch):

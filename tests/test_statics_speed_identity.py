@@ -219,28 +219,24 @@ def _plain_energy_constraints(solver, q):
 
 
 @pytest.mark.parametrize("s", [0.3, 0.6, 0.9])
-def test_energy_constraints_on_a_shared_frame_are_the_plain_ones(s):
+def test_compiled_energy_and_constraints_are_the_plain_ones(s):
+    """The fallback's compiled energy and constraints (one kernel for both) are the plain
+    formulation's to the bit, on the design pose lowered onto the stairs and on poses
+    perturbed around it (other track paths, pinches, wheels off the terrain)."""
     from xxbot.statics.equilibrium import StationSolver
 
     solver = StationSolver(ROBOT, MODEL.terrain)
     m = solver.model
-    q = solver.initial_guess(s)
-    val0, jac0 = _plain_energy_constraints(solver, q)
-    E0, g0, _ = m.energy(m.frame(q), hessian=False)
-    # the fallback's order: the energy first on the frame, then the constraints on the same
-    # frame (its springs cached by the energy), and the other way round
-    for first_energy in (True, False):
-        fr = m.frame(q)
-        if first_energy:
-            E, g, _ = m.energy(fr, hessian=False)
-            val, jac = solver._energy_constraints(fr)
-        else:
-            val, jac = solver._energy_constraints(fr)
-            E, g, _ = m.energy(fr, hessian=False)
+    rng = np.random.default_rng(int(s * 10))
+    q_design = solver.initial_guess(s)
+    for q in [q_design] + [q_design + rng.normal(0.0, 0.01, 9) for _ in range(20)]:
+        val0, jac0 = _plain_energy_constraints(solver, q)
+        E0, g0, _ = m.energy(m.frame(q), hessian=False)
+        E, g, val, jac = solver.energy_and_constraints(q)
         assert E == E0 and np.array_equal(g, g0)
         assert np.array_equal(val, val0) and np.array_equal(jac, jac0)
-    val, jac = solver.energy_constraints(q)
-    assert np.array_equal(val, val0) and np.array_equal(jac, jac0)
+        val, jac = solver.energy_constraints(q)
+        assert np.array_equal(val, val0) and np.array_equal(jac, jac0)
     # the hinge rows' constants are not handed out mutably
     jac[-1] += 1.0
     assert np.array_equal(solver.energy_constraints(q)[1], jac0)
@@ -255,3 +251,64 @@ def test_fallback_keeps_x_a_at_the_station():
     assert x is not None and x[0] == 0.6
     val, _ = solver.energy_constraints(x)
     assert val.min() > -1e-3  # feasible (scaled constraints: 1e3 per metre)
+
+
+# ---------------------------------------------------------------- the compiled Newton
+@pytest.fixture(scope="module")
+def one_step_climb():
+    from xxbot.statics.climb import climb
+
+    terrain = Terrain.staircase(0.14, 0.25, 1)
+    return climb(ROBOT, terrain, "ascend", 0.05)
+
+
+def test_compiled_newton_evaluates_as_evaluate(one_step_climb):
+    """The residual the compiled Newton iterations evaluate (kernels.station_residual: the
+    frame, the loop of the held topology with the pinches' lifts from the unknowns, the
+    contacts' loop positions, the arm rotations, then the residual) is evaluate's to the bit,
+    with and without the Jacobian and smoothed, at the climb's solutions (among them pinched
+    ones, at 1.13 and 1.28 m) and at points around them."""
+    from xxbot.statics import kernels
+    from xxbot.statics.equilibrium import StationSolver
+
+    res = one_step_climb
+    solver = StationSolver(ROBOT, Terrain.staircase(0.14, 0.25, 1))
+    rng = np.random.default_rng(7)
+    pinched = 0
+    for st_ in res.stations:
+        w = st_.extras["warm"]
+        act = w.active
+        pinched += bool(act.pinches)
+        x = solver.pack(w.q, act, w.lam)
+        tables = solver._solve_tables(act)
+        for k in range(4):
+            xk = x if k == 0 else x + rng.normal(0.0, 1e-3, len(x)) * np.r_[
+                np.ones(9), np.full(len(x) - 9, solver.W * 1e-2)]
+            for hessian, smoothing in ((True, 0.0), (False, 0.0), (True, 0.1 * solver.W)):
+                ev = solver.evaluate(xk, act, st_.s, hessian=hessian, smoothing=smoothing)
+                F, J = kernels.station_residual(xk, st_.s, hessian, smoothing, *tables)
+                assert np.array_equal(F, ev.F)
+                if hessian:
+                    assert np.array_equal(J, ev.J)
+    assert pinched >= 2
+
+
+def test_compiled_newton_converges_to_the_climbs_solutions(one_step_climb):
+    """Started from each station's own warm start moved by a tenth of a millimetre and of a
+    milliradian (from further away the semi-smooth iterations may stall where a contact
+    switches, which the solver's other starts are for), the compiled full-step and damped
+    iterations converge onto a pose whose residual is below the tolerance (checked by
+    evaluate, not by the kernel)."""
+    from xxbot.statics.equilibrium import FORCE_TOL, StationSolver
+
+    solver = StationSolver(ROBOT, Terrain.staircase(0.14, 0.25, 1))
+    rng = np.random.default_rng(3)
+    for st_ in one_step_climb.stations[::3]:
+        w = st_.extras["warm"]
+        x0 = solver.pack(w.q + np.r_[0.0, rng.normal(0.0, 1e-4, 8)], w.active, w.lam)
+        for method in (solver._newton_full, solver._newton_damped):
+            x, ev, ok, it = method(x0, w.active, st_.s, 50)
+            assert ok and it > 0
+            check = solver.evaluate(x, w.active, st_.s)
+            assert np.abs(check.F / solver.W).max() < FORCE_TOL
+            assert np.array_equal(check.F, ev.F)

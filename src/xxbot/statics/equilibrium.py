@@ -57,12 +57,17 @@ from xxbot.description.robot import (
 from xxbot.errors import InputError
 from xxbot.statics import kernels
 from xxbot.statics.model import (
+    CORNER_RIM_TOL,
+    CROSS_TOL,
     N_DOF,
+    PINCH_GAP,
     SPAN_CURVATURE_MIN,
     WHEEL_BODY_INDEX,
+    WRAP_TOL,
     Frame,
     Loop,
     StaticsModel,
+    _topology,
     belt_loop,
     near_pinches,
     perp,
@@ -203,6 +208,7 @@ class StationSolver:
         self._pinch_rows: dict = {}
         self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
         self._no_rotations = np.zeros(len(ARM_NAMES))
+        self._tables_memo: dict = {}
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
@@ -263,7 +269,8 @@ class StationSolver:
         jac_rows, el_is_w, el_idx, el_body = lp.topo.kernel_rows
         c_wheel, c_chain = self._contact_arrays(act.contacts)
         c_pos, c_on = self._contact_positions(fr, lp, c_wheel, c_chain)
-        pin_span, pin_wheel, pin_corner, pin_contact = self._pinch_arrays(lp, act, pinches)
+        pin_span, pin_wheel, pin_corner, pin_contact = self._topology_pinch_arrays(
+            lp.topo, act, pinches)
         sps, st_signs, st_bounds = self._stop_arrays(act.stops)
         arms, hi_signs, hi_bounds, hi_grads = self._hinge_arrays(act.hinges)
         arm_rot = m.arm_rotations(q) if act.hinges else self._no_rotations
@@ -314,16 +321,17 @@ class StationSolver:
         return kernels.contact_positions(c_wheel, c_chain, el_is_w, el_idx, m.corner_chains,
                                          m.corners, fr.wheel_pos)
 
-    def _pinch_arrays(self, lp: Loop, act: ActiveSet, pinches: list[tuple[int, int]]):
-        """Per pinch of the held topology: its span in the loop, wheel, corner and the index
-        of its wheel-chain contact in ``act.contacts`` (built once per topology and list)."""
+    def _topology_pinch_arrays(self, topo, act: ActiveSet, pinches: list[tuple[int, int]]):
+        """Per pinch of the held topology ``topo`` (a loop's ``topo``): its span in the loop,
+        wheel, corner and the index of its wheel-chain contact in ``act.contacts`` (built once
+        per topology and list)."""
         if not pinches:
             return self._no_pinches
-        key = (lp.topo, tuple(pinches), tuple(act.contacts))
+        key = (topo, tuple(pinches), tuple(act.contacts))
         rows = self._pinch_rows.get(key)
         if rows is None:
             m = self.model
-            span_of = {pair: j for j, pair in lp.pinch_spans().items()}
+            span_of = {pair: j for j, pair in topo.pinch_spans.items()}
             rows = self._pinch_rows[key] = (
                 np.array([span_of[pair] for pair in pinches], dtype=np.int64),
                 np.array([w for w, _ in pinches], dtype=np.int64),
@@ -409,89 +417,87 @@ class StationSolver:
         return x, ev_damped, False, n_it
 
     def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
-        """Full Newton steps (limited in size), at most ``max_iter``. Returns (x, eval,
-        converged, iterations); when it does not converge, ``x0`` and the evaluation at ``x0``
-        (None if that raised). No bound on the residual: a convergent run of the front-first
-        10 mm descent (1.52 m) passes 1e18 x weight and converges a few steps later (its
-        multipliers enter linearly: one step puts them back)."""
-        x = x0.copy()
-        ev0 = None
+        """Full Newton steps (limited in size), at most ``max_iter``; compiled
+        (:func:`xxbot.statics.kernels.newton_full`), the loop's topology held fixed. Returns
+        (x, eval, converged, iterations); when it does not converge, ``x0`` and the evaluation
+        at ``x0`` (None if that raised). No bound on the residual: a convergent run of the
+        front-first 10 mm descent (1.52 m) passes 1e18 x weight and converges a few steps later
+        (its multipliers enter linearly: one step puts them back). Close to a solution on a
+        kink of the problem (a wheel on the edge of a nosing, where the gap's curvature jumps)
+        Newton alternates between the two sides: the mean of their Jacobians then points at
+        the kink (below :data:`KINK_RES`, where the residual fell by less than half)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
         try:
-            ev = ev0 = self.evaluate(x, act, s)
-            res_prev = math.inf
-            J_prev = None
-            for it in range(1, max_iter + 1):
-                res = float(np.abs(ev.F / ev.scale).max())
-                if res < FORCE_TOL:
-                    return x, ev, True, it - 1
-                if it == max_iter:
-                    break  # a step now would not be checked: no evaluation for it
-                # close to a solution on a kink of the problem (a wheel on the edge of a
-                # nosing, where the gap's curvature jumps) Newton alternates between the two
-                # sides: the mean of their Jacobians then points at the kink
-                kink = J_prev is not None and res < KINK_RES and res > 0.5 * res_prev
-                J = 0.5 * (ev.J + J_prev) if kink else ev.J
-                J_prev, res_prev = ev.J, res
-                dx = np.linalg.solve(J, -ev.F)
-                if not np.isfinite(dx).all():
-                    break
-                big = max(np.abs(dx[2:N_DOF]).max() / 0.3, np.abs(dx[:2]).max() / 0.1,
-                          _lift_step(dx, act) / 0.2, 1.0)
-                x = x + dx / big
-                ev = self.evaluate(x, act, s)
-                if not np.isfinite(ev.F).all():
-                    break
+            tables = self._solve_tables(act)
+            x, ok, it, _ = kernels.newton_full(x0, float(s), int(max_iter), FORCE_TOL,
+                                               KINK_RES, *tables)
+            if ok:
+                return x, self.evaluate(x, act, s), True, it
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             pass
-        return x0, ev0, False, max_iter
+        try:
+            ev0 = self.evaluate(x0, act, s)
+        except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
+            ev0 = None
+        return x0.copy(), ev0, False, max_iter
+
+    def _solve_tables(self, act: ActiveSet) -> tuple:
+        """What :func:`xxbot.statics.kernels.station_residual` takes besides the unknowns for
+        the active set ``act`` and its held topology (built once per set): the frame's tables,
+        the model's constants, the loop's rows and the active set's arrays. Raises
+        RuntimeError when the topology does not wrap the sprocket (as :meth:`evaluate`)."""
+        key = (act.topology, tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
+        tables = self._tables_memo.get(key)
+        if tables is not None:
+            return tables
+        if act.topology is None:
+            raise ValueError("a compiled solve needs the loop's topology held fixed")
+        m = self.model
+        topo = _topology(*act.topology)
+        pinches = act.pinches
+        pin_src = np.full(topo.n, -1, dtype=np.int64)
+        for j, pair in topo.pin_pairs:
+            if pair in pinches:
+                pin_src[j] = pinches.index(pair)
+        p1 = topo.position.get(("W", 0), -1)
+        if p1 < 0:
+            raise RuntimeError("the track does not wrap the sprocket")
+        jac_rows, el_is_w, el_idx, el_body = topo.kernel_rows
+        c_wheel, c_chain = self._contact_arrays(act.contacts)
+        model = (KAPPA, float(self.W), m.body_dof, m.radii, WHEEL_BODY_INDEX, m.corners,
+                 float(m.L_nom), float(m.radii[0]), SPAN_CURVATURE_MIN, CAPSTAN_DEN_MIN,
+                 m.corner_chains, m._arm_dof, m._arm_design)
+        loop_rows = (jac_rows, el_is_w, el_idx, el_body, topo.pin, pin_src, int(p1))
+        active = (c_wheel, c_chain, *self._stop_arrays(act.stops),
+                  *self._hinge_arrays(act.hinges),
+                  *self._topology_pinch_arrays(topo, act, pinches), int(act.n))
+        tables = (m._frame_tables, model, loop_rows, active)
+        if len(self._tables_memo) > 4096:
+            self._tables_memo.clear()
+        self._tables_memo[key] = tables
+        return tables
 
     def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
                        smoothing: float = 0.0, ev0: _Eval | None = None):
         """Newton with backtracking on ``|F / W|^2`` (``smoothing``: of the Fischer-Burmeister
-        function, see :meth:`evaluate`). ``ev0``: the evaluation at ``x0`` (with the Jacobian,
-        the same ``smoothing``) when the caller has it. Returns (x, eval at x, converged,
-        iterations)."""
-        x = x0.copy()
-        ev = ev0 if ev0 is not None else self.evaluate(x, act, s, smoothing=smoothing)
-        phi = float(np.sum((ev.F / ev.scale) ** 2))
+        function, see :meth:`evaluate`); compiled (:func:`xxbot.statics.kernels.newton_damped`),
+        the loop's topology held fixed. A step is taken at the first of ``1, 1/2, 1/4, ...``
+        that decreases the merit (Armijo, 1e-4), down to :data:`LINE_SEARCH_MIN`
+        (:data:`SMOOTH_LINE_SEARCH_MIN` when smoothed); the iteration stops after
+        :data:`STALL_ITERATIONS` steps in a row shorter than :data:`STALL_STEP`, and a smoothed
+        one when the merit fell by less than :data:`SMOOTH_STALL_DECREASE` over
+        :data:`SMOOTH_STALL_ITERATIONS` steps. ``ev0``: the evaluation at ``x0`` when the
+        caller has it (returned as it is when the iteration stops at ``x0``). Returns (x, eval
+        at x, converged, iterations)."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
         alpha_min = SMOOTH_LINE_SEARCH_MIN if smoothing > 0 else LINE_SEARCH_MIN
-        short = 0  # steps in a row shorter than STALL_STEP
-        merits = [phi]  # of the iterates (a smoothed level's stall test)
-        for it in range(1, max_iter + 1):
-            if np.abs(ev.F / ev.scale).max() < FORCE_TOL:
-                return x, ev, True, it - 1
-            if short >= STALL_ITERATIONS:
-                return x, ev, False, it
-            if (smoothing > 0 and len(merits) > SMOOTH_STALL_ITERATIONS
-                    and phi > SMOOTH_STALL_DECREASE * merits[-1 - SMOOTH_STALL_ITERATIONS]):
-                return x, ev, False, it
-            try:
-                dx = np.linalg.solve(ev.J, -ev.F)
-            except np.linalg.LinAlgError:
-                dx = np.linalg.lstsq(ev.J, -ev.F, rcond=None)[0]
-            if not np.isfinite(dx).all():
-                return x, ev, False, it
-            big = max(np.abs(dx[2:N_DOF]).max() / 0.1, np.abs(dx[:2]).max() / 0.03,
-                      _lift_step(dx, act) / 0.05, 1.0)
-            dx /= big
-            alpha = 1.0
-            while True:
-                xn = x + alpha * dx
-                try:
-                    # the merit needs the residual only: the Jacobian once the step is taken
-                    evn = self.evaluate(xn, act, s, hessian=False, smoothing=smoothing)
-                    phin = float(np.sum((evn.F / evn.scale) ** 2))
-                except (RuntimeError, FloatingPointError, ValueError):
-                    phin = math.inf
-                if np.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi:
-                    break
-                alpha *= 0.5
-                if alpha < alpha_min:
-                    return x, ev, False, it
-            short = short + 1 if alpha < STALL_STEP else 0
-            x, ev, phi = xn, self.evaluate(xn, act, s, smoothing=smoothing), phin
-            merits.append(phi)
-        return x, ev, bool(np.abs(ev.F / ev.scale).max() < FORCE_TOL), max_iter
+        x, ok, it = kernels.newton_damped(
+            x0, float(s), int(max_iter), float(smoothing), FORCE_TOL, alpha_min, STALL_STEP,
+            STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
+            *self._solve_tables(act))
+        if ev0 is not None and np.array_equal(x, x0):
+            return x, ev0, ok, it
+        return x, self.evaluate(x, act, s, smoothing=smoothing), ok, it
 
     # ------------------------------------------------------------------ candidates
     def multipliers(self, x: np.ndarray, act: ActiveSet) -> dict:
@@ -746,42 +752,32 @@ class StationSolver:
         ``(n, 9)``: the track through the spans' pulls (a pinch's at its lift), each gap along
         its normal, the spring lengths' gradients, the hinges' constant rows. Used by
         :meth:`fallback` (SLSQP)."""
-        return self._energy_constraints(self.model.frame(q))
+        return self.energy_and_constraints(q)[2:]
 
-    def _energy_rows(self):
-        """The constant parts of :meth:`energy_constraints`: the hinge arms' rotation bounds
-        and their (constant) rotation gradients, taken once."""
-        rows = getattr(self, "_energy_rows_cache", None)
-        if rows is None:
+    def energy_and_constraints(self, q: np.ndarray):
+        """The energy of eq. 10 with its gradient and :meth:`energy_constraints` at ``q``, in
+        one compiled call (:func:`xxbot.statics.kernels.energy_and_constraints`). Returns
+        ``(E, gE, val, jac)``."""
+        tables = getattr(self, "_energy_tables", None)
+        if tables is None:
             m = self.model
-            g_rot = m.rot_grad[m.hinge_arms]
-            rows = self._energy_rows_cache = (m.rot_lo[m.hinge_arms], m.rot_hi[m.hinge_arms],
-                                              g_rot, -g_rot)
-        return rows
-
-    def _energy_constraints(self, fr: Frame) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`energy_constraints` on the frame ``fr`` (at ``fr.q``)."""
-        m = self.model
-        lp = m.loop(fr)
-        gap, normal, _, _ = m.chain_gaps(fr)
-        finite = np.isfinite(gap)
-        gap = np.where(finite, gap, 1.0)
-        qs, _ = m.span_pulls(fr, lp, hessian=False)
-        g_track = qs.sum(axis=0)
-        if lp.pinch is not None:
-            for j in np.nonzero(lp.pinch)[0]:
-                g_track += m.pinch_terms(fr, lp, int(j))[0] - qs[j]
-        # fr.wheel_jac[:8]: the wheels' Jacobians (fr.jac[m.i_wheel]), a contiguous view
-        g_gap = np.einsum("wci,wik->wck", normal, fr.wheel_jac[:8]) * finite[..., None]
-        L, gL, _ = m.springs(fr, hessian=False)
-        rot_lo, rot_hi, g_rot, g_rot_neg = self._energy_rows()
-        rot = m.arm_rotations(fr.q)[m.hinge_arms]
-        val = np.concatenate([[1e3 * (m.L_nom - lp.length)], 1e3 * gap.ravel(),
-                              1e3 * (m.Lmax - L), 1e3 * (L - m.Lmin),
-                              rot - rot_lo, rot_hi - rot])
-        jac = np.concatenate([1e3 * g_track[None], 1e3 * g_gap.reshape(-1, N_DOF),
-                              -1e3 * gL, 1e3 * gL, g_rot, g_rot_neg])
-        return val, jac
+            # the taut path with no wheel kept, forced or excluded (model.belt_loop)
+            lo_row = np.full(9, -WRAP_TOL)
+            lo_row[0] = lo_row[8] = -np.inf
+            hi_row = np.full(9, np.inf)
+            hi_row[8] = WRAP_TOL
+            arms = np.asarray(m.hinge_arms, dtype=np.int64)
+            tables = self._energy_tables = (
+                m._frame_tables, m.radii, np.ascontiguousarray(m.corners).reshape(-1, 2),
+                lo_row, hi_row, np.zeros(8, dtype=bool), CORNER_RIM_TOL, CROSS_TOL,
+                PINCH_GAP, WHEEL_BODY_INDEX, float(m.L_nom), m.Lmax, m.Lmin, m._arm_dof,
+                m._arm_design, arms, m.rot_lo, m.rot_hi,
+                np.ascontiguousarray(m.rot_grad[arms]).reshape(-1, N_DOF), m.body_dof,
+                SPAN_CURVATURE_MIN)
+        q = np.ascontiguousarray(q, dtype=float)
+        if q.shape != (N_DOF,):
+            raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
+        return kernels.energy_and_constraints(q, *tables)
 
     def fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
         """Minimum energy by SLSQP with ``x_A = s`` (a pose to restart Newton from).
@@ -805,39 +801,30 @@ class StationSolver:
         """:meth:`fallback` without the memo."""
         from scipy.optimize import minimize
 
-        m = self.model
-        # SLSQP asks for the energy and the constraints at the same points: the frame of the
-        # last point is built once for both (its per-frame caches, the springs', shared)
+        # SLSQP asks for the energy and the constraints at the same points: both come from one
+        # compiled call per point
         last: list = [None, None]
 
-        def frame_at(z):
+        def at(z):
             key = z.tobytes()
             if last[0] != key:
                 last[0] = key
-                last[1] = m.frame(np.concatenate([[s], z]))
+                last[1] = self.energy_and_constraints(np.concatenate([[s], z]))
             return last[1]
 
         def fun(z):
-            E, g, _ = m.energy(frame_at(z), hessian=False)
+            E, g, _, _ = at(z)
             return E, g[1:]
 
-        def cons_and_jac(z):
-            val, jac = self._energy_constraints(frame_at(z))
-            return val, jac[:, 1:]
+        def cons(z):
+            return at(z)[2]
 
-        cache: dict = {}
-
-        def cached(z):
-            key = z.tobytes()
-            if key not in cache:
-                cache.clear()
-                cache[key] = cons_and_jac(z)
-            return cache[key]
+        def cons_jac(z):
+            return at(z)[3][:, 1:]
 
         try:
             res = minimize(fun, q0[1:], jac=True, method="SLSQP",
-                           constraints=[{"type": "ineq", "fun": lambda z: cached(z)[0],
-                                         "jac": lambda z: cached(z)[1]}],
+                           constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
                            options={"maxiter": 80, "ftol": 1e-12})
         except (ValueError, RuntimeError, FloatingPointError):
             return None

@@ -1015,3 +1015,269 @@ def loop_geometry(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
     for j in range(rho.shape[0]):
         arc[j] = rho[j] * wrap[j]
     return c, rho, d, ell, start, end, wrap, dist, _numpy_sum(ell) + _numpy_sum(arc)
+
+
+@numba.njit(cache=True)
+def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, active):
+    """:func:`residual` at ``x`` with everything that does not depend on ``x`` held in four
+    tuples, as :meth:`xxbot.statics.equilibrium.StationSolver.evaluate` computes it for a
+    loop of fixed topology: the frame at ``q = x[:9]`` (:func:`frame_terms`, ``frame_tables``
+    its tables), the loop round the topology's elements with the pinches' lifts taken from
+    ``x`` (:func:`loop_geometry`), the contacts' loop positions (:func:`contact_positions`),
+    the arms' rotations, then :func:`residual`.
+
+    ``model``: kappa, weight, body_dof, radii, wheel_body, corners, L_nom, r1,
+    span_curvature_min, capstan_den_min, corner_chains, arm_dof, arm_design. ``loop_rows``:
+    jac_rows, el_is_w, el_idx, el_body, pin (the spans that are pinches), pin_src (the lift
+    unknown of each span, -1: none), p1 (the sprocket's position). ``active``: c_wheel,
+    c_chain, st_spring, st_sign, st_bound, hi_arm, hi_sign, hi_bound, hi_grad, pin_span,
+    pin_wheel, pin_corner, pin_contact, nc (the number of candidates, track included).
+    Returns ``F`` and ``J``."""
+    (kappa, weight, body_dof, radii, wheel_body, corners, L_nom, r1, span_curvature_min,
+     capstan_den_min, corner_chains, arm_dof, arm_design) = model
+    jac_rows, el_is_w, el_idx, el_body, pin, pin_src, p1 = loop_rows
+    (c_wheel, c_chain, st_spring, st_sign, st_bound, hi_arm, hi_sign, hi_bound, hi_grad,
+     pin_span, pin_wheel, pin_corner, pin_contact, nc) = active
+    q = x[:N_DOF]
+    (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap, cnormal,
+     cclosest, cinterior) = frame_terms(q, *frame_tables)
+    y0 = N_DOF + nc + 1
+    n = el_is_w.shape[0]
+    y = np.zeros(n)
+    for j in range(n):
+        if pin_src[j] >= 0:
+            y[j] = x[y0 + pin_src[j]]
+    c, rho, d, ell, start, end, wrap, dist, length = loop_geometry(
+        wheel_pos, radii, corners, el_is_w, el_idx, pin, y)
+    c_pos, c_on = contact_positions(c_wheel, c_chain, el_is_w, el_idx, corner_chains, corners,
+                                    wheel_pos)
+    arm_rot = np.zeros(arm_dof.shape[0])
+    if hi_arm.shape[0] > 0:
+        for a in range(arm_dof.shape[0]):
+            arm_rot[a] = q[arm_dof[a]] - q[2] - arm_design[a]
+    F, J, _, _ = residual(
+        x, s, hessian, smoothing, kappa, weight, wheel_pos, wheel_jac, body_ref, lever, gE, HE,
+        L, gL, HL, cgap, cnormal, cinterior, body_dof, radii, wheel_body, corners, L_nom, r1,
+        span_curvature_min, capstan_den_min, jac_rows, el_is_w, el_idx, el_body, c, rho, d,
+        ell, wrap, pin, dist, y, length, p1, c_wheel, c_chain, c_pos, c_on, st_spring,
+        st_sign, st_bound, hi_arm, hi_sign, hi_bound, hi_grad, arm_rot, pin_span, pin_wheel,
+        pin_corner, pin_contact)
+    return F, J
+
+
+@numba.njit(cache=True)
+def _scaled_max(F: np.ndarray, weight: float) -> float:
+    """``max |F / weight|`` as numpy computes it (not a number when one entry is not)."""
+    res = 0.0
+    for i in range(F.shape[0]):
+        v = abs(F[i] / weight)
+        if v != v:
+            return v
+        if v > res:
+            res = v
+    return res
+
+
+@numba.njit(cache=True)
+def _step_scale(dx: np.ndarray, y0: int, angle: float, position: float, lift: float) -> float:
+    """The factor a Newton step ``dx`` is divided by so that no angle moves more than
+    ``angle`` [rad], neither coordinate of A more than ``position`` [m] and no pinch's lift
+    more than ``lift`` [rad] (1 when the step is within all three)."""
+    a = 0.0
+    for k in range(2, N_DOF):
+        a = max(a, abs(dx[k]))
+    p = max(abs(dx[0]), abs(dx[1]))
+    t = 0.0
+    for k in range(y0, dx.shape[0]):
+        t = max(t, abs(dx[k]))
+    big = a / angle
+    if p / position > big:
+        big = p / position
+    if t / lift > big:
+        big = t / lift
+    if big < 1.0:
+        big = 1.0
+    return big
+
+
+@numba.njit(cache=True)
+def newton_full(x0, s, max_iter, force_tol, kink_res, frame_tables, model, loop_rows, active):
+    """Full Newton steps on :func:`station_residual` from ``x0`` (at most ``max_iter``
+    evaluations), each step limited to 0.3 rad, 0.1 m and 0.2 rad of lift
+    (:meth:`xxbot.statics.equilibrium.StationSolver._newton_full`, which documents the
+    iteration). Near a solution on a kink of the problem, where the iterates alternate
+    between its two sides, the mean of the last two Jacobians is used. Returns ``(x,
+    converged, iterations, evaluations)``; ``x0`` when it did not converge."""
+    weight = model[1]
+    y0 = N_DOF + active[13] + 1
+    x = x0.copy()
+    F, J = station_residual(x, s, True, 0.0, frame_tables, model, loop_rows, active)
+    n_eval = 1
+    res_prev = math.inf
+    J_prev = J
+    have_prev = False
+    for it in range(1, max_iter + 1):
+        res = _scaled_max(F, weight)
+        if res < force_tol:
+            return x, True, it - 1, n_eval
+        if it == max_iter:
+            break
+        if have_prev and res < kink_res and res > 0.5 * res_prev:
+            dx = np.linalg.solve(0.5 * (J + J_prev), -F)
+        else:
+            dx = np.linalg.solve(J, -F)
+        J_prev, res_prev, have_prev = J, res, True
+        if not np.isfinite(dx).all():
+            break
+        big = _step_scale(dx, y0, 0.3, 0.1, 0.2)
+        x = x + dx / big
+        F, J = station_residual(x, s, True, 0.0, frame_tables, model, loop_rows, active)
+        n_eval += 1
+        if not np.isfinite(F).all():
+            break
+    return x0.copy(), False, max_iter, n_eval
+
+
+@numba.njit(cache=True)
+def _merit(F: np.ndarray, weight: float) -> float:
+    """``sum((F / weight) ** 2)`` in numpy's order of summation (:func:`_numpy_sum`)."""
+    v = np.empty(F.shape[0])
+    for i in range(F.shape[0]):
+        u = F[i] / weight
+        v[i] = u * u
+    return _numpy_sum(v)
+
+
+@numba.njit(cache=True)
+def newton_damped(x0, s, max_iter, smoothing, force_tol, alpha_min, stall_step,
+                  stall_iterations, smooth_stall_iterations, smooth_stall_decrease,
+                  frame_tables, model, loop_rows, active):
+    """Newton with backtracking on ``|F / W|^2`` from ``x0``, each step limited to 0.1 rad,
+    0.03 m and 0.05 rad of lift (:meth:`xxbot.statics.equilibrium.StationSolver.
+    _newton_damped`, which documents the iteration and its stall tests): the trial points
+    need the residual only, the Jacobian is taken once a step is accepted. Returns ``(x,
+    converged, iterations)``, ``x`` the last iterate."""
+    weight = model[1]
+    y0 = N_DOF + active[13] + 1
+    n_unknown = x0.shape[0]
+    x = x0.copy()
+    F, J = station_residual(x, s, True, smoothing, frame_tables, model, loop_rows, active)
+    phi = _merit(F, weight)
+    short = 0
+    merits = [phi]
+    for it in range(1, max_iter + 1):
+        if _scaled_max(F, weight) < force_tol:
+            return x, True, it - 1
+        if short >= stall_iterations:
+            return x, False, it
+        if (smoothing > 0 and len(merits) > smooth_stall_iterations
+                and phi > smooth_stall_decrease * merits[-1 - smooth_stall_iterations]):
+            return x, False, it
+        try:
+            dx = np.linalg.solve(J, -F)
+        except Exception:  # singular: numpy's least-squares step (its default rcond)
+            dx = np.linalg.lstsq(J, -F, rcond=np.finfo(np.float64).eps * n_unknown)[0]
+        if not np.isfinite(dx).all():
+            return x, False, it
+        dx = dx / _step_scale(dx, y0, 0.1, 0.03, 0.05)
+        alpha = 1.0
+        while True:
+            xn = x + alpha * dx
+            Fn, _ = station_residual(xn, s, False, smoothing, frame_tables, model, loop_rows,
+                                     active)
+            phin = _merit(Fn, weight)
+            if math.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi:
+                break
+            alpha *= 0.5
+            if alpha < alpha_min:
+                return x, False, it
+        short = short + 1 if alpha < stall_step else 0
+        x, phi = xn, phin
+        F, J = station_residual(x, s, True, smoothing, frame_tables, model, loop_rows, active)
+        merits.append(phi)
+    return x, _scaled_max(F, weight) < force_tol, max_iter
+
+
+@numba.njit(cache=True)
+def energy_and_constraints(q, frame_tables, radii, corners, lo_row, hi_row, excluded,
+                           rim_tol, cross_tol, pinch_gap, wheel_body, L_nom, Lmax, Lmin,
+                           arm_dof, arm_design, hinge_arms, rot_lo, rot_hi, g_rot, body_dof,
+                           span_curvature_min):
+    """The minimum-energy problem at ``q`` (:meth:`xxbot.statics.equilibrium.StationSolver.
+    energy_constraints`, which documents it): the energy of eq. 10 with its gradient, and the
+    inequality constraints ``g(q) >= 0`` with their Jacobian, scaled: the track on its taut
+    path (:func:`taut_loop`, the near pinches at zero lift) no longer than nominal, every
+    wheel-chain gap, both spring stops and both stops of each hinge with a range
+    (``hinge_arms``, ``g_rot`` their constant rotation gradients). Returns ``(E, gE, val,
+    jac)``."""
+    (pos, jac_all, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap,
+     cnormal, cclosest, cinterior) = frame_terms(q, *frame_tables)
+    is_w, idx = taut_loop(wheel_pos, radii, corners, lo_row, hi_row, excluded, rim_tol,
+                          cross_tol)
+    n = is_w.shape[0]
+    # the pinches a solve would start with (model.near_pinches), at zero lift
+    pin = np.zeros(n, dtype=np.bool_)
+    for j in range(n):
+        b = (j + 1) % n
+        if is_w[j] == is_w[b]:
+            continue
+        w, e = (idx[j], idx[b]) if is_w[j] else (idx[b], idx[j])
+        if w == 0:
+            continue
+        dx = corners[e, 0] - wheel_pos[w, 0]
+        dz = corners[e, 1] - wheel_pos[w, 1]
+        if math.sqrt(dx * dx + dz * dz) - radii[w] < pinch_gap:
+            pin[j] = True
+    lift = np.zeros(n)
+    c, rho, d, ell, start, end, wrap, dist, length = loop_geometry(
+        wheel_pos, radii, corners, is_w, idx, pin, lift)
+    jac_rows = np.empty(n, dtype=np.int64)
+    el_body = np.empty(n, dtype=np.int64)
+    for j in range(n):
+        jac_rows[j] = idx[j] if is_w[j] else 8
+        el_body[j] = wheel_body[idx[j]] if is_w[j] else -1
+    qs, _ = span_pulls(wheel_jac, jac_rows, el_body, c, rho, d, ell, pin, dist, lift,
+                       body_ref, lever, body_dof, span_curvature_min, False)
+    g_track = qs[0].copy()
+    for j in range(1, n):
+        for k in range(N_DOF):
+            g_track[k] += qs[j, k]
+    for j in range(n):
+        if pin[j]:
+            q_len, _, _ = pinch_terms(wheel_jac, jac_rows, c, rho, dist, lift, j)
+            for k in range(N_DOF):
+                g_track[k] += q_len[k] - qs[j, k]
+    n_w, n_c = cgap.shape
+    n_sp, n_h = L.shape[0], hinge_arms.shape[0]
+    m = 1 + n_w * n_c + 2 * n_sp + 2 * n_h
+    val = np.empty(m)
+    jac = np.empty((m, N_DOF))
+    val[0] = 1e3 * (L_nom - length)
+    for k in range(N_DOF):
+        jac[0, k] = 1e3 * g_track[k]
+    r = 1
+    for w in range(n_w):
+        for ch in range(n_c):
+            finite = math.isfinite(cgap[w, ch])
+            val[r] = 1e3 * (cgap[w, ch] if finite else 1.0)
+            f = 1.0 if finite else 0.0
+            for k in range(N_DOF):
+                jac[r, k] = 1e3 * ((cnormal[w, ch, 0] * wheel_jac[w, 0, k]
+                                    + cnormal[w, ch, 1] * wheel_jac[w, 1, k]) * f)
+            r += 1
+    for i in range(n_sp):
+        val[r + i] = 1e3 * (Lmax[i] - L[i])
+        val[r + n_sp + i] = 1e3 * (L[i] - Lmin[i])
+        for k in range(N_DOF):
+            jac[r + i, k] = -1e3 * gL[i, k]
+            jac[r + n_sp + i, k] = 1e3 * gL[i, k]
+    r += 2 * n_sp
+    for i in range(n_h):
+        a = hinge_arms[i]
+        rot = q[arm_dof[a]] - q[2] - arm_design[a]
+        val[r + i] = rot - rot_lo[a]
+        val[r + n_h + i] = rot_hi[a] - rot
+        for k in range(N_DOF):
+            jac[r + i, k] = g_rot[i, k]
+            jac[r + n_h + i, k] = -g_rot[i, k]
+    return E, gE, val, jac
