@@ -152,6 +152,42 @@ def test_audit_catches_perturbed_solutions(flat_eq):
     assert not res.success and res.penetration > 5e-4
 
 
+def test_audit_residuals_respond_to_a_force_as_statics_says(flat_eq):
+    """An extra force dF at a wheel's contact point shows up in the audit's residuals exactly
+    as statics says: the arm carrying the wheel passes it to SF through its hinge, so SF's
+    force residual is dF; the arm's moment residual about its hinge is (p - P) x dF and SF's
+    about A is (P - A) x dF; the wheel's moment about its axle is (p - c) x dF."""
+    eq = flat_eq
+    base = audit(ROBOT, FLAT, eq)
+    from xxbot.description.robot import ARM_PIVOT_NAME, WHEEL_BODY
+
+    checked = 0
+    for k, w in enumerate(eq.wheels):
+        body = WHEEL_BODY[w.name]
+        if w.contact_point is None or body == "SF":
+            continue
+        dF = np.array([3.0, -2.0])
+        bad_w = dataclasses.replace(w, ground_force=tuple(np.asarray(w.ground_force) + dF))
+        res = audit(ROBOT, FLAT, dataclasses.replace(
+            eq, wheels=eq.wheels[:k] + (bad_w,) + eq.wheels[k + 1:]))
+        p, c = np.asarray(w.contact_point), np.asarray(w.center)
+        P, A = np.asarray(eq.pivots[ARM_PIVOT_NAME[body]]), np.asarray(eq.pivots["A"])
+
+        def cross(a, b):
+            return float(a[0] * b[1] - a[1] * b[0])
+
+        f0, f1 = np.asarray(base.force_residuals["SF"]), np.asarray(res.force_residuals["SF"])
+        np.testing.assert_allclose(f1 - f0, dF, atol=1e-9)
+        assert res.moment_residuals[body] - base.moment_residuals[body] == pytest.approx(
+            cross(p - P, dF), abs=1e-9)
+        assert res.moment_residuals["SF"] - base.moment_residuals["SF"] == pytest.approx(
+            cross(P - A, dF), abs=1e-9)
+        assert any(f"{w.name}: moment {cross(p - c, dF):.3g} N m about its axle" in f
+                   for f in res.failures)
+        checked += 1
+    assert checked >= 4
+
+
 def test_result_exports(flat_eq):
     d = flat_eq.to_dict()
     assert d["s_m"] == pytest.approx(1.0)

@@ -1,0 +1,319 @@
+"""Compiled arithmetic of the independent audit (:mod:`xxbot.statics.audit`).
+
+The audit's own kernels, not the solver's: they take what an
+:class:`~xxbot.statics.result.Equilibrium` reports (wheel centres, spans with their tensions and
+ends, ground and edge forces, spring anchors and forces, weights at the centres of gravity, the
+hinge-stop couples), flattened into arrays by :func:`xxbot.statics.audit.audit`, and compute the
+force and moment balances of the seven bodies (Appendix C, A20-A27: each arm about its hinge,
+the subframe taking the hinge reactions), each free wheel's moment about its axle (eq. 18),
+each step edge's piece of track (eqs. 19-20), the track's length along its spans and wraps
+(A13-A19) with the spans' tangency, and the distances the penetration checks need. Nothing
+here is shared with :mod:`xxbot.statics.kernels`. The audit compares the values with its
+tolerances and words the failures.
+
+Element ids of a span's ends: ``0..7`` the wheels W1..W8, ``8 + k`` the step edge ``E<k>``,
+``-1`` anything else.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: First element id of a step edge (``8 + k`` is ``E<k>``).
+EDGE_ID = 8
+
+
+@numba.njit(cache=True)
+def _cross(ax: float, az: float, bx: float, bz: float) -> float:
+    return ax * bz - az * bx
+
+
+@numba.njit(cache=True)
+def _segment_distance(px: float, pz: float, ax: float, az: float, bx: float,
+                      bz: float) -> float:
+    """Distance from the point ``p`` to the segment ``a -> b``."""
+    ux, uz = bx - ax, bz - az
+    L2 = ux * ux + uz * uz
+    rx, rz = px - ax, pz - az
+    t = (rx * ux + rz * uz) / L2 if L2 > 0 else 0.0
+    t = min(max(t, 0.0), 1.0)
+    ex, ez = rx - t * ux, rz - t * uz
+    return math.sqrt(ex * ex + ez * ez)
+
+
+@numba.njit(cache=True)
+def _inside(px: float, pz: float, poly: np.ndarray) -> bool:
+    """Whether ``p`` lies inside the closed polygon ``poly`` (even-odd rule)."""
+    inside = False
+    n = poly.shape[0]
+    for i in range(n):
+        x1, z1 = poly[i, 0], poly[i, 1]
+        x2, z2 = poly[(i + 1) % n, 0], poly[(i + 1) % n, 1]
+        if (z1 > pz) != (z2 > pz):
+            xi = x1 + (pz - z1) * (x2 - x1) / (z2 - z1)
+            if px < xi:
+                inside = not inside
+    return inside
+
+
+@numba.njit(cache=True)
+def balances(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact, has_contact,
+             starts, ends, tensions, start_of, end_of, anchor_a, anchor_b, spring_force,
+             spring_body_a, spring_body_b, couple, pivots, edge_force, pinch_length):
+    """The balances of one reported equilibrium.
+
+    Forces on each body, in the order of the audit's description: the weights at the
+    centres of gravity (``cog_body``: each one's body), the spans pulling the wheels at their
+    tangent points (each span's direction, or for a span shorter than ``pinch_length`` the
+    clockwise tangent of the wheel at its end: a wheel pressing a step edge through the track),
+    the ground forces at the contact points (``has_contact``), the springs at their anchors
+    (compression positive pushes them apart); ``couple``: the hinge stops' couples per body;
+    ``pivots``: the arms' hinges (rows 1..6, the bodies' order) and A (row 0).
+
+    Returns
+    -------
+    tuple
+        Span directions ``(n, 2)`` and lengths ``(n,)``; each wheel's moment about its axle
+        ``(8,)``; the moment residual of each body ``(7,)`` (arms about their hinges, SF about
+        A) and SF's force residual ``(2,)`` (each arm's force balance gives its hinge reaction);
+        per ground contact the force along the normal from the contact point to the centre and
+        the distance centre-contact minus the radius ``(8,)``; the spring lengths ``(4,)``;
+        per step edge the number of spans ending and starting there, the norm of its track
+        piece's residual and its push on the track ``force . (d_in - d_out)`` ``(k,)``.
+    """
+    n_b = weights.shape[0]
+    n = starts.shape[0]
+    n_w = centers.shape[0]
+    # every force with its point and body, in order
+    m_max = n_b + 2 * n + n_w + 2 * anchor_a.shape[0]
+    f_all = np.zeros((m_max, 2))
+    p_all = np.zeros((m_max, 2))
+    b_all = np.zeros(m_max, dtype=np.int64)
+    k = 0
+    for b in range(n_b):
+        f_all[k, 1] = -weights[b]
+        p_all[k] = cogs[b]
+        b_all[k] = cog_body[b]
+        k += 1
+    d = np.zeros((n, 2))
+    ln = np.zeros(n)
+    wheel_moment = np.zeros(n_w)
+    for j in range(n):
+        vx, vz = ends[j, 0] - starts[j, 0], ends[j, 1] - starts[j, 1]
+        ln[j] = math.sqrt(vx * vx + vz * vz)
+        if ln[j] > pinch_length:
+            d[j, 0], d[j, 1] = vx / ln[j], vz / ln[j]
+        else:
+            for el, px, pz in ((start_of[j], starts[j, 0], starts[j, 1]),
+                               (end_of[j], ends[j, 0], ends[j, 1])):
+                if 0 <= el < n_w:
+                    rx, rz = px - centers[el, 0], pz - centers[el, 1]
+                    rn = math.sqrt(rx * rx + rz * rz)
+                    if rn > 0:
+                        d[j, 0], d[j, 1] = rz / rn, -rx / rn
+                        break
+        for el, sign, px, pz in ((start_of[j], 1.0, starts[j, 0], starts[j, 1]),
+                                 (end_of[j], -1.0, ends[j, 0], ends[j, 1])):
+            if 0 <= el < n_w:
+                fx, fz = sign * tensions[j] * d[j, 0], sign * tensions[j] * d[j, 1]
+                f_all[k, 0], f_all[k, 1] = fx, fz
+                p_all[k, 0], p_all[k, 1] = px, pz
+                b_all[k] = wheel_body[el]
+                k += 1
+                wheel_moment[el] += _cross(px - centers[el, 0], pz - centers[el, 1], fx, fz)
+    push = np.zeros(n_w)
+    gap = np.zeros(n_w)
+    for w in range(n_w):
+        if not has_contact[w]:
+            continue
+        fx, fz = ground[w, 0], ground[w, 1]
+        px, pz = contact[w, 0], contact[w, 1]
+        f_all[k, 0], f_all[k, 1] = fx, fz
+        p_all[k, 0], p_all[k, 1] = px, pz
+        b_all[k] = wheel_body[w]
+        k += 1
+        wheel_moment[w] += _cross(px - centers[w, 0], pz - centers[w, 1], fx, fz)
+        nx, nz = centers[w, 0] - px, centers[w, 1] - pz
+        nn = math.sqrt(nx * nx + nz * nz)
+        push[w] = (fx * nx + fz * nz) / max(nn, 1e-300)
+        gap[w] = nn - radii[w]
+    n_s = anchor_a.shape[0]
+    spring_len = np.zeros(n_s)
+    for i in range(n_s):
+        vx, vz = anchor_b[i, 0] - anchor_a[i, 0], anchor_b[i, 1] - anchor_a[i, 1]
+        ls = math.sqrt(vx * vx + vz * vz)
+        spring_len[i] = ls
+        ux, uz = vx / ls, vz / ls
+        f_all[k, 0], f_all[k, 1] = -spring_force[i] * ux, -spring_force[i] * uz
+        p_all[k] = anchor_a[i]
+        b_all[k] = spring_body_a[i]
+        k += 1
+        f_all[k, 0], f_all[k, 1] = spring_force[i] * ux, spring_force[i] * uz
+        p_all[k] = anchor_b[i]
+        b_all[k] = spring_body_b[i]
+        k += 1
+    # the arms about their hinges; each one's hinge reaction then loads SF at the hinge
+    mres = np.zeros(n_b)
+    arm_force = np.zeros((n_b, 2))
+    for b in range(1, n_b):
+        Px, Pz = pivots[b, 0], pivots[b, 1]
+        msum = 0.0
+        for i in range(k):
+            if b_all[i] == b:
+                arm_force[b, 0] += f_all[i, 0]
+                arm_force[b, 1] += f_all[i, 1]
+                msum += _cross(p_all[i, 0] - Px, p_all[i, 1] - Pz, f_all[i, 0], f_all[i, 1])
+        mres[b] = msum + couple[b]
+    Ax, Az = pivots[0, 0], pivots[0, 1]
+    fres = np.zeros(2)
+    msf = 0.0
+    for i in range(k):
+        if b_all[i] == 0:
+            fres[0] += f_all[i, 0]
+            fres[1] += f_all[i, 1]
+            msf += _cross(p_all[i, 0] - Ax, p_all[i, 1] - Az, f_all[i, 0], f_all[i, 1])
+    for b in range(1, n_b):
+        fres[0] += arm_force[b, 0]
+        fres[1] += arm_force[b, 1]
+        msf += _cross(pivots[b, 0] - Ax, pivots[b, 1] - Az, arm_force[b, 0], arm_force[b, 1])
+    mres[0] = msf + couple[0]
+    # the step edges' pieces of track
+    n_e = edge_force.shape[0]
+    n_in = np.zeros(n_e, dtype=np.int64)
+    n_out = np.zeros(n_e, dtype=np.int64)
+    j_in = np.zeros(n_e, dtype=np.int64)
+    j_out = np.zeros(n_e, dtype=np.int64)
+    for j in range(n):
+        if end_of[j] >= EDGE_ID and end_of[j] - EDGE_ID < n_e:
+            n_in[end_of[j] - EDGE_ID] += 1
+            j_in[end_of[j] - EDGE_ID] = j
+        if start_of[j] >= EDGE_ID and start_of[j] - EDGE_ID < n_e:
+            n_out[start_of[j] - EDGE_ID] += 1
+            j_out[start_of[j] - EDGE_ID] = j
+    edge_res = np.zeros(n_e)
+    edge_push = np.zeros(n_e)
+    for e in range(n_e):
+        if n_in[e] != 1 or n_out[e] != 1:
+            continue
+        a, b = j_in[e], j_out[e]
+        rx = edge_force[e, 0] - tensions[a] * d[a, 0] + tensions[b] * d[b, 0]
+        rz = edge_force[e, 1] - tensions[a] * d[a, 1] + tensions[b] * d[b, 1]
+        edge_res[e] = math.sqrt(rx * rx + rz * rz)
+        edge_push[e] = (edge_force[e, 0] * (d[a, 0] - d[b, 0])
+                        + edge_force[e, 1] * (d[a, 1] - d[b, 1]))
+    return (d, ln, wheel_moment, mres, fres, push, gap, spring_len, n_in, n_out, edge_res,
+            edge_push)
+
+
+@numba.njit(cache=True)
+def track_path(centers, radii, starts, ends, start_of, end_of, d, ln, length_tol,
+               tangent_tol):
+    """The track's path through its spans: per span ``j``, whether it chains to the next
+    (``end_of[j] == start_of[j + 1]``); where it ends on a wheel, whether both spans meeting
+    there are tangent to the wheel (the tangent points within ``length_tol`` of the rim, the
+    directions within ``tangent_tol`` times the radius of the tangent) and the clockwise wrap
+    [rad] in (-pi, pi]; elsewhere, whether the path is broken there (the next span starts more
+    than ``length_tol`` away). Returns ``(chains, tangent, wrap, broken, length)``, the length
+    being the spans' lengths plus each wheel's radius times its wrap."""
+    n = starts.shape[0]
+    n_w = centers.shape[0]
+    chains = np.zeros(n, dtype=np.bool_)
+    tangent = np.ones(n, dtype=np.bool_)
+    wrap = np.zeros(n)
+    broken = np.zeros(n, dtype=np.bool_)
+    length = 0.0
+    for j in range(n):
+        length += ln[j]
+    for j in range(n):
+        i = (j + 1) % n
+        if end_of[j] != start_of[i]:
+            continue
+        chains[j] = True
+        el = end_of[j]
+        if 0 <= el < n_w:
+            cx, cz = centers[el, 0], centers[el, 1]
+            r = radii[el]
+            ix, iz = ends[j, 0] - cx, ends[j, 1] - cz
+            ox, oz = starts[i, 0] - cx, starts[i, 1] - cz
+            for px, pz, dx, dz in ((ix, iz, d[j, 0], d[j, 1]), (ox, oz, d[i, 0], d[i, 1])):
+                if (abs(math.sqrt(px * px + pz * pz) - r) > length_tol
+                        or abs(px * dx + pz * dz) > tangent_tol * r):
+                    tangent[j] = False
+                    break
+            ang = math.atan2(iz, ix) - math.atan2(oz, ox)
+            ang = math.pi - (math.pi - ang) % (2 * math.pi)
+            wrap[j] = ang
+            length += r * ang
+        else:
+            bx, bz = ends[j, 0] - starts[i, 0], ends[j, 1] - starts[i, 1]
+            broken[j] = math.sqrt(bx * bx + bz * bz) > length_tol
+    return chains, tangent, wrap, broken, length
+
+
+@numba.njit(cache=True)
+def span_samples(starts: np.ndarray, ends: np.ndarray, n_samples: int) -> np.ndarray:
+    """``n_samples`` evenly spaced points along each span, ends included ``(n * n_samples, 2)``
+    (where the penetration of the track into the terrain is measured)."""
+    n = starts.shape[0]
+    out = np.empty((n * n_samples, 2))
+    for j in range(n):
+        for i in range(n_samples):
+            t = i / (n_samples - 1)
+            for c in range(2):
+                out[j * n_samples + i, c] = starts[j, c] + t * (ends[j, c] - starts[j, c])
+    return out
+
+
+@numba.njit(cache=True)
+def wheel_cuts(centers: np.ndarray, radii: np.ndarray, starts: np.ndarray,
+               ends: np.ndarray) -> np.ndarray:
+    """How far each wheel's rim crosses the nearest span: its radius minus the distance of
+    its centre to the spans ``(8,)`` (positive: it cuts through the track)."""
+    n_w, n = centers.shape[0], starts.shape[0]
+    out = np.empty(n_w)
+    for w in range(n_w):
+        best = math.inf
+        for j in range(n):
+            best = min(best, _segment_distance(centers[w, 0], centers[w, 1], starts[j, 0],
+                                               starts[j, 1], ends[j, 0], ends[j, 1]))
+        out[w] = radii[w] - best
+    return out
+
+
+@numba.njit(cache=True)
+def corner_depths(corners: np.ndarray, edge_points: np.ndarray, centers: np.ndarray,
+                  radii: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> float:
+    """The deepest terrain corner inside the track's loop (the polygon of the spans' ends),
+    outside every wheel and not a wrapped edge (``edge_points``): its distance to the nearest
+    span [m], 0 when none is inside."""
+    n = starts.shape[0]
+    poly = np.empty((2 * n, 2))
+    for j in range(n):
+        poly[2 * j] = starts[j]
+        poly[2 * j + 1] = ends[j]
+    deepest = 0.0
+    for c in range(corners.shape[0]):
+        cx, cz = corners[c, 0], corners[c, 1]
+        wrapped = False
+        for e in range(edge_points.shape[0]):
+            ex, ez = cx - edge_points[e, 0], cz - edge_points[e, 1]
+            if math.sqrt(ex * ex + ez * ez) < 1e-12:
+                wrapped = True
+        if wrapped or not _inside(cx, cz, poly):
+            continue
+        outside = True
+        for w in range(centers.shape[0]):
+            wx, wz = centers[w, 0] - cx, centers[w, 1] - cz
+            if not math.sqrt(wx * wx + wz * wz) > radii[w]:
+                outside = False
+        if not outside:
+            continue
+        depth = math.inf
+        for j in range(n):
+            depth = min(depth, _segment_distance(cx, cz, starts[j, 0], starts[j, 1],
+                                                 ends[j, 0], ends[j, 1]))
+        deepest = max(deepest, depth)
+    return deepest
