@@ -21,6 +21,7 @@ from xxbot.kinematics.forward import arm_rotations
 from xxbot.statics.model import (
     BAND_DEPTH,
     StaticsModel,
+    _point_in_polygon,
     belt_loop,
     fixed_loop,
     perp,
@@ -312,3 +313,50 @@ def test_compiled_newton_converges_to_the_climbs_solutions(one_step_climb):
             check = solver.evaluate(x, w.active, st_.s)
             assert np.abs(check.F / solver.W).max() < FORCE_TOL
             assert np.array_equal(check.F, ev.F)
+
+
+# ---------------------------------------------------------------- the body's clearance
+def _plain_body_clearance(m, fr) -> float:
+    """body_clearance written with numpy, as before its kernel."""
+    idx, local = m.kin.outlines["SF"]
+    if len(local) < 2:
+        return np.inf
+    poly = m.kin.transform(fr.q, idx, local)
+    # outline vertices (P) against terrain segments (S)
+    rel = poly[:, None, :] - m.seg_a[None]  # (P, S, 2)
+    t_raw = np.einsum("psi,si->ps", rel, m.seg_u)
+    t = np.clip(t_raw, 0, m.seg_len[None])
+    best = float(np.linalg.norm(rel - t[..., None] * m.seg_u[None], axis=-1).min())
+    # terrain vertices (V) to outline edges (E)
+    verts = m.vertices
+    a = poly
+    ab = poly[(np.arange(len(poly)) + 1) % len(poly)] - a
+    lab = np.linalg.norm(ab, axis=1)
+    u = ab / lab[:, None]
+    rv = verts[:, None, :] - a[None]  # (V, E, 2)
+    tv = np.clip(np.einsum("vei,ei->ve", rv, u), 0, lab[None])
+    best = min(best, float(np.linalg.norm(rv - tv[..., None] * u[None], axis=-1).min()))
+    # sign: outline vertex below the terrain segment whose X-range holds it, or terrain vertex
+    # inside the outline
+    dl = np.einsum("psi,si->ps", rel, m.seg_n)
+    over = (t_raw >= 0) & (t_raw <= m.seg_len[None])
+    xs = ((m.seg_a[None, :, 0] <= poly[:, None, 0]) & (m.seg_b[None, :, 0] >= poly[:, None, 0])
+          & (m.seg_u[None, :, 0] > 0))
+    below = bool((over.any(axis=1) & (xs & (dl < 0)).any(axis=1)).any())
+    if _point_in_polygon(verts, poly).any():
+        below = True
+    return -best if below else best
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.floats(0.2, 1.9), st.floats(0.0, 0.45), st.floats(-0.6, 0.6))
+def test_compiled_body_clearance_is_the_plain_one(x_a, z_a, pitch):
+    """The subframe's clearance (compiled) against the numpy formulation it replaced, on poses
+    above, touching and cutting into the stairs (negative clearances included)."""
+    from xxbot.statics.equilibrium import body_clearance
+
+    q = ROBOT.design_dofs.copy()
+    q[0], q[1], q[2] = x_a, z_a, pitch
+    fr = MODEL.frame(q)
+    assert body_clearance(MODEL, fr) == pytest.approx(_plain_body_clearance(MODEL, fr),
+                                                      abs=1e-12)

@@ -31,6 +31,7 @@ import csv
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from types import MappingProxyType
 from typing import Any
@@ -501,9 +502,10 @@ class Terrain:
                               convex=convex, tangent_points=tp))
         return tuple(out)
 
-    @property
+    @cached_property
     def corners(self) -> tuple[Corner, ...]:
-        """Convex corners (step edges, nosings) C1, C2 ... in order of increasing X.
+        """Convex corners (step edges, nosings) C1, C2 ... in order of increasing X (computed
+        once: the audit asks for them at every station).
 
         With a ``nosing_radius`` each carries the centre of its rounding circle, so it can be
         treated as a circle of that radius pressing on the track.

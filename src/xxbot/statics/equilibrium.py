@@ -213,6 +213,24 @@ class StationSolver:
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
 
+    @property
+    def hinge_rows(self) -> tuple[tuple, np.ndarray]:
+        """Each arm's rotation range (ARM_NAMES order) and the kinematics' index of its hinge
+        (taken once)."""
+        rows = getattr(self, "_hinge_rows_cache", None)
+        if rows is None:
+            m = self.model
+            rows = self._hinge_rows_cache = (
+                tuple(self.robot.body(name).rotation_range for name in ARM_NAMES),
+                np.array([m.kin.index(ARM_PIVOT_NAME[name]) for name in ARM_NAMES]))
+        return rows
+
+    @property
+    def body_weights(self) -> list[float]:
+        """Each body's weight ``m g`` [N] (BODY_NAMES order)."""
+        m = self.model
+        return (m.masses * m.g).tolist()
+
     def _stop_arrays(self, stops: list[tuple[int, str]]):
         """Springs, signs (-1 on the upper stop) and bounds of the stop candidates ``stops``
         (``c = sign (L - bound)``)."""
@@ -613,19 +631,23 @@ class StationSolver:
         lam = dict(lam0 or {})
 
         def free_topology(aa, signature=None):
-            free = aa.copy()
-            free.topology = None
-            ev0 = self.evaluate(self.pack(q, free, lam), free, s, hessian=False)
-            sig, pinch = ev0.loop.topology
+            # the taut path at q with the loaded wheels kept (as evaluate builds it for a free
+            # topology: a contact without a multiplier starts loaded, see pack)
+            fr0 = m.frame(q)
+            share = self.W / max(1, len(aa.contacts))
+            loaded = frozenset(w for w, ch in aa.contacts
+                               if lam.get(("contact", (w, ch)), share) > 0)
+            sig, pinch = m.loop(fr0, keep=loaded).topology
             if signature is not None:
                 sig = signature
-                pinch = near_pinches(sig, ev0.fr.pos[m.i_wheel], m.radii, m.corners)
+                pinch = near_pinches(sig, fr0.pos[m.i_wheel], m.radii, m.corners)
             keep = set()
+            gap0 = fr0.chain_gaps[0]
             for w, e in pinch - dropped:
-                if (w, m.corner_chain(e)) in aa.contacts and m.on_corner(ev0.fr, ev0.gaps[0], w, e):
+                if (w, m.corner_chain(e)) in aa.contacts and m.on_corner(fr0, gap0, w, e):
                     keep.add((w, e))
                     if ("lift", (w, e)) not in lam:
-                        g = max(m.corner_gap(ev0.fr, w, e), 0.0)
+                        g = max(m.corner_gap(fr0, w, e), 0.0)
                         lam[("lift", (w, e))] = math.acos(m.radii[w] / (m.radii[w] + g))
             return sig, frozenset(keep)
 
@@ -1174,13 +1196,15 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         cpoint[w] = tuple(centers_all[w] - m.radii[w] * best[1])
     wheels = []
     touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
-    centers = fr.pos[m.i_wheel]
+    centers = fr.pos[m.i_wheel].tolist()
+    g_min = gap.min(axis=1).tolist()
+    radii = m.radii.tolist()
+    ground_l, normal_l = ground.tolist(), normal_mag.tolist()
     for w, name in enumerate(WHEEL_NAMES):
-        g_min = float(np.min(gap[w]))
         wheels.append(WheelState(
-            name=name, body=WHEEL_BODY[name], center=tuple(centers[w]), radius=float(m.radii[w]),
-            ground_force=tuple(ground[w]), normal_force=float(normal_mag[w]),
-            contact_point=cpoint[w], touched=w in touched, clearance=g_min))
+            name=name, body=WHEEL_BODY[name], center=tuple(centers[w]), radius=radii[w],
+            ground_force=tuple(ground_l[w]), normal_force=normal_l[w],
+            contact_point=cpoint[w], touched=w in touched, clearance=g_min[w]))
     edges = []
     for j in range(n):
         if lp.kind[j] != "E":
@@ -1210,7 +1234,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         # the sum is clamped to 1e-300 and the point overflows to infinity: reported as such
         # (the station has no equilibrium), not as a floating-point warning
         with np.errstate(over="ignore", invalid="ignore"):
-            c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in set(used)
+            c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in dict.fromkeys(used)
                                   if u in WHEEL_NAMES) + n_edge_sum, 1e-300)
             nh = perp(Fh) / np.linalg.norm(Fh)
             beta = ((float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment)
@@ -1236,19 +1260,22 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     rot = m.arm_rotations(q)
     h_moment, h_state = _stop_reactions(lam, "hinge", act.hinges, len(ARM_NAMES), "free",
                                         ("upper stop", "lower stop"))
+    ranges, i_pivots = solver.hinge_rows
+    pivot_pos = fr.pos[i_pivots].tolist()
+    rot_l, h_l = rot.tolist(), h_moment.tolist()
     hinges = tuple(
-        HingeState(name=name, rotation=float(rot[a]),
-                   rotation_range=robot.body(name).rotation_range, state=h_state[a],
-                   stop_moment=float(h_moment[a]),
-                   stop_moment_magnitude=float(abs(h_moment[a])),
-                   pivot=tuple(fr.pos[m.kin.index(ARM_PIVOT_NAME[name])]))
+        HingeState(name=name, rotation=rot_l[a], rotation_range=ranges[a], state=h_state[a],
+                   stop_moment=h_l[a], stop_moment_magnitude=abs(h_l[a]),
+                   pivot=tuple(pivot_pos[a]))
         for a, name in enumerate(ARM_NAMES))
     track = TrackState(length=lp.length, nominal_length=m.L_nom, tension_up=T_upspan,
                        tension_down=T_down, spans=spans, taut=T_up > 0)
     traction = Traction(force=tuple(traction_vec), point=tuple(traction_pt), contact=contact_name)
     cogs = fr.pos[m.i_cog]
-    bodies = tuple(BodyState(b, float(m.masses[i] * m.g), tuple(cogs[i]))
-                   for i, b in enumerate(BODY_NAMES))
+    cogs_l = cogs.tolist()
+    bodies = tuple(BodyState(b, weight, tuple(cogs_l[i]))
+                   for i, (b, weight) in enumerate(zip(BODY_NAMES, solver.body_weights,
+                                                       strict=True)))
     cog = tuple(m.masses @ cogs / m.masses.sum())
     pivots = {"A": tuple(fr.A)}
     for arm in ("FSA", "BFF", "BRR", "RSA"):
@@ -1356,37 +1383,14 @@ def classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool, 
 
 
 def body_clearance(m: StaticsModel, fr: Frame) -> float:
-    """Smallest signed distance between the subframe outline (closed polygon) and the terrain.
+    """Smallest signed distance between the subframe outline (closed polygon) and the terrain
+    (:func:`xxbot.statics.kernels.outline_clearance`).
 
     Negative when a terrain vertex lies inside the outline or an outline vertex below the
     terrain."""
     idx, local = m.kin.outlines["SF"]
     if len(local) < 2:
         return math.inf
-    poly = m.kin.transform(fr.q, idx, local)
-    # outline vertices (P) against terrain segments (S)
-    rel = poly[:, None, :] - m.seg_a[None]  # (P, S, 2)
-    t_raw = np.einsum("psi,si->ps", rel, m.seg_u)
-    t = np.clip(t_raw, 0, m.seg_len[None])
-    best = float(np.linalg.norm(rel - t[..., None] * m.seg_u[None], axis=-1).min())
-    # terrain vertices (V) to outline edges (E)
-    verts = m.vertices
-    a = poly
-    ab = poly[(np.arange(len(poly)) + 1) % len(poly)] - a
-    lab = np.linalg.norm(ab, axis=1)
-    u = ab / lab[:, None]
-    rv = verts[:, None, :] - a[None]  # (V, E, 2)
-    tv = np.clip(np.einsum("vei,ei->ve", rv, u), 0, lab[None])
-    best = min(best, float(np.linalg.norm(rv - tv[..., None] * u[None], axis=-1).min()))
-    # sign: outline vertex below the terrain segment whose X-range holds it, or terrain vertex
-    # inside the outline
-    from xxbot.statics.model import _point_in_polygon
-
-    dl = np.einsum("psi,si->ps", rel, m.seg_n)
-    over = (t_raw >= 0) & (t_raw <= m.seg_len[None])
-    xs = ((m.seg_a[None, :, 0] <= poly[:, None, 0]) & (m.seg_b[None, :, 0] >= poly[:, None, 0])
-          & (m.seg_u[None, :, 0] > 0))
-    below = bool((over.any(axis=1) & (xs & (dl < 0)).any(axis=1)).any())
-    if _point_in_polygon(verts, poly).any():
-        below = True
-    return -best if below else best
+    poly = np.ascontiguousarray(m.kin.transform(fr.q, idx, local), dtype=float)
+    return float(kernels.outline_clearance(poly, m.seg_a, m.seg_b, m.seg_u, m.seg_n,
+                                           m.seg_len, np.ascontiguousarray(m.vertices)))

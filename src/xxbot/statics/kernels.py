@@ -1281,3 +1281,48 @@ def energy_and_constraints(q, frame_tables, radii, corners, lo_row, hi_row, excl
             jac[r + i, k] = g_rot[i, k]
             jac[r + n_h + i, k] = -g_rot[i, k]
     return E, gE, val, jac
+
+
+@numba.njit(cache=True)
+def outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts):
+    """Smallest signed distance between a closed outline ``poly`` (P, 2) and the terrain
+    (its segments ``seg_*`` and vertices ``verts``): the nearest pair of an outline vertex and
+    a terrain segment or of a terrain vertex and an outline edge, negative when an outline
+    vertex lies below a terrain segment that spans its X (left to right) and projects onto it,
+    or a terrain vertex lies inside the outline
+    (:func:`xxbot.statics.equilibrium.body_clearance`)."""
+    n_p, n_s = poly.shape[0], seg_a.shape[0]
+    best = math.inf
+    below = False
+    for p in range(n_p):
+        on_some = False
+        under_some = False
+        for s in range(n_s):
+            rx, rz = poly[p, 0] - seg_a[s, 0], poly[p, 1] - seg_a[s, 1]
+            t_raw = rx * seg_u[s, 0] + rz * seg_u[s, 1]
+            t = min(max(t_raw, 0.0), seg_len[s])
+            ex, ez = rx - t * seg_u[s, 0], rz - t * seg_u[s, 1]
+            best = min(best, math.sqrt(ex * ex + ez * ez))
+            if 0.0 <= t_raw <= seg_len[s]:
+                on_some = True
+            if (seg_a[s, 0] <= poly[p, 0] and seg_b[s, 0] >= poly[p, 0] and seg_u[s, 0] > 0
+                    and rx * seg_n[s, 0] + rz * seg_n[s, 1] < 0):
+                under_some = True
+        if on_some and under_some:
+            below = True
+    for e in range(n_p):
+        ax, az = poly[e, 0], poly[e, 1]
+        bx, bz = poly[(e + 1) % n_p, 0] - ax, poly[(e + 1) % n_p, 1] - az
+        lab = math.sqrt(bx * bx + bz * bz)
+        ux, uz = bx / lab, bz / lab
+        for v in range(verts.shape[0]):
+            rx, rz = verts[v, 0] - ax, verts[v, 1] - az
+            t = min(max(rx * ux + rz * uz, 0.0), lab)
+            ex, ez = rx - t * ux, rz - t * uz
+            best = min(best, math.sqrt(ex * ex + ez * ez))
+    if not below:
+        inside = point_in_polygon(verts, poly)
+        for v in range(inside.shape[0]):
+            if inside[v]:
+                below = True
+    return -best if below else best
