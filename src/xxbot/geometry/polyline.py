@@ -1,4 +1,4 @@
-"""Signed distance from points to an x-monotone terrain profile (pure numpy, vectorised).
+"""Signed distance from points to an x-monotone terrain profile (numpy, one compiled kernel).
 
 The profile is a polyline ``P_0 .. P_{n-1}`` in the X-Z plane with X non-decreasing (vertical
 segments allowed, overhangs not), extended beyond its ends by two horizontal half-lines
@@ -37,6 +37,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numba
 import numpy as np
 
 from xxbot.errors import InputError
@@ -45,6 +46,9 @@ from xxbot.errors import InputError
 CORNER_ANGLE_TOL = 1e-9
 #: Below this distance [m] the normal is taken from the surface, not from ``p - q``.
 NORMAL_EPS = 1e-12
+#: A coordinate beyond which the squared distances could overflow [m]: such points (a diverged
+#: solver's) are measured with ``hypot`` instead.
+FAR_POINT = 1e150
 #: Largest profile coordinate accepted [m] (keeps every square and difference far from
 #: overflow; query points may be anywhere finite).
 COORD_LIMIT = 1e6
@@ -393,48 +397,16 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
     ``c + r (p - c)/|p - c|`` when that direction lies within the arc's angular range (else an
     end of the arc, which is also an end of the adjacent straight piece). The smallest over all
     features wins; the sign is that of ``(p - q) . m`` with ``m`` the feature's pseudonormal at
-    ``q`` (``|p - c| - r`` for an arc). Cost: O(points x features); points are handled as
-    complex numbers ``x + i z`` so that each step is a single numpy call.
+    ``q`` (``|p - c| - r`` for an arc). Cost: O(points x features), compiled
+    (:func:`_signed_distance`; points as complex numbers ``x + i z``).
     """
     q = as_points(points)
     shape = q.shape[:-1]
-    P = np.ascontiguousarray(q.reshape(-1, 2)).view(np.complex128)  # (m, 1): x + i z
-    D = P - geom.z_a  # (m, k)
-    t = np.minimum(np.maximum((D * geom.z_uconj).real, 0.0), geom.seg_len)
-    E = D - t * geom.z_u
-    d = np.abs(E)
-    j = np.argmin(d, axis=1)
-    rows = np.arange(P.shape[0])
-    e = E[rows, j]
-    dist = d[rows, j]
-    tj = t[rows, j]
-    code = 1 + (tj >= geom.seg_len[j]) - (tj <= 0.0)  # 0: start, 1: interior, 2: end
-    m = geom.z_pn[j, code]
-    np.negative(dist, out=dist, where=(e * m.conjugate()).real < 0.0)  # sign by pseudonormal
-    # outward normal (p - q)/d outside, (q - p)/|d| inside; on the terrain the surface's own
-    normal = np.divide(e, dist, out=m, where=np.abs(dist) > NORMAL_EPS)
-    closest = P[:, 0] - e
-    segment = geom.seg_index[j]
-    vertex = geom.z_vertex[j, code]
-
-    if geom.arc_r.size:
-        V = P - geom.z_c  # (m, a)
-        rv = np.abs(V)
-        # within the arc's angular range: angle(v, bisector) < half the turn (< pi/2)
-        ok = (V * geom.z_bisconj).real > rv * geom.arc_cos_half
-        da = np.where(ok, np.abs(rv - geom.arc_r), np.inf)
-        ja = np.argmin(da, axis=1)
-        win = da[rows, ja] < np.abs(dist)
-        if win.any():
-            w = np.flatnonzero(win)
-            jw = ja[w]
-            rw = rv[w, jw]
-            nw = V[w, jw] / rw
-            dist[w] = rw - geom.arc_r[jw]
-            normal[w] = nw
-            closest[w] = geom.z_c[jw] + geom.arc_r[jw] * nw
-            vertex[w] = geom.arc_vertex[jw]
-            segment[w] = geom.arc_vertex[jw] - 1
+    P = np.ascontiguousarray(q.reshape(-1, 2)).view(np.complex128)[:, 0]  # x + i z
+    dist, closest, normal, segment, vertex = _signed_distance(
+        P, geom.z_a, geom.z_u, geom.z_uconj, geom.seg_len, geom.z_pn, geom.seg_index,
+        geom.z_vertex, geom.z_c, geom.z_bisconj, geom.arc_cos_half, geom.arc_r,
+        geom.arc_vertex, NORMAL_EPS)
     return PolylineDistance(
         distance=dist.reshape(shape),
         closest=closest.view(np.float64).reshape(*shape, 2),
@@ -442,6 +414,65 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
         segment=segment.reshape(shape),
         vertex=vertex.reshape(shape),
     )
+
+
+@numba.njit(cache=True)
+def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c, z_bisconj,
+                     arc_cos_half, arc_r, arc_vertex, normal_eps):
+    """:func:`signed_distance` of the points ``P`` (complex ``x + i z``, (m,)): per point the
+    nearest straight piece (the first of equals; at a vertex, where two pieces are equally
+    near, either may be named), signed by its pseudonormal, then the nearest rounding arc
+    whose angular range holds the point, when nearer. Returns the distances, the closest
+    points and normals (complex), the segment and vertex indices."""
+    m, k, n_arc = P.shape[0], z_a.shape[0], z_c.shape[0]
+    dist = np.empty(m)
+    closest = np.empty(m, dtype=np.complex128)
+    normal = np.empty(m, dtype=np.complex128)
+    segment = np.empty(m, dtype=np.int64)
+    vertex = np.empty(m, dtype=np.int64)
+    for i in range(m):
+        p = P[i]
+        # compared squared, unless squares could overflow (a far point: a diverged iterate)
+        far = max(abs(p.real), abs(p.imag)) > FAR_POINT
+        best, t_best, j = math.inf, 0.0, 0
+        for s in range(k):
+            Dx, Dz = p.real - z_a[s].real, p.imag - z_a[s].imag
+            ux, uz = z_u[s].real, z_u[s].imag
+            t = min(max(Dx * ux + Dz * uz, 0.0), seg_len[s])
+            Ex, Ez = Dx - t * ux, Dz - t * uz
+            d = math.hypot(Ex, Ez) if far else Ex * Ex + Ez * Ez
+            if d < best:
+                best, t_best, j = d, t, s
+        e_best = (p - z_a[j]) - t_best * z_u[j]
+        if not far:
+            best = math.sqrt(best)
+        code = 1 + (1 if t_best >= seg_len[j] else 0) - (1 if t_best <= 0.0 else 0)
+        pn = z_pn[j, code]
+        di = -best if (e_best * pn.conjugate()).real < 0.0 else best
+        normal[i] = e_best / di if abs(di) > normal_eps else pn
+        closest[i] = p - e_best
+        segment[i] = seg_index[j]
+        vertex[i] = z_vertex[j, code]
+        if n_arc:
+            da_best, ja = math.inf, 0
+            for a in range(n_arc):
+                V = p - z_c[a]
+                rv = abs(V)
+                if (V * z_bisconj[a]).real > rv * arc_cos_half[a]:
+                    da = abs(rv - arc_r[a])
+                    if da < da_best:
+                        da_best, ja = da, a
+            if da_best < abs(di):
+                V = p - z_c[ja]
+                rv = abs(V)
+                nw = V / rv
+                di = rv - arc_r[ja]
+                normal[i] = nw
+                closest[i] = z_c[ja] + arc_r[ja] * nw
+                vertex[i] = arc_vertex[ja]
+                segment[i] = arc_vertex[ja] - 1
+        dist[i] = di
+    return dist, closest, normal, segment, vertex
 
 
 def height(geom: PolylineGeometry, x: Any) -> np.ndarray:
