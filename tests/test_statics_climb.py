@@ -311,3 +311,38 @@ def test_energy_released_is_compared_at_the_same_station():
     # without the station before, the old branch is taken as flat
     assert _energy_released(None, end, after) == pytest.approx(e0 + k * 0.6 - 380.0)
     assert math.isnan(_energy_released(before, end, station(0.61, 380.0, ok=False)))
+
+
+@pytest.fixture(scope="module")
+def two_steps():
+    terrain = Terrain.staircase(0.14, 0.25, 2)
+    return terrain, climb(ROBOT, terrain, "ascend", 0.005)
+
+
+@pytest.mark.parametrize("s", [1.05, 1.2])
+def test_a_station_the_robot_is_driven_to_is_the_climbs_station(two_steps, s):
+    """Where putting the robot down at a station fails (measured 24 Dec at 1.05 and 1.2 m of
+    two 140 x 250 mm steps: Newton did not converge from the energy minimum), solve_station
+    drives it there (climb.settle: the ascent from the flat ground before the stairs); that
+    state is the 5 mm climb's at the same station, and a verified, standing equilibrium."""
+    from xxbot.statics.climb import settle
+    from xxbot.statics.equilibrium import solve_station
+
+    terrain, full = two_steps
+    at = next(e for e in full.stations if abs(e.s - s) < 1e-9)
+    driven = settle(ROBOT, terrain, s)
+    assert driven is not None and driven.success and driven.s == s
+    assert "reached by the ascent from s = " in driven.solver
+    np.testing.assert_allclose(driven.q, at.q, atol=1e-12)
+    eq = solve_station(ROBOT, terrain, s)
+    assert eq.success and eq.audit.success
+    if "reached by the ascent" in eq.solver:  # the robot put down at s did not stand
+        np.testing.assert_array_equal(eq.q, driven.q)
+    assert not solve_station(ROBOT, terrain, s, settle=False).success or "ascent" not in eq.solver
+
+
+def test_settle_needs_room_before_the_station():
+    from xxbot.statics.climb import settle, sweep_range
+
+    s0, _ = sweep_range(ROBOT, STAIRS)
+    assert settle(ROBOT, STAIRS, s0) is None

@@ -1228,6 +1228,40 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
                        wall_time=wall, mu_static=mu_static, rear_first=rear_first)
 
 
+#: The sweep step [m] of :func:`settle`.
+SETTLE_STEP = 0.005
+
+
+def settle(robot: Robot, terrain, s: float, *, mu_static: float = 0.9,
+           step: float = SETTLE_STEP) -> Equilibrium | None:
+    """The equilibrium at ``s`` the robot reaches driving forward (+X) from the flat ground
+    before the terrain: the quasi-static sweep (:func:`climb`, landings after snap-throughs
+    included) from the start of its range (:func:`sweep_range`) to ``s``, its stations on the
+    grid ``s - k step``, then one warm-started solve at ``s`` itself. For a station without a
+    guess where putting the robot down finds no equilibrium
+    (:func:`xxbot.statics.equilibrium.solve_station`). None when ``s`` is not beyond the start
+    of the range by a step, or when the sweep does not reach ``s`` verified (its last station
+    is then a failure, which the caller already has)."""
+    s = float(s)
+    s_start, _ = sweep_range(robot, terrain)
+    n = math.ceil((s - s_start) / step - 1e-9)
+    if n < 1:
+        return None
+    res = climb(robot, terrain, "ascend", step, mu_static=mu_static,
+                s_range=(s - n * step, s + 0.5 * step), rear_first=False)
+    last = res.stations[-1]
+    if not last.audit.success:
+        return None
+    solver = get_solver(robot, terrain, mu_static)
+    eq, jump = _advance(solver, last, s, step) if last.s != s else (last, None)
+    if not eq.audit.success:
+        return None
+    how = (f"{eq.solver}; reached by the ascent from s = {res.stations[0].s:.4f} m "
+           f"({len(res.stations)} stations of {step * 1e3:g} mm"
+           f"{', the last a snap-through' if jump is not None else ''})")
+    return dataclasses.replace(eq, solver=how, jump=None)
+
+
 def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
               direction: str = "ascend") -> ClimbSummary:
     """Verdict and extremes of a sweep (extremes over the audited equilibria only; the margin

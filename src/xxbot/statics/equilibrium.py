@@ -888,8 +888,17 @@ class WarmStart:
 
 def solve_station(robot: Robot, terrain, s: float, guess: np.ndarray | WarmStart | None = None,
                   *, mu_static: float = 0.9, allow_fallback: bool = True,
-                  audit: bool = True) -> Equilibrium:
+                  audit: bool = True, settle: bool = True) -> Equilibrium:
     """Quasi-static equilibrium of ``robot`` on ``terrain`` with the sprocket centre at ``x = s``.
+
+    Without a guess the robot is first put down at ``s`` (the design pose lowered onto the
+    terrain, its energy minimum polished by Newton: :func:`_cold_solve`). Where that finds no
+    verified equilibrium that stands (an ``ok`` outcome), and ``settle`` is on, the robot is
+    driven there instead: the quasi-static ascent (:func:`xxbot.statics.climb.settle`) from the
+    flat ground before the terrain to ``s``, which costs a sweep (seconds) but follows the state
+    the robot reaches climbing, snap-throughs included. Measured (24 Dec, the paper's
+    staircase, stations 0.2 to 2.0 m every 0.1 m): putting the robot down finds 14 of 19, the
+    five others (0.7, 0.9, 1.2, 1.6, 1.7 m) ended on a pose where Newton did not converge.
 
     Parameters
     ----------
@@ -906,12 +915,15 @@ def solve_station(robot: Robot, terrain, s: float, guess: np.ndarray | WarmStart
         Try the SLSQP restart when Newton fails.
     audit
         Run :func:`xxbot.statics.audit.audit` (``success`` requires it).
+    settle
+        Without a guess, drive the robot to ``s`` where putting it down there fails (above);
+        the result found so is returned when it succeeds, else the first attempt's.
 
     Returns
     -------
     Equilibrium
         With ``success``, ``outcome`` and ``message``; the warm start for the next station is
-        in ``extras["warm"]``.
+        in ``extras["warm"]``. ``solver`` says how it was found.
 
     Raises
     ------
@@ -922,7 +934,14 @@ def solve_station(robot: Robot, terrain, s: float, guess: np.ndarray | WarmStart
     if not math.isfinite(s):
         raise InputError("s", f"must be finite, got {s!r}")
     solver = get_solver(robot, terrain, mu_static)
-    return solver_solve(solver, s, guess, allow_fallback=allow_fallback, audit=audit)
+    eq = solver_solve(solver, s, guess, allow_fallback=allow_fallback, audit=audit)
+    if guess is None and settle and audit and not eq.success:
+        from xxbot.statics.climb import settle as drive_to  # the sweep builds on this module
+
+        reached = drive_to(robot, terrain, s, mu_static=mu_static)
+        if reached is not None and reached.success:
+            return reached
+    return eq
 
 
 def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback: bool = True,
@@ -1128,7 +1147,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     traction_moment = 0.0
     cp_sum = np.zeros(2)
     n_edge_sum = 0.0
-    used: list[str] = []
+    traction_contacts: list[str] = []
     for ws in act.contacts:
         w, sg = ws
         N = float(lam[("contact", ws)])
@@ -1152,7 +1171,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             traction_moment += float(closest[w, sg][0] * f_t * t[1]
                                      - closest[w, sg][1] * f_t * t[0])
             cp_sum += N * closest[w, sg]
-            used.append(WHEEL_NAMES[w])
+            traction_contacts.append(WHEEL_NAMES[w])
     tension = np.zeros(n)
     T = T_up
     for i in range(n):
@@ -1225,8 +1244,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             traction_moment += float(pe[0] * ft[1] - pe[1] * ft[0])
             cp_sum = cp_sum + float(R @ nb) * pe
             n_edge_sum += float(R @ nb)
-            used.append(edge_names[lp.index[j]])
-    if used and float(np.linalg.norm(traction_vec)) > 0:
+            traction_contacts.append(edge_names[lp.index[j]])
+    if traction_contacts and float(np.linalg.norm(traction_vec)) > 0:
         Fh = traction_vec
         # the normal forces of the traction's contacts weight its point; on an iterate that did
         # not converge they may sum to zero or less (a step edge pulling the track: measured on
@@ -1234,13 +1253,14 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         # the sum is clamped to 1e-300 and the point overflows to infinity: reported as such
         # (the station has no equilibrium), not as a floating-point warning
         with np.errstate(over="ignore", invalid="ignore"):
-            c0 = cp_sum / max(sum(normal_mag[WHEEL_NAMES.index(u)] for u in dict.fromkeys(used)
-                                  if u in WHEEL_NAMES) + n_edge_sum, 1e-300)
+            wheels_n = sum(normal_mag[WHEEL_NAMES.index(u)]
+                           for u in dict.fromkeys(traction_contacts) if u in WHEEL_NAMES)
+            c0 = cp_sum / max(wheels_n + n_edge_sum, 1e-300)
             nh = perp(Fh) / np.linalg.norm(Fh)
             beta = ((float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment)
                     / np.linalg.norm(Fh))
             traction_pt = c0 + beta * nh
-        contact_name = "+".join(dict.fromkeys(used))
+        contact_name = "+".join(dict.fromkeys(traction_contacts))
     else:
         traction_pt = fr.A.copy()
         contact_name = "none"
@@ -1283,7 +1303,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         pivots[pv] = tuple(fr.pos[m.kin.index(pv)])
     pivots = {k2: pivots[k2] for k2 in ("A", "D", "F", "V", "E")}
     # every loaded wheel contact supplies the same fraction |mu| of its normal force
-    fric = abs(mu) if used else 0.0
+    fric = abs(mu) if traction_contacts else 0.0
     clearance = body_clearance(m, fr)
     E, _, _ = m.energy(fr, hessian=False)
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
