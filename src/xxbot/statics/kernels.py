@@ -1216,18 +1216,7 @@ def energy_and_constraints(q, frame_tables, radii, corners, lo_row, hi_row, excl
                           cross_tol)
     n = is_w.shape[0]
     # the pinches a solve would start with (model.near_pinches), at zero lift
-    pin = np.zeros(n, dtype=np.bool_)
-    for j in range(n):
-        b = (j + 1) % n
-        if is_w[j] == is_w[b]:
-            continue
-        w, e = (idx[j], idx[b]) if is_w[j] else (idx[b], idx[j])
-        if w == 0:
-            continue
-        dx = corners[e, 0] - wheel_pos[w, 0]
-        dz = corners[e, 1] - wheel_pos[w, 1]
-        if math.sqrt(dx * dx + dz * dz) - radii[w] < pinch_gap:
-            pin[j] = True
+    pin = near_pinch_spans(is_w, idx, wheel_pos, radii, corners, pinch_gap)
     lift = np.zeros(n)
     c, rho, d, ell, start, end, wrap, dist, length = loop_geometry(
         wheel_pos, radii, corners, is_w, idx, pin, lift)
@@ -1326,3 +1315,25 @@ def outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts):
             if inside[v]:
                 below = True
     return -best if below else best
+
+
+@numba.njit(cache=True)
+def near_pinch_spans(is_w: np.ndarray, idx: np.ndarray, wheel_pos: np.ndarray,
+                     radii: np.ndarray, corners: np.ndarray, pinch_gap: float) -> np.ndarray:
+    """Per span of a loop (elements ``is_w``, ``idx``): whether it joins a wheel other than
+    the sprocket and a step edge within ``pinch_gap`` of the wheel's rim (a pinch a solve
+    starts with: :func:`xxbot.statics.model.near_pinches`)."""
+    n = is_w.shape[0]
+    pin = np.zeros(n, dtype=np.bool_)
+    for j in range(n):
+        b = (j + 1) % n
+        if is_w[j] == is_w[b]:
+            continue
+        w, e = (idx[j], idx[b]) if is_w[j] else (idx[b], idx[j])
+        if w == 0:
+            continue
+        dx = corners[e, 0] - wheel_pos[w, 0]
+        dz = corners[e, 1] - wheel_pos[w, 1]
+        if math.sqrt(dx * dx + dz * dz) - radii[w] < pinch_gap:
+            pin[j] = True
+    return pin

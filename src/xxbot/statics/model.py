@@ -292,7 +292,10 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
                                   lo_row, hi_row, excluded, CORNER_RIM_TOL, CROSS_TOL)
     sig = tuple(("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(),
                                                        strict=True))
-    pinch = near_pinches(sig, wheel_centers, wheel_radii, corners)
+    pinch = _pinch_pairs(sig, kernels.near_pinch_spans(
+        is_w, idx, np.ascontiguousarray(wheel_centers, dtype=float),
+        np.ascontiguousarray(wheel_radii, dtype=float),
+        np.ascontiguousarray(corners, dtype=float).reshape(-1, 2), PINCH_GAP))
     return fixed_loop(wheel_centers, wheel_radii, corners, sig, pinch)
 
 
@@ -300,17 +303,27 @@ def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarr
                  wheel_radii: np.ndarray, corners: np.ndarray,
                  gap: float = None) -> frozenset[tuple[int, int]]:
     """(wheel, corner) pairs next to each other in the loop with the corner within ``gap``
-    (default :data:`PINCH_GAP`) of the wheel's rim: the pinches a solve starts with."""
+    (default :data:`PINCH_GAP`) of the wheel's rim: the pinches a solve starts with
+    (:func:`xxbot.statics.kernels.near_pinch_spans`)."""
     gap = PINCH_GAP if gap is None else gap
-    out = set()
-    for j in range(len(signature)):
-        pair = wheel_edge_pair(signature, j)
-        if pair is None or pair[0] == 0:
-            continue
-        w, e = pair
-        if np.linalg.norm(corners[e] - wheel_centers[w]) - wheel_radii[w] < gap:
-            out.add(pair)
-    return frozenset(out)
+    n = len(signature)
+    if n < 2 or len(corners) == 0:
+        return frozenset()
+    is_w = np.array([k == "W" for k, _ in signature], dtype=bool)
+    idx = np.array([i for _, i in signature], dtype=np.int64)
+    pin = kernels.near_pinch_spans(is_w, idx, np.ascontiguousarray(wheel_centers, dtype=float),
+                                   np.ascontiguousarray(wheel_radii, dtype=float),
+                                   np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
+                                   float(gap))
+    return _pinch_pairs(signature, pin)
+
+
+def _pinch_pairs(signature: tuple[tuple[str, int], ...],
+                 pin: np.ndarray) -> frozenset[tuple[int, int]]:
+    """The (wheel, corner) pairs of the spans ``pin`` marks."""
+    if not pin.any():
+        return frozenset()
+    return frozenset(wheel_edge_pair(signature, int(j)) for j in np.flatnonzero(pin))
 
 
 def wheel_crossings(lp: Loop, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
