@@ -22,9 +22,10 @@ tangential reaction ``mu`` times its normal one; ``mu`` is the smallest friction
 which every contact holds. Going round the loop from the sprocket, ``T_up`` on the span leaving
 W1 steps up by ``mu N_k`` across each wheel with friction (the wheel turns freely: the moment of
 its traction about the axle is the tension step times its radius, eq. 18 generalised) and is
-multiplied by the capstan factor of a point across each step edge
-(:func:`capstan`); the span into W1 carries ``T_down`` and the motor holds
-``C = r1 (T_down - T_up)``. Every body then balances with the reported forces
+multiplied across each step edge by the capstan factor of a point,
+``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))`` for a deflection ``phi``
+(:func:`xxbot.statics.kernels.contact_forces`); the span into W1 carries ``T_down`` and the
+motor holds ``C = r1 (T_down - T_up)``. Every body then balances with the reported forces
 (:mod:`xxbot.statics.audit`), and :mod:`xxbot.statics.paper_system` checks the same equations
 written body by body.
 
@@ -1139,48 +1140,16 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     gap, normal, closest, interior = m.chain_gaps(fr)
     # traction mu N_k at every loaded contact of a wrapped wheel other than the sprocket; the
     # tension steps up by it across the wheel, going round the loop from W1 (eq. 18)
-    step = np.zeros(n)
-    ground = np.zeros((8, 2))
-    normal_mag = np.zeros(8)
-    moment = np.zeros(8)  # of the terrain forces about each axle
-    traction_vec = np.zeros(2)
-    traction_moment = 0.0
-    cp_sum = np.zeros(2)
+    c_wheel, c_chain = solver._contact_arrays(act.contacts)
+    N_c = np.array([lam[("contact", ws)] for ws in act.contacts], dtype=float)
+    _, el_is_w, el_idx, _ = lp.topo.kernel_rows
+    (ground, normal_mag, moment, tension, traction_vec, traction_moment, cp_sum,
+     carries) = kernels.contact_forces(
+        c_wheel, c_chain, N_c, mu, T_up, normal, closest, m.radii, el_is_w, el_idx, lp.wrap,
+        int(p1), m.corner_chains, m.corners, fr.wheel_pos, CAPSTAN_DEN_MIN)
     n_edge_sum = 0.0
-    traction_contacts: list[str] = []
-    for ws in act.contacts:
-        w, sg = ws
-        N = float(lam[("contact", ws)])
-        if N == 0.0:
-            continue
-        nrm = normal[w, sg]
-        pos = lp.element_position("W", w)
-        if w != 0 and pos < 0:
-            # pressing the track onto a wrapped edge: the friction steps the tension there
-            pe = m.edge_under(lp, w, sg, fr.pos[m.i_wheel[w]])
-            if pe >= 0:
-                step[pe] += mu * N
-        f_t = mu * N if (w != 0 and pos >= 0) else 0.0
-        t = -perp(nrm)
-        ground[w] += N * nrm + f_t * t
-        normal_mag[w] += N
-        moment[w] += m.radii[w] * f_t  # (p - c) x (N n + f t) with p - c = -r n
-        if f_t != 0.0:
-            step[pos] += f_t
-            traction_vec += f_t * t
-            traction_moment += float(closest[w, sg][0] * f_t * t[1]
-                                     - closest[w, sg][1] * f_t * t[0])
-            cp_sum += N * closest[w, sg]
-            traction_contacts.append(WHEEL_NAMES[w])
-    tension = np.zeros(n)
-    T = T_up
-    for i in range(n):
-        j = (p1 + i) % n
-        if i > 0:
-            if lp.kind[j] == "E":
-                T *= capstan(mu, max(-float(lp.wrap[j]), 0.0))
-            T += step[j]
-        tension[j] = T
+    traction_contacts = [WHEEL_NAMES[w] for (w, _), c in zip(act.contacts, carries.tolist(),
+                                                            strict=True) if c]
     spans = tuple(
         Span(elem_names[j], elem_names[(j + 1) % n], tuple(lp.start[j]), tuple(lp.end[j]),
              float(tension[j]))
@@ -1341,14 +1310,6 @@ def _stop_reactions(lam: dict, kind: str, keys, n: int, free: str,
         value[i] += -v if side == "max" else v
         state[i] = labels[0] if side == "max" else labels[1]
     return value, state
-
-
-def capstan(mu: float, phi: float) -> float:
-    """Tension ratio across a sharp step edge that deflects the track by ``phi`` [rad] with
-    the edge's tangential reaction ``mu`` times its normal one (eqs. 19-20 with friction):
-    ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``."""
-    u = math.tan(0.5 * phi)
-    return (1.0 + mu * u) / max(1.0 - mu * u, CAPSTAN_DEN_MIN)
 
 
 def _lift_step(dx: np.ndarray, act: ActiveSet) -> float:

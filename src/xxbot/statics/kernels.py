@@ -344,6 +344,11 @@ def pinch_terms(wheel_jac: np.ndarray, jac_rows: np.ndarray, centers: np.ndarray
 
 @numba.njit(cache=True)
 def _capstan(mu: float, u: float, den_min: float) -> float:
+    """Tension ratio across a sharp step edge that deflects the track by ``phi`` with the
+    edge's tangential reaction ``mu`` times its normal one (eqs. 19-20 with friction), from
+    ``u = tan(phi / 2)``: ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``,
+    its denominator (over ``cos``) at least ``den_min`` (a self-locking edge, met only by
+    Newton iterates)."""
     return (1.0 + mu * u) / max(1.0 - mu * u, den_min)
 
 
@@ -1337,3 +1342,78 @@ def near_pinch_spans(is_w: np.ndarray, idx: np.ndarray, wheel_pos: np.ndarray,
         if math.sqrt(dx * dx + dz * dz) - radii[w] < pinch_gap:
             pin[j] = True
     return pin
+
+
+@numba.njit(cache=True)
+def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx,
+                   wrap, p1, corner_chains, corners, wheel_pos, capstan_den_min):
+    """The terrain's forces of a solution and the track's tensions
+    (:func:`xxbot.statics.equilibrium.build_equilibrium`, which documents them): per contact
+    ``k`` (wheel, chain, normal force ``N[k]``, zero: not loaded) its normal force along the
+    chain's normal and, on a wheel the track wraps (not the sprocket), the traction
+    ``mu N`` along the terrain, which steps the track's tension up across the wheel (eq. 18);
+    a wheel outside the loop presses the track onto the nearest wrapped corner of its chain,
+    whose tension the friction ``mu N`` steps there. Going round the loop from the sprocket
+    (``p1``) the tension starts at ``T_up``, is multiplied at each step edge by the capstan
+    factor of its deflection (eqs. 19-20 with friction) and stepped at each wheel.
+
+    Returns
+    -------
+    tuple
+        Per wheel the terrain force ``(8, 2)``, the sum of its normal forces ``(8,)`` and the
+        moment of its tractions about the axle ``(8,)``; the span tensions in loop order
+        ``(n,)``; the traction (force ``(2,)`` and moment about the origin), the sum of the
+        tractions' contact points weighted by their normal forces ``(2,)``; and per contact
+        whether it carries traction ``(K,)``.
+    """
+    n_w = wheel_pos.shape[0]
+    n = el_is_w.shape[0]
+    K = c_wheel.shape[0]
+    step = np.zeros(n)
+    ground = np.zeros((n_w, 2))
+    normal_mag = np.zeros(n_w)
+    moment = np.zeros(n_w)
+    traction = np.zeros(2)
+    traction_moment = 0.0
+    cp_sum = np.zeros(2)
+    carries = np.zeros(K, dtype=np.bool_)
+    for k in range(K):
+        w, sg = c_wheel[k], c_chain[k]
+        Nk = N[k]
+        if Nk == 0.0:
+            continue
+        n0, n1 = normal[w, sg, 0], normal[w, sg, 1]
+        pos = -1
+        for j in range(n):
+            if el_is_w[j] and el_idx[j] == w:
+                pos = j
+                break
+        if w != 0 and pos < 0:
+            pe = nearest_wrapped_corner(el_is_w, el_idx, corner_chains, corners, sg,
+                                        wheel_pos[w, 0], wheel_pos[w, 1])
+            if pe >= 0:
+                step[pe] += mu * Nk
+        f_t = mu * Nk if (w != 0 and pos >= 0) else 0.0
+        t0, t1 = n1, -n0  # the terrain's direction: minus the normal turned by +90 degrees
+        ground[w, 0] += Nk * n0 + f_t * t0
+        ground[w, 1] += Nk * n1 + f_t * t1
+        normal_mag[w] += Nk
+        moment[w] += radii[w] * f_t
+        if f_t != 0.0:
+            step[pos] += f_t
+            traction[0] += f_t * t0
+            traction[1] += f_t * t1
+            traction_moment += (closest[w, sg, 0] * f_t * t1 - closest[w, sg, 1] * f_t * t0)
+            cp_sum[0] += Nk * closest[w, sg, 0]
+            cp_sum[1] += Nk * closest[w, sg, 1]
+            carries[k] = True
+    tension = np.zeros(n)
+    T = T_up
+    for i in range(n):
+        j = (p1 + i) % n
+        if i > 0:
+            if not el_is_w[j]:
+                T *= _capstan(mu, math.tan(0.5 * max(-wrap[j], 0.0)), capstan_den_min)
+            T += step[j]
+        tension[j] = T
+    return ground, normal_mag, moment, tension, traction, traction_moment, cp_sum, carries
