@@ -180,6 +180,10 @@ def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch):
     from xxbot.statics import kernels
     from xxbot.statics.equilibrium import FORCE_TOL, KINK_RES
 
+    def full_steps(x0, s, max_iter, tables):
+        return kernels.newton(x0, float(s), max_iter, False, 0.0, FORCE_TOL, KINK_RES, 0.0,
+                              0.0, 0, 0, 0.0, *tables)
+
     _, calls, _ = stretch
     for solver, x0, act, s, max_iter, _quick in calls:
         x, _, ok, k = solver._newton_full(x0, act, s, 2 * max_iter)
@@ -195,11 +199,10 @@ def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch):
     np.testing.assert_array_equal(x3, x0)
     np.testing.assert_array_equal(ev3.F, solver.evaluate(x0, act, s).F)
     tables = solver._solve_tables(act)
-    x4, ok4, _, n_eval = kernels.newton_full(x0, float(s), k, FORCE_TOL, KINK_RES, *tables)
+    x4, ok4, _, n_eval = full_steps(x0, s, k, tables)
     assert not ok4 and n_eval == k
     np.testing.assert_array_equal(x4, x0)
-    _, ok5, k5, n_eval5 = kernels.newton_full(x0, float(s), k + 1, FORCE_TOL, KINK_RES,
-                                              *tables)
+    _, ok5, k5, n_eval5 = full_steps(x0, s, k + 1, tables)
     assert ok5 and k5 == k and n_eval5 == k + 1
 
 

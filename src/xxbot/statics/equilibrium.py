@@ -437,7 +437,7 @@ class StationSolver:
 
     def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
         """Full Newton steps (limited in size), at most ``max_iter``; compiled
-        (:func:`xxbot.statics.kernels.newton_full`), the loop's topology held fixed. Returns
+        (:func:`xxbot.statics.kernels.newton`, full steps), the loop's topology held fixed. Returns
         (x, eval, converged, iterations); when it does not converge, ``x0`` and the evaluation
         at ``x0`` (None if that raised). No bound on the residual: a convergent run of the
         front-first 10 mm descent (1.52 m) passes 1e18 x weight and converges a few steps later
@@ -448,8 +448,10 @@ class StationSolver:
         x0 = np.ascontiguousarray(x0, dtype=float)
         try:
             tables = self._solve_tables(act)
-            x, ok, it, _ = kernels.newton_full(x0, float(s), int(max_iter), FORCE_TOL,
-                                               KINK_RES, *tables)
+            x, ok, it, _ = kernels.newton(x0, float(s), int(max_iter), False, 0.0, FORCE_TOL,
+                                          KINK_RES, LINE_SEARCH_MIN, STALL_STEP,
+                                          STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS,
+                                          SMOOTH_STALL_DECREASE, *tables)
             if ok:
                 return x, self.evaluate(x, act, s), True, it
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
@@ -499,7 +501,7 @@ class StationSolver:
     def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
                        smoothing: float = 0.0, ev0: _Eval | None = None):
         """Newton with backtracking on ``|F / W|^2`` (``smoothing``: of the Fischer-Burmeister
-        function, see :meth:`evaluate`); compiled (:func:`xxbot.statics.kernels.newton_damped`),
+        function, see :meth:`evaluate`); compiled (:func:`xxbot.statics.kernels.newton`, damped),
         the loop's topology held fixed. A step is taken at the first of ``1, 1/2, 1/4, ...``
         that decreases the merit (Armijo, 1e-4), down to :data:`LINE_SEARCH_MIN`
         (:data:`SMOOTH_LINE_SEARCH_MIN` when smoothed); the iteration stops after
@@ -510,9 +512,9 @@ class StationSolver:
         at x, converged, iterations)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
         alpha_min = SMOOTH_LINE_SEARCH_MIN if smoothing > 0 else LINE_SEARCH_MIN
-        x, ok, it = kernels.newton_damped(
-            x0, float(s), int(max_iter), float(smoothing), FORCE_TOL, alpha_min, STALL_STEP,
-            STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
+        x, ok, it, _ = kernels.newton(
+            x0, float(s), int(max_iter), True, float(smoothing), FORCE_TOL, KINK_RES, alpha_min,
+            STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
             *self._solve_tables(act))
         if ev0 is not None and np.array_equal(x, x0):
             return x, ev0, ok, it

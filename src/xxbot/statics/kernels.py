@@ -1106,44 +1106,6 @@ def _step_scale(dx: np.ndarray, y0: int, angle: float, position: float, lift: fl
 
 
 @numba.njit(cache=True)
-def newton_full(x0, s, max_iter, force_tol, kink_res, frame_tables, model, loop_rows, active):
-    """Full Newton steps on :func:`station_residual` from ``x0`` (at most ``max_iter``
-    evaluations), each step limited to 0.3 rad, 0.1 m and 0.2 rad of lift
-    (:meth:`xxbot.statics.equilibrium.StationSolver._newton_full`, which documents the
-    iteration). Near a solution on a kink of the problem, where the iterates alternate
-    between its two sides, the mean of the last two Jacobians is used. Returns ``(x,
-    converged, iterations, evaluations)``; ``x0`` when it did not converge."""
-    weight = model[1]
-    y0 = N_DOF + active[13] + 1
-    x = x0.copy()
-    F, J = station_residual(x, s, True, 0.0, frame_tables, model, loop_rows, active)
-    n_eval = 1
-    res_prev = math.inf
-    J_prev = J
-    have_prev = False
-    for it in range(1, max_iter + 1):
-        res = _scaled_max(F, weight)
-        if res < force_tol:
-            return x, True, it - 1, n_eval
-        if it == max_iter:
-            break
-        if have_prev and res < kink_res and res > 0.5 * res_prev:
-            dx = np.linalg.solve(0.5 * (J + J_prev), -F)
-        else:
-            dx = np.linalg.solve(J, -F)
-        J_prev, res_prev, have_prev = J, res, True
-        if not np.isfinite(dx).all():
-            break
-        big = _step_scale(dx, y0, 0.3, 0.1, 0.2)
-        x = x + dx / big
-        F, J = station_residual(x, s, True, 0.0, frame_tables, model, loop_rows, active)
-        n_eval += 1
-        if not np.isfinite(F).all():
-            break
-    return x0.copy(), False, max_iter, n_eval
-
-
-@numba.njit(cache=True)
 def _merit(F: np.ndarray, weight: float) -> float:
     """``sum((F / weight) ** 2)`` in numpy's order of summation (:func:`_numpy_sum`)."""
     v = np.empty(F.shape[0])
@@ -1154,53 +1116,108 @@ def _merit(F: np.ndarray, weight: float) -> float:
 
 
 @numba.njit(cache=True)
-def newton_damped(x0, s, max_iter, smoothing, force_tol, alpha_min, stall_step,
-                  stall_iterations, smooth_stall_iterations, smooth_stall_decrease,
-                  frame_tables, model, loop_rows, active):
-    """Newton with backtracking on ``|F / W|^2`` from ``x0``, each step limited to 0.1 rad,
-    0.03 m and 0.05 rad of lift (:meth:`xxbot.statics.equilibrium.StationSolver.
-    _newton_damped`, which documents the iteration and its stall tests): the trial points
-    need the residual only, the Jacobian is taken once a step is accepted. Returns ``(x,
-    converged, iterations)``, ``x`` the last iterate."""
+def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, stall_step,
+           stall_iterations, smooth_stall_iterations, smooth_stall_decrease, frame_tables,
+           model, loop_rows, active):
+    """The compiled Newton iterations on :func:`station_residual` from ``x0``, the loop's
+    topology held fixed (:meth:`xxbot.statics.equilibrium.StationSolver._newton_full` and
+    ``_newton_damped`` document them).
+
+    * ``damped`` False: full steps, each limited to 0.3 rad, 0.1 m and 0.2 rad of lift, at
+      most ``max_iter`` evaluations; near a solution on a kink of the problem, where the
+      iterates alternate between its two sides, the mean of the last two Jacobians is used
+      (below ``kink_res``, where the residual fell by less than half). ``x0`` is handed back
+      when it does not converge.
+    * ``damped`` True: steps limited to 0.1 rad, 0.03 m and 0.05 rad, backtracked on
+      ``|F / W|^2`` (Armijo 1e-4, halving down to ``alpha_min``; ``smoothing``: of the
+      Fischer-Burmeister function), with the stall tests of ``stall_step`` /
+      ``stall_iterations`` and, smoothed, ``smooth_stall_iterations`` /
+      ``smooth_stall_decrease``; the last iterate is handed back.
+
+    The residual is evaluated at one place only (each call site would compile its whole chain
+    again), always with its Jacobian: the residual does not depend on whether the Jacobian is
+    taken, so an accepted trial point's evaluation is the next iterate's. Returns ``(x,
+    converged, iterations, evaluations)``."""
     weight = model[1]
     y0 = N_DOF + active[13] + 1
     n_unknown = x0.shape[0]
     x = x0.copy()
-    F, J = station_residual(x, s, True, smoothing, frame_tables, model, loop_rows, active)
-    phi = _merit(F, weight)
+    xe = x
+    n_eval = 0
+    it = 0
+    F = np.empty(0)
+    J = np.empty((0, 0))
+    dx = np.empty(0)
+    # full steps
+    res_prev = math.inf
+    J_prev = np.empty((0, 0))
+    have_prev = False
+    # damped
+    trial = False  # xe is a trial point of the line search (else the start)
+    phi = 0.0
+    alpha = 1.0
     short = 0
-    merits = [phi]
-    for it in range(1, max_iter + 1):
+    merits = [0.0]
+    while True:
+        Fe, Je = station_residual(xe, s, True, smoothing, frame_tables, model, loop_rows,
+                                  active)
+        n_eval += 1
+        if not damped:
+            if n_eval > 1 and not np.isfinite(Fe).all():
+                return x0.copy(), False, max_iter, n_eval
+            x, F, J = xe, Fe, Je
+            it += 1
+            res = _scaled_max(F, weight)
+            if res < force_tol:
+                return x, True, it - 1, n_eval
+            if it == max_iter:
+                return x0.copy(), False, max_iter, n_eval
+            if have_prev and res < kink_res and res > 0.5 * res_prev:
+                dx = np.linalg.solve(0.5 * (J + J_prev), -F)
+            else:
+                dx = np.linalg.solve(J, -F)
+            J_prev, res_prev, have_prev = J, res, True
+            if not np.isfinite(dx).all():
+                return x0.copy(), False, max_iter, n_eval
+            xe = x + dx / _step_scale(dx, y0, 0.3, 0.1, 0.2)
+            continue
+        if not trial:
+            F, J = Fe, Je
+            phi = _merit(F, weight)
+            merits[0] = phi
+            it = 1
+        else:
+            phin = _merit(Fe, weight)
+            if not (math.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi):
+                alpha *= 0.5
+                if alpha < alpha_min:
+                    return x, False, it, n_eval
+                xe = x + alpha * dx
+                continue
+            short = short + 1 if alpha < stall_step else 0
+            x, phi, F, J = xe, phin, Fe, Je
+            merits.append(phi)
+            it += 1
+            if it > max_iter:
+                return x, _scaled_max(F, weight) < force_tol, max_iter, n_eval
+        # damped iteration `it` from x
         if _scaled_max(F, weight) < force_tol:
-            return x, True, it - 1
+            return x, True, it - 1, n_eval
         if short >= stall_iterations:
-            return x, False, it
+            return x, False, it, n_eval
         if (smoothing > 0 and len(merits) > smooth_stall_iterations
                 and phi > smooth_stall_decrease * merits[-1 - smooth_stall_iterations]):
-            return x, False, it
+            return x, False, it, n_eval
         try:
             dx = np.linalg.solve(J, -F)
         except Exception:  # singular: numpy's least-squares step (its default rcond)
             dx = np.linalg.lstsq(J, -F, rcond=np.finfo(np.float64).eps * n_unknown)[0]
         if not np.isfinite(dx).all():
-            return x, False, it
+            return x, False, it, n_eval
         dx = dx / _step_scale(dx, y0, 0.1, 0.03, 0.05)
         alpha = 1.0
-        while True:
-            xn = x + alpha * dx
-            Fn, _ = station_residual(xn, s, False, smoothing, frame_tables, model, loop_rows,
-                                     active)
-            phin = _merit(Fn, weight)
-            if math.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi:
-                break
-            alpha *= 0.5
-            if alpha < alpha_min:
-                return x, False, it
-        short = short + 1 if alpha < stall_step else 0
-        x, phi = xn, phin
-        F, J = station_residual(x, s, True, smoothing, frame_tables, model, loop_rows, active)
-        merits.append(phi)
-    return x, _scaled_max(F, weight) < force_tol, max_iter
+        xe = x + alpha * dx
+        trial = True
 
 
 @numba.njit(cache=True)
