@@ -32,8 +32,8 @@ def _one_blas_thread():
 @pytest.fixture(scope="session", autouse=True)
 def _compiled_kernels():
     """Compile the statics' numba kernels (or load them from their on-disk cache) once per
-    test process, before its first test: in a fresh clone the compile takes about half a
-    minute, which no test's timeout, hypothesis deadline or kill-halfway timing should see."""
+    test process, before its first test: in a fresh clone the compile takes about a minute and
+    a half, which no test's timeout, hypothesis deadline or kill-halfway timing should see."""
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
     from xxbot.statics.equilibrium import solve_station

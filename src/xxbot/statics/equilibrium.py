@@ -68,8 +68,8 @@ from xxbot.statics.model import (
     Frame,
     Loop,
     StaticsModel,
-    _topology,
     belt_loop,
+    loop_topology,
     near_pinches,
     perp,
 )
@@ -474,7 +474,7 @@ class StationSolver:
         if act.topology is None:
             raise ValueError("a compiled solve needs the loop's topology held fixed")
         m = self.model
-        topo = _topology(*act.topology)
+        topo = loop_topology(*act.topology)
         pinches = act.pinches
         pin_src = np.full(topo.n, -1, dtype=np.int64)
         for j, pair in topo.pin_pairs:

@@ -232,8 +232,10 @@ class _Topology:
 _TOPOLOGIES: dict = {}
 
 
-def _topology(signature: tuple[tuple[str, int], ...],
-              pinch: frozenset[tuple[int, int]]) -> _Topology:
+def loop_topology(signature: tuple[tuple[str, int], ...],
+                  pinch: frozenset[tuple[int, int]]) -> _Topology:
+    """The index arrays of a loop topology (its elements and pinches), built once and shared
+    by every loop and solve of it."""
     key = (tuple(signature), frozenset(pinch))
     topo = _TOPOLOGIES.get(key)
     if topo is None:
@@ -363,7 +365,7 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     an unbounded curvature there, on which Newton stalls: a wheel pressing a nosing that the
     track wraps). ``y = 0`` is the wheel pressing the edge through the track.
     """
-    tp = _topology(topology, pinch)
+    tp = loop_topology(topology, pinch)
     pin = tp.pin.copy()
     y = np.zeros(tp.n)
     for j, pair in tp.pin_pairs:
