@@ -64,7 +64,6 @@ from xxbot.statics.model import (
     PINCH_GAP,
     SPAN_CURVATURE_MIN,
     WHEEL_BODY_INDEX,
-    WRAP_TOL,
     Frame,
     Loop,
     StaticsModel,
@@ -72,6 +71,7 @@ from xxbot.statics.model import (
     loop_topology,
     near_pinches,
     perp,
+    taut_path_rows,
 )
 from xxbot.statics.result import (
     BodyState,
@@ -229,8 +229,7 @@ class StationSolver:
     @property
     def body_weights(self) -> list[float]:
         """Each body's weight ``m g`` [N] (BODY_NAMES order)."""
-        m = self.model
-        return (m.masses * m.g).tolist()
+        return self.model._w_grav.tolist()
 
     def _stop_arrays(self, stops: list[tuple[int, str]]):
         """Springs, signs (-1 on the upper stop) and bounds of the stop candidates ``stops``
@@ -786,15 +785,10 @@ class StationSolver:
         tables = getattr(self, "_energy_tables", None)
         if tables is None:
             m = self.model
-            # the taut path with no wheel kept, forced or excluded (model.belt_loop)
-            lo_row = np.full(9, -WRAP_TOL)
-            lo_row[0] = lo_row[8] = -np.inf
-            hi_row = np.full(9, np.inf)
-            hi_row[8] = WRAP_TOL
             arms = np.asarray(m.hinge_arms, dtype=np.int64)
             tables = self._energy_tables = (
                 m._frame_tables, m.radii, np.ascontiguousarray(m.corners).reshape(-1, 2),
-                lo_row, hi_row, np.zeros(8, dtype=bool), CORNER_RIM_TOL, CROSS_TOL,
+                *taut_path_rows(), CORNER_RIM_TOL, CROSS_TOL,
                 PINCH_GAP, WHEEL_BODY_INDEX, float(m.L_nom), m.Lmax, m.Lmin, m._arm_dof,
                 m._arm_design, arms, m.rot_lo, m.rot_hi,
                 np.ascontiguousarray(m.rot_grad[arms]).reshape(-1, N_DOF), m.body_dof,
@@ -1312,12 +1306,6 @@ def _stop_reactions(lam: dict, kind: str, keys, n: int, free: str,
         value[i] += -v if side == "max" else v
         state[i] = labels[0] if side == "max" else labels[1]
     return value, state
-
-
-def _lift_step(dx: np.ndarray, act: ActiveSet) -> float:
-    """Largest change of a pinch's lift angle in a Newton step [rad]."""
-    tail = dx[N_DOF + act.n + 1:]
-    return float(np.abs(tail).max()) if len(tail) else 0.0
 
 
 def _names(act: ActiveSet, lam: dict) -> tuple[str, ...]:

@@ -264,6 +264,26 @@ def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
                                     np.ascontiguousarray(poly, dtype=float).reshape(-1, 2))
 
 
+def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = frozenset(),
+                   exclude: frozenset[int] = frozenset()
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What :func:`xxbot.statics.kernels.taut_loop` takes to find the taut path with the wheels
+    ``keep``, ``force`` and ``exclude`` of :func:`belt_loop`: per element row (a wheel's
+    number, 8 for a step edge; ``_Topology.kernel_rows``) the wrap below which the element is
+    dropped (a wheel: -KEEP_TOL if kept, -WRAP_TOL otherwise; never the sprocket W1, always at
+    position 0, nor a forced wheel) and the wrap above which it is dropped (a step edge the
+    belt turns clockwise around no longer presses on it), and the excluded wheels."""
+    lo_row = np.full(9, -WRAP_TOL)
+    lo_row[[w for w in keep if 0 <= w < 8]] = -KEEP_TOL
+    lo_row[[w for w in force if 0 <= w < 8]] = -np.inf
+    lo_row[0] = lo_row[8] = -np.inf
+    hi_row = np.full(9, np.inf)
+    hi_row[8] = WRAP_TOL
+    excluded = np.zeros(8, dtype=bool)
+    excluded[[w for w in exclude if 0 < w < 8]] = True
+    return lo_row, hi_row, excluded
+
+
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
               corners: np.ndarray, keep: frozenset[int] = frozenset(),
               force: frozenset[int] = frozenset(), exclude: frozenset[int] = frozenset()) -> Loop:
@@ -276,18 +296,7 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     the loop unless their wrap is below ``-KEEP_TOL``; wheels in ``force`` stay whatever their
     wrap, wheels in ``exclude`` are left out (candidate topologies for a solve that failed).
     """
-    # per element row (a wheel's number, 8 for a step edge; _Topology.kernel_rows): an element is
-    # dropped if its wrap is below lo (a wheel: -KEEP_TOL if kept, -WRAP_TOL otherwise; never
-    # the sprocket W1, always at position 0, nor a forced wheel) or above hi (a step edge the
-    # belt turns clockwise around no longer presses on it)
-    lo_row = np.full(9, -WRAP_TOL)
-    lo_row[[w for w in keep if 0 <= w < 8]] = -KEEP_TOL
-    lo_row[[w for w in force if 0 <= w < 8]] = -np.inf
-    lo_row[0] = lo_row[8] = -np.inf
-    hi_row = np.full(9, np.inf)
-    hi_row[8] = WRAP_TOL
-    excluded = np.zeros(8, dtype=bool)
-    excluded[[w for w in exclude if 0 < w < 8]] = True
+    lo_row, hi_row, excluded = taut_path_rows(keep, force, exclude)
     is_w, idx = kernels.taut_loop(np.ascontiguousarray(wheel_centers, dtype=float),
                                   np.ascontiguousarray(wheel_radii, dtype=float),
                                   np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
