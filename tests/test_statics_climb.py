@@ -278,6 +278,37 @@ def test_the_robot_lands_where_the_branch_ends_not_at_the_next_station(monkeypat
     assert any(S_END < t < S_END + 0.002 for t in calls)
 
 
+def test_a_landing_whose_branch_ends_too_falls_on_from_its_end(monkeypatch):
+    """The branch ends at S_END; the robot lands just past it on a branch pitched +0.3 rad
+    (10 J lower) that itself ends 3 mm further on; from there it falls again, onto a branch
+    pitched +0.5 rad (20 J below the old one) that goes on to S_NEXT. The sweep follows the
+    falls where they happen (as a finer sweep would) and reports one snap-through releasing
+    both drops, not the other equilibrium Newton reaches at S_NEXT from the old branch."""
+    first_end = S_END + 0.003
+
+    def on(t, pitch, drop, branch):
+        st = _station(t, E0 + K * t - drop, pitch)
+        st.extras["warm"].lam["branch"] = branch
+        return st
+
+    far = _station(S_NEXT, E0 + K * S_NEXT - 8.0, -0.3)
+
+    def fake_solve(solver, t, warm, allow_fallback=True):
+        branch = None if warm is None else warm.lam.get("branch")
+        if branch == "second" or (branch == "first" and t > first_end + 1e-12):
+            return on(t, 0.5, 20.0, "second")
+        if branch == "first" or S_END + 1e-12 < t <= S_END + 2 * climb_module._min_substep(0.01):
+            return on(t, 0.3, 10.0, "first")
+        if t <= S_END + 1e-12:
+            return _station(t, E0 + K * t)
+        return far if t == S_NEXT else _station(t, 0.0, verified=False)
+
+    eq, jump = _advance_past_the_end(monkeypatch, fake_solve, None)
+    assert eq.s == S_NEXT and eq.pitch == pytest.approx(0.5)
+    assert jump is not None and jump.s_before == S_END and jump.s_after == S_NEXT
+    assert jump.energy_released == pytest.approx(20.0)
+
+
 def test_a_branch_is_followed_down_to_the_smallest_sub_step(monkeypatch):
     """The halved sub-steps reach step / 16 itself: between the 5 mm sweep's stations 1.180
     and 1.185 m (0.38 m + k 5 mm), half the gap halved three times is a hair below 0.005 / 16

@@ -802,8 +802,8 @@ LANDING_OFFSET = 1e-4
 
 
 def _land_at_end(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
-                 s: float, step: float, seen: list[Equilibrium], ahead: list[Equilibrium] | None
-                 ) -> tuple[Equilibrium, str, float, float]:
+                 s: float, step: float, seen: list[Equilibrium], ahead: list[Equilibrium] | None,
+                 depth: int = 0) -> tuple[Equilibrium, str, float, float]:
     """The landing at ``s`` after the branch of ``end`` ended between ``end.s`` and ``s``.
 
     The robot falls where the branch ends, at ``end.s`` (the fall is fast, the drive holds
@@ -811,18 +811,33 @@ def _land_at_end(solver: StationSolver, end: Equilibrium, before: Equilibrium | 
     :data:`LANDING_OFFSET` (at least one smallest sub-step), and the landing's branch is
     followed from there to ``s`` (:func:`_follow`). So the state reached at ``s`` does not
     depend on how far past the end the sweep's station lies, that is on the sweep step. Where
-    the landing is not verified or its branch does not reach ``s`` (it ends again on the way),
-    the robot lands at ``s`` from ``end`` instead. Returns what :func:`_land` returns."""
+    the landing's branch ends again before ``s``, the robot falls again from where it ended
+    (the same rule, at most :data:`CHAINED_LANDINGS` times; the energies released add up).
+    Where the landing is not verified, or no landing's branch reaches ``s``, the robot lands
+    at ``s`` from ``end`` instead. Returns what :func:`_land` returns."""
     sign = 1.0 if s >= end.s else -1.0
     s_land = end.s + sign * max(LANDING_OFFSET, _min_substep(step))
     if sign * (s - s_land) > 1e-12:
         got = _land(solver, end, before, s_land, step, seen, ahead=ahead)
         new = got[0]
         if new.audit.success:
-            at, _, _ = _follow(solver, new, None, s, _min_substep(step), 2 * BACK_SOLVES)
+            seen_new: list[Equilibrium] = []
+            at, reached, prior = _follow(solver, new, None, s, _min_substep(step),
+                                         2 * BACK_SOLVES, seen_new)
             if at is not None:
                 return (at, *got[1:])
+            if depth < CHAINED_LANDINGS and not got[1] and new.success:
+                # the landing's branch ended too: the robot falls on from its end
+                again = _land_at_end(solver, reached, prior, s, step, seen_new, ahead,
+                                     depth + 1)
+                if again[0].audit.success and not again[1]:
+                    return again[0], "", got[2] + again[2], got[3]
     return _land(solver, end, before, s, step, seen, ahead=ahead)
+
+
+#: How many times in a row the robot may land on a branch that ends again before the sweep's
+#: next station and fall on from there (:func:`_land_at_end`).
+CHAINED_LANDINGS = 3
 
 
 def _jump(end: Equilibrium, new: Equilibrium, s: float, note: str, released: float,
