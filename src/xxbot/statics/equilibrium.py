@@ -41,6 +41,7 @@ restarts Newton from there.
 from __future__ import annotations
 
 import math
+import struct
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
@@ -1066,7 +1067,10 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
 
 def _bits(v) -> bytes:
     """The exact value of a float, as its bits (-0.0 and 0.0 differ)."""
-    return np.float64(v).tobytes()
+    return _DOUBLE.pack(v)
+
+
+_DOUBLE = struct.Struct("=d")
 
 
 def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
@@ -1110,7 +1114,9 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     m = solver.model
     robot = solver.robot
     q = x[:N_DOF].copy()
-    fr = m.frame(q)
+    # the evaluation at x has the frame and, for a held topology, the loop (its lifts are x's)
+    at_x = ev is not None and ev.fr is not None and np.array_equal(ev.fr.q, q)
+    fr = ev.fr if at_x else m.frame(q)
     lam = solver.multipliers(x, act)
     thr = 1e-9 * solver.W
     for key in list(lam):
@@ -1118,8 +1124,13 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
             lam[key] = 0.0
     loaded = frozenset(w for w, c in act.contacts if x[N_DOF + 1 + act.contacts.index((w, c))] > 0)
     lift = {p: lam[("lift", p)] for p in act.pinches}
-    lp = (m.loop(fr, topology=act.topology, lift=lift) if act.topology is not None
-          else m.loop(fr, keep=loaded))
+    if act.topology is None:
+        lp = m.loop(fr, keep=loaded)
+    elif (at_x and ev.loop is not None and ev.loop.topology == act.topology
+          and _same_lifts(ev.loop, lift)):
+        lp = ev.loop
+    else:
+        lp = m.loop(fr, topology=act.topology, lift=lift)
     T_up = float(lam[("track",)])
     mu = float(lam["Ft"])
     n = len(lp.kind)
@@ -1156,37 +1167,44 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     # each wheel's terrain force acts at the point of its rim that gives the moment of its
     # contact forces (the contact point itself when there is one contact)
     cpoint: list = [None] * 8
-    centers_all = fr.pos[m.i_wheel]
+    centers_l = fr.pos[m.i_wheel].tolist()
+    ground_l, moment_l, radii_l = ground.tolist(), moment.tolist(), m.radii.tolist()
     for w in range(8):
-        F = ground[w]
-        Fn = float(np.linalg.norm(F))
+        Fx, Fy = ground_l[w]
+        Fn = math.sqrt(Fx * Fx + Fy * Fy)
         if normal_mag[w] == 0.0 or Fn == 0.0:
             continue
-        cands = [ws for ws in act.contacts if ws[0] == w and lam[("contact", ws)] > 0]
-        nbar = sum(lam[("contact", ws)] * normal[ws] for ws in cands)
-        nbar = nbar / max(np.linalg.norm(nbar), 1e-300)
+        nx = ny = 0.0
+        for ws in act.contacts:
+            v = lam[("contact", ws)]
+            if ws[0] == w and v > 0:
+                n_ws = normal[ws]
+                nx += v * float(n_ws[0])
+                ny += v * float(n_ws[1])
+        nn = max(math.sqrt(nx * nx + ny * ny), 1e-300)
+        nx, ny = nx / nn, ny / nn
+        r = radii_l[w]
         # rim point c - r u with cross(-r u, F) = moment: cross(u, F) = -moment / r
-        sin_a = float(np.clip(-moment[w] / (m.radii[w] * Fn), -1.0, 1.0))
+        sin_a = min(max(-moment_l[w] / (r * Fn), -1.0), 1.0)
         cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
-        fh = F / Fn
-        # u = cos_a fh + sin_a * (rotate fh by -90 deg); cross(u, F) = sin_a * Fn... pick the
-        # root nearest the mean contact normal
+        fx, fy = Fx / Fn, Fy / Fn
+        # u = cos_a fh + sin_a * (fh turned by -90 deg): of the two roots, the one nearest the
+        # mean contact normal
         best = None
         for cs in (cos_a, -cos_a):
-            u = cs * fh - sin_a * perp(fh)
-            score = float(u @ nbar)
+            ux, uy = cs * fx + sin_a * fy, cs * fy - sin_a * fx
+            score = ux * nx + uy * ny
             if best is None or score > best[0]:
-                best = (score, u)
-        cpoint[w] = tuple(centers_all[w] - m.radii[w] * best[1])
+                best = (score, ux, uy)
+        c = centers_l[w]
+        cpoint[w] = (c[0] - r * best[1], c[1] - r * best[2])
     wheels = []
     touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
-    centers = fr.pos[m.i_wheel].tolist()
     g_min = gap.min(axis=1).tolist()
-    radii = m.radii.tolist()
-    ground_l, normal_l = ground.tolist(), normal_mag.tolist()
+    normal_l = normal_mag.tolist()
     for w, name in enumerate(WHEEL_NAMES):
         wheels.append(WheelState(
-            name=name, body=WHEEL_BODY[name], center=tuple(centers[w]), radius=radii[w],
+            name=name, body=WHEEL_BODY[name], center=tuple(centers_l[w]), radius=radii_l[w],
             ground_force=tuple(ground_l[w]), normal_force=normal_l[w],
             contact_point=cpoint[w], touched=w in touched, clearance=g_min[w]))
     edges = []
@@ -1289,6 +1307,11 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
 
     return dataclasses.replace(eq, audit=au if au is not None else _no_audit(), stability=stab,
                                outcome=outcome, message=message, success=success)
+
+
+def _same_lifts(lp, lift: dict) -> bool:
+    """Whether the pinches of loop ``lp`` sit at the lift angles ``lift`` (bit for bit)."""
+    return all(float(lp.lift[j]) == float(lift.get(pair, 0.0)) for j, pair in lp.topo.pin_pairs)
 
 
 def _stop_reactions(lam: dict, kind: str, keys, n: int, free: str,

@@ -388,6 +388,10 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
                 dist, y, tp)
 
 
+#: Frames a :class:`StaticsModel` remembers (:meth:`StaticsModel.frame`).
+FRAME_MEMO = 4
+
+
 class StaticsModel:
     """Energy and constraints of one robot on one terrain (compiled once, evaluated often).
 
@@ -496,6 +500,7 @@ class StaticsModel:
         #: what kernels.contact_gaps takes besides the wheel centres
         self._gap_tables = (c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n),
                             c(self.seg_len), float(BAND_DEPTH))
+        self._frame_memo: dict[bytes, Frame] = {}
         self._frame_tables = (
             *self.kin._all_tables, c(self.i_ref, ints), c(self.i_wheel, ints),
             c(self.i_cog, ints), c(self._w_grav), c(self.body_dof, ints),
@@ -506,10 +511,25 @@ class StaticsModel:
 
     # ------------------------------------------------------------------ kinematics
     def frame(self, q: np.ndarray) -> Frame:
-        """Points, Jacobians, energy, springs and gaps at ``q`` (one compiled call)."""
-        q = np.ascontiguousarray(q, dtype=float)
+        """Points, Jacobians, energy, springs and gaps at ``q`` (one compiled call).
+
+        The last :data:`FRAME_MEMO` frames are remembered by the bits of ``q`` (a solve asks
+        for its start pose's frame twice: for its candidate set and for its first loop); a
+        frame is not modified by its users."""
+        q = np.array(q, dtype=float)
         if q.shape != (N_DOF,):
             raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
+        key = q.tobytes()
+        memo = self._frame_memo
+        fr = memo.get(key)
+        if fr is None:
+            fr = memo[key] = self._frame(q)
+            if len(memo) > FRAME_MEMO:
+                del memo[next(iter(memo))]
+        return fr
+
+    def _frame(self, q: np.ndarray) -> Frame:
+        """:meth:`frame` without the memo (``q``: a C-contiguous float array of its own)."""
         (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap, cnormal,
          cclosest, cinterior) = kernels.frame_terms(q, *self._frame_tables)
         return Frame(q, pos, jac, pos[self.i_ref[0]], body_ref, wheel_pos, wheel_jac, lever,
