@@ -199,10 +199,10 @@ def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch):
     np.testing.assert_array_equal(x3, x0)
     np.testing.assert_array_equal(ev3.F, solver.evaluate(x0, act, s).F)
     tables = solver._solve_tables(act)
-    x4, ok4, _, n_eval = full_steps(x0, s, k, tables)
+    x4, ok4, _, n_eval, *_ = full_steps(x0, s, k, tables)
     assert not ok4 and n_eval == k
     np.testing.assert_array_equal(x4, x0)
-    _, ok5, k5, n_eval5 = full_steps(x0, s, k + 1, tables)
+    _, ok5, k5, n_eval5, *_ = full_steps(x0, s, k + 1, tables)
     assert ok5 and k5 == k and n_eval5 == k + 1
 
 

@@ -263,13 +263,54 @@ def one_step_climb():
     return climb(ROBOT, terrain, "ascend", 0.05)
 
 
-def test_compiled_newton_evaluates_as_evaluate(one_step_climb):
-    """The residual the compiled Newton iterations evaluate (kernels.station_residual: the
-    frame, the loop of the held topology with the pinches' lifts from the unknowns, the
-    contacts' loop positions, the arm rotations, then the residual) is evaluate's to the bit,
-    with and without the Jacobian and smoothed, at the climb's solutions (among them pinched
-    ones, at 1.13 and 1.28 m) and at points around them."""
+def _residual_from_python(solver, x, act, s, smoothing):
+    """The residual and Jacobian with every input built in Python from the frame and the
+    loop objects, then :func:`xxbot.statics.kernels.residual` (how ``evaluate`` computed them
+    until 24 Dec 2026): the reference for the compiled chain inside the Newton kernel."""
     from xxbot.statics import kernels
+    from xxbot.statics.equilibrium import (
+        CAPSTAN_DEN_MIN,
+        KAPPA,
+        N_DOF,
+        SPAN_CURVATURE_MIN,
+        WHEEL_BODY_INDEX,
+    )
+
+    m = solver.model
+    q = x[:N_DOF]
+    fr = m.frame(q)
+    pinches = act.pinches
+    ys = x[N_DOF + act.n + 1:N_DOF + act.n + 1 + len(pinches)]
+    lp = m.loop(fr, topology=act.topology, lift=dict(zip(pinches, ys, strict=True)))
+    jac_rows, el_is_w, el_idx, el_body = lp.topo.kernel_rows
+    c_wheel, c_chain = solver._contact_arrays(act.contacts)
+    c_pos, c_on = solver._contact_positions(fr, lp, c_wheel, c_chain)
+    pin_span, pin_wheel, pin_corner, pin_contact = solver._topology_pinch_arrays(
+        lp.topo, act, pinches)
+    sps, st_signs, st_bounds = solver._stop_arrays(act.stops)
+    arms, hi_signs, hi_bounds, hi_grads = solver._hinge_arrays(act.hinges)
+    arm_rot = m.arm_rotations(q)
+    _, gE, HE = fr.energy
+    L, gL, HL = fr.springs
+    cgap, cnormal, _, cinterior = fr.chain_gaps
+    F, J, _, _ = kernels.residual(
+        x, float(s), True, float(smoothing), KAPPA, solver.W, fr.wheel_pos, fr.wheel_jac,
+        fr.body_ref, fr.lever, gE, HE, L, gL, HL, cgap, cnormal, cinterior, m.body_dof,
+        m.radii, WHEEL_BODY_INDEX, m.corners, m.L_nom, float(m.radii[0]), SPAN_CURVATURE_MIN,
+        CAPSTAN_DEN_MIN, jac_rows, el_is_w, el_idx, el_body, lp.centers, lp.rho, lp.d, lp.ell,
+        lp.wrap, lp.pinch, lp.dist, lp.lift, lp.length, solver._sprocket_position(lp),
+        c_wheel, c_chain, c_pos, c_on, sps, st_signs, st_bounds, arms, hi_signs, hi_bounds,
+        hi_grads, arm_rot, pin_span, pin_wheel, pin_corner, pin_contact)
+    return F, J
+
+
+def test_compiled_newton_evaluates_as_the_python_assembled_residual(one_step_climb):
+    """The residual the compiled Newton iterations evaluate, which ``evaluate`` returns
+    (kernels.station_residual inside kernels.newton: the frame, the loop of the held topology
+    with the pinches' lifts from the unknowns, the contacts' loop positions, the arm rotations,
+    then the residual, all from the solve's tables), is the residual assembled from the
+    Python frame and loop objects to the bit, plain and smoothed, at the climb's solutions
+    (among them pinched ones, at 1.13 and 1.28 m) and at points around them."""
     from xxbot.statics.equilibrium import StationSolver
 
     res = one_step_climb
@@ -281,16 +322,14 @@ def test_compiled_newton_evaluates_as_evaluate(one_step_climb):
         act = w.active
         pinched += bool(act.pinches)
         x = solver.pack(w.q, act, w.lam)
-        tables = solver._solve_tables(act)
         for k in range(4):
             xk = x if k == 0 else x + rng.normal(0.0, 1e-3, len(x)) * np.r_[
                 np.ones(9), np.full(len(x) - 9, solver.W * 1e-2)]
-            for hessian, smoothing in ((True, 0.0), (False, 0.0), (True, 0.1 * solver.W)):
-                ev = solver.evaluate(xk, act, st_.s, hessian=hessian, smoothing=smoothing)
-                F, J = kernels.station_residual(xk, st_.s, hessian, smoothing, *tables)
+            for smoothing in (0.0, 0.1 * solver.W):
+                ev = solver.evaluate(xk, act, st_.s, smoothing=smoothing)
+                F, J = _residual_from_python(solver, xk, act, st_.s, smoothing)
                 assert np.array_equal(F, ev.F)
-                if hessian:
-                    assert np.array_equal(J, ev.J)
+                assert np.array_equal(J, ev.J)
     assert pinched >= 2
 
 

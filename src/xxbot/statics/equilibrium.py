@@ -177,8 +177,6 @@ class _Eval:
     fr: Frame
     loop: Loop
     energy: float
-    c: np.ndarray
-    G: np.ndarray
     gaps: tuple
 
 
@@ -209,7 +207,6 @@ class StationSolver:
         self._contact_rows: dict = {}
         self._pinch_rows: dict = {}
         self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
-        self._no_rotations = np.zeros(len(ARM_NAMES))
         self._tables_memo: dict = {}
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
@@ -267,48 +264,37 @@ class StationSolver:
         multipliers in the order track, contacts, stops, hinges, the traction coefficient
         ``mu`` and the pinches' lifts) for the active set ``act`` at station ``s``: the
         generalised forces (9), the Fischer-Burmeister function of each candidate, the station
-        and each pinch's identity ``|D| = r sec y``. The loop is built here; the rest is the
-        compiled :func:`xxbot.statics.kernels.residual`."""
+        and each pinch's identity ``|D| = r sec y``. ``F`` and ``J`` come from the compiled
+        Newton iteration's own evaluation (:func:`xxbot.statics.kernels.newton` with no
+        iteration: one compiled chain for both); the frame and the loop are built here for the
+        checks that follow a solve. Without a held topology the loop is the taut path at ``x``
+        (the loaded wheels kept), its pinches at zero lift without lift unknowns.
+        ``hessian`` is kept for the callers: the Jacobian is always computed (the residual
+        does not depend on it)."""
         m = self.model
         x = np.ascontiguousarray(x, dtype=float)
         q = x[:N_DOF]
         fr = m.frame(q)
         nc = act.n
-        pinches = act.pinches
-        n_pin = len(pinches)
-        # loaded wheels touch the track's line: keep them in the loop (no flicker of the
-        # tension steps between equivalent topologies)
         if act.topology is not None:
-            ys = x[N_DOF + nc + 1:N_DOF + nc + 1 + n_pin]
+            pinches = act.pinches
+            ys = x[N_DOF + nc + 1:N_DOF + nc + 1 + len(pinches)]
             lp = m.loop(fr, topology=act.topology, lift=dict(zip(pinches, ys, strict=True)))
+            tables = self._solve_tables(act)
         else:
+            # loaded wheels touch the track's line: keep them in the loop (no flicker of the
+            # tension steps between equivalent topologies)
             lam = x[N_DOF:N_DOF + nc]
             lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:],
                                                                   strict=False) if v > 0))
-        jac_rows, el_is_w, el_idx, el_body = lp.topo.kernel_rows
-        c_wheel, c_chain = self._contact_arrays(act.contacts)
-        c_pos, c_on = self._contact_positions(fr, lp, c_wheel, c_chain)
-        pin_span, pin_wheel, pin_corner, pin_contact = self._topology_pinch_arrays(
-            lp.topo, act, pinches)
-        sps, st_signs, st_bounds = self._stop_arrays(act.stops)
-        arms, hi_signs, hi_bounds, hi_grads = self._hinge_arrays(act.hinges)
-        arm_rot = m.arm_rotations(q) if act.hinges else self._no_rotations
-        _, gE, HE = fr.energy
-        L, gL, HL = fr.springs
-        gaps = fr.chain_gaps
-        cgap, cnormal, _, cinterior = gaps
-        F, J, c, G = kernels.residual(
-            x, float(s), bool(hessian), float(smoothing), KAPPA, self.W,
-            fr.wheel_pos, fr.wheel_jac, fr.body_ref, fr.lever, gE, HE, L, gL, HL, cgap,
-            cnormal, cinterior, m.body_dof, m.radii, WHEEL_BODY_INDEX, m.corners,
-            m.L_nom, float(m.radii[0]), SPAN_CURVATURE_MIN, CAPSTAN_DEN_MIN,
-            jac_rows, el_is_w, el_idx, el_body, lp.centers, lp.rho, lp.d, lp.ell, lp.wrap,
-            lp.pinch, lp.dist, lp.lift, lp.length, self._sprocket_position(lp),
-            c_wheel, c_chain, c_pos, c_on, sps, st_signs, st_bounds, arms, hi_signs,
-            hi_bounds, hi_grads, arm_rot, pin_span, pin_wheel, pin_corner, pin_contact)
+            tables = self._solve_tables(act, lp.topology, lifts=False)
+        *_, F, J = kernels.newton(
+            x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
+            STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
+            *tables)
         scale = np.empty(len(F))
         scale.fill(self.W)
-        return _Eval(F, J, scale, fr, lp, fr.energy[0], c, G, gaps)
+        return _Eval(F, J, scale, fr, lp, fr.energy[0], fr.chain_gaps)
 
     @staticmethod
     def _sprocket_position(lp: Loop) -> int:
@@ -448,7 +434,7 @@ class StationSolver:
         x0 = np.ascontiguousarray(x0, dtype=float)
         try:
             tables = self._solve_tables(act)
-            x, ok, it, _ = kernels.newton(x0, float(s), int(max_iter), False, 0.0, FORCE_TOL,
+            x, ok, it, _, _, _ = kernels.newton(x0, float(s), int(max_iter), False, 0.0, FORCE_TOL,
                                           KINK_RES, LINE_SEARCH_MIN, STALL_STEP,
                                           STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS,
                                           SMOOTH_STALL_DECREASE, *tables)
@@ -462,20 +448,24 @@ class StationSolver:
             ev0 = None
         return x0.copy(), ev0, False, max_iter
 
-    def _solve_tables(self, act: ActiveSet) -> tuple:
+    def _solve_tables(self, act: ActiveSet, topology: tuple | None = None,
+                      lifts: bool = True) -> tuple:
         """What :func:`xxbot.statics.kernels.station_residual` takes besides the unknowns for
         the active set ``act`` and its held topology (built once per set): the frame's tables,
-        the model's constants, the loop's rows and the active set's arrays. Raises
-        RuntimeError when the topology does not wrap the sprocket (as :meth:`evaluate`)."""
-        key = (act.topology, tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
+        the model's constants, the loop's rows and the active set's arrays. ``topology``: the
+        loop's topology instead of ``act``'s; ``lifts`` False: its pinches at zero lift, with
+        no lift unknowns (:meth:`evaluate` without a held topology). Raises RuntimeError when
+        the topology does not wrap the sprocket."""
+        topology = act.topology if topology is None else topology
+        key = (topology, lifts, tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
         tables = self._tables_memo.get(key)
         if tables is not None:
             return tables
-        if act.topology is None:
+        if topology is None:
             raise ValueError("a compiled solve needs the loop's topology held fixed")
         m = self.model
-        topo = loop_topology(*act.topology)
-        pinches = act.pinches
+        topo = loop_topology(*topology)
+        pinches = sorted(topology[1]) if lifts else []
         pin_src = np.full(topo.n, -1, dtype=np.int64)
         for j, pair in topo.pin_pairs:
             if pair in pinches:
@@ -512,7 +502,7 @@ class StationSolver:
         at x, converged, iterations)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
         alpha_min = SMOOTH_LINE_SEARCH_MIN if smoothing > 0 else LINE_SEARCH_MIN
-        x, ok, it, _ = kernels.newton(
+        x, ok, it, _, _, _ = kernels.newton(
             x0, float(s), int(max_iter), True, float(smoothing), FORCE_TOL, KINK_RES, alpha_min,
             STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
             *self._solve_tables(act))

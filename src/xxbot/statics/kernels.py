@@ -1136,8 +1136,10 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
 
     The residual is evaluated at one place only (each call site would compile its whole chain
     again), always with its Jacobian: the residual does not depend on whether the Jacobian is
-    taken, so an accepted trial point's evaluation is the next iterate's. Returns ``(x,
-    converged, iterations, evaluations)``."""
+    taken, so an accepted trial point's evaluation is the next iterate's. ``max_iter`` 0: the
+    evaluation at ``x0`` only (:meth:`xxbot.statics.equilibrium.StationSolver.evaluate`, which
+    so shares this compiled chain). Returns ``(x, converged, iterations, evaluations, F, J)``,
+    ``F`` and ``J`` at the last point evaluated."""
     weight = model[1]
     y0 = N_DOF + active[13] + 1
     n_unknown = x0.shape[0]
@@ -1162,23 +1164,25 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
         Fe, Je = station_residual(xe, s, True, smoothing, frame_tables, model, loop_rows,
                                   active)
         n_eval += 1
+        if max_iter == 0:
+            return x0.copy(), False, 0, n_eval, Fe, Je
         if not damped:
             if n_eval > 1 and not np.isfinite(Fe).all():
-                return x0.copy(), False, max_iter, n_eval
+                return x0.copy(), False, max_iter, n_eval, Fe, Je
             x, F, J = xe, Fe, Je
             it += 1
             res = _scaled_max(F, weight)
             if res < force_tol:
-                return x, True, it - 1, n_eval
+                return x, True, it - 1, n_eval, Fe, Je
             if it == max_iter:
-                return x0.copy(), False, max_iter, n_eval
+                return x0.copy(), False, max_iter, n_eval, Fe, Je
             if have_prev and res < kink_res and res > 0.5 * res_prev:
                 dx = np.linalg.solve(0.5 * (J + J_prev), -F)
             else:
                 dx = np.linalg.solve(J, -F)
             J_prev, res_prev, have_prev = J, res, True
             if not np.isfinite(dx).all():
-                return x0.copy(), False, max_iter, n_eval
+                return x0.copy(), False, max_iter, n_eval, Fe, Je
             xe = x + dx / _step_scale(dx, y0, 0.3, 0.1, 0.2)
             continue
         if not trial:
@@ -1191,7 +1195,7 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
             if not (math.isfinite(phin) and phin <= (1 - 1e-4 * alpha) * phi):
                 alpha *= 0.5
                 if alpha < alpha_min:
-                    return x, False, it, n_eval
+                    return x, False, it, n_eval, Fe, Je
                 xe = x + alpha * dx
                 continue
             short = short + 1 if alpha < stall_step else 0
@@ -1199,21 +1203,21 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
             merits.append(phi)
             it += 1
             if it > max_iter:
-                return x, _scaled_max(F, weight) < force_tol, max_iter, n_eval
+                return x, _scaled_max(F, weight) < force_tol, max_iter, n_eval, Fe, Je
         # damped iteration `it` from x
         if _scaled_max(F, weight) < force_tol:
-            return x, True, it - 1, n_eval
+            return x, True, it - 1, n_eval, Fe, Je
         if short >= stall_iterations:
-            return x, False, it, n_eval
+            return x, False, it, n_eval, Fe, Je
         if (smoothing > 0 and len(merits) > smooth_stall_iterations
                 and phi > smooth_stall_decrease * merits[-1 - smooth_stall_iterations]):
-            return x, False, it, n_eval
+            return x, False, it, n_eval, Fe, Je
         try:
             dx = np.linalg.solve(J, -F)
         except Exception:  # singular: numpy's least-squares step (its default rcond)
             dx = np.linalg.lstsq(J, -F, rcond=np.finfo(np.float64).eps * n_unknown)[0]
         if not np.isfinite(dx).all():
-            return x, False, it, n_eval
+            return x, False, it, n_eval, Fe, Je
         dx = dx / _step_scale(dx, y0, 0.1, 0.03, 0.05)
         alpha = 1.0
         xe = x + alpha * dx
