@@ -12,7 +12,7 @@ The grid is run a rise (a row of runs) at a time; once the parallel run has take
 ``--budget-s`` (0: no limit) it stops after the row it is on, the serial run times the same
 rows, and the whole grid's time is projected from them (printed as a projection: the goal is
 then not met in any case, as the parallel run alone has passed 60 s). A whole 20 x 15 grid
-takes hours while a climb takes 20-60 s (docs/climb.md, "Speed").
+takes about 20 minutes on 2 cores while a climb takes 6-7 s (docs/design.md, "Benchmark").
 """
 
 from __future__ import annotations
