@@ -141,8 +141,8 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
         if tens < -ftol:
             failures.append(f"negative tension {tens:.3g} N on span {sp.start_of}->{sp.end_of}")
     # ground forces under the wheels
-    for i, w in enumerate(wheels):
-        fn = float(np.hypot(*ground[i]))
+    for i, (w, (gx, gz)) in enumerate(zip(wheels, ground.tolist(), strict=True)):
+        fn = math.hypot(gx, gz)
         if not has_contact[i]:
             if fn > ftol:
                 failures.append(f"{w.name} carries {fn:.3g} N with no contact")
@@ -219,10 +219,12 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     if abs(length - eq.track.length) > LENGTH_TOL:
         failures.append("reported track length differs from its spans")
     # penetration: wheels, sampled spans, terrain corners inside the track loop
-    center_dist = _terrain_distance(terrain, centers)
-    pen = max(0.0, float(np.max(radii - center_dist)))
     pts = ak.span_samples(starts, ends, SPAN_SAMPLES)
-    pen = max(pen, float(np.max(-_terrain_distance(terrain, pts))))
+    # one distance query for the wheel centres and the span samples
+    dist = _terrain_distance(terrain, np.concatenate((centers, pts)))
+    center_dist = dist[:len(centers)]
+    pen = max(0.0, float(np.max(radii - center_dist)))
+    pen = max(pen, float(np.max(-dist[len(centers):])))
     corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
                        dtype=float).reshape(-1, 2)
     edge_pts = np.array([e.point for e in eq.edges], dtype=float).reshape(-1, 2)
