@@ -316,3 +316,28 @@ def test_a_cold_start_tries_the_other_track_paths_before_lowering_the_robot_stra
     monkeypatch.setattr(eqm, "solve_other_paths", other_paths)
     assert eqm._cold_solve(FakeSolver(), 1.0, True, True) is winner
     assert calls == [("lowered", False), "newton", "newton", "other paths"]
+
+
+def test_a_stalled_newton_iterate_that_the_audit_verifies_is_an_equilibrium():
+    """Newton that stalls short of its tolerance at an iterate balanced to the audit's 1e-6
+    of the weight (the 1 mm rear-first descent at 1.236 and 1.486 m, 1.9e-7) gives the station
+    its outcome, saying that it stalled; with a larger residual, or an audit that fails, it is
+    no equilibrium."""
+    import dataclasses
+
+    robot = default_robot()
+    terrain = default_staircase("ascend")
+    solver = StationSolver(robot, terrain)
+    eq = eqm.solve_station(robot, terrain, 0.5)
+    assert eq.success and eq.outcome == "ok"
+    stalled = dataclasses.replace(eq, residual_norm=1.9e-7)
+    outcome, message, success = eqm.classify(solver, stalled, eq.audit, eq.stability, False,
+                                             "Newton did not converge")
+    assert (outcome, success) == ("ok", True)
+    assert message.startswith("ok (Newton stalled at a residual of 1.9e-07 x weight")
+    far = dataclasses.replace(eq, residual_norm=1e-5)
+    assert eqm.classify(solver, far, eq.audit, eq.stability, False, "Newton did not converge"
+                        )[::2] == ("no_equilibrium", False)
+    failed_audit = dataclasses.replace(eq.audit, success=False)
+    assert eqm.classify(solver, stalled, failed_audit, eq.stability, False,
+                        "Newton did not converge")[::2] == ("no_equilibrium", False)

@@ -1336,8 +1336,32 @@ def _no_audit():
     return Audit(False, "not audited", {}, {}, math.nan, math.nan, math.nan, ("not audited",))
 
 
+#: Largest residual (x weight) at which a Newton iteration that stalled short of
+#: :data:`FORCE_TOL` still gives a station its outcome, when the audit passes its iterate (a
+#: verified equilibrium, balanced to the audit's 1e-6 of the weight): measured on the 1 mm
+#: rear-first descent at x_A 1.236 and 1.486 m, where the front bogie's arm leaves its hinge
+#: stop and the iterations stall at 1.9e-7.
+STALL_ACCEPT = 1e-6
+
+
 def classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool, msg: str):
-    """Named outcome, message and success of a station."""
+    """Named outcome, message and success of a station.
+
+    A Newton iteration that stalled (``converged`` False) at an iterate the audit verifies,
+    its residual below :data:`STALL_ACCEPT`, is classified as a converged one, its message
+    saying so; any other unconverged iterate is no equilibrium."""
+    note = ""
+    if (not converged and au is not None and au.success
+            and eq.residual_norm < STALL_ACCEPT):
+        converged = True
+        note = (f" (Newton stalled at a residual of {eq.residual_norm:.2g} x weight: {msg}; "
+                "the audit verifies the equilibrium)")
+    outcome, message, success = _classify(solver, eq, au, stab, converged, msg)
+    return outcome, message + note, success
+
+
+def _classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool, msg: str):
+    """:func:`classify` without the stalled iterations."""
     if not converged:
         if stab.margin_backward < 0:
             return "tips_backward", f"no equilibrium ({msg}); the robot tips backwards", False
