@@ -434,10 +434,10 @@ class StationSolver:
         x0 = np.ascontiguousarray(x0, dtype=float)
         try:
             tables = self._solve_tables(act)
-            x, ok, it, _, _, _ = kernels.newton(x0, float(s), int(max_iter), False, 0.0, FORCE_TOL,
-                                          KINK_RES, LINE_SEARCH_MIN, STALL_STEP,
-                                          STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS,
-                                          SMOOTH_STALL_DECREASE, *tables)
+            x, ok, it, _, _, _ = kernels.newton(
+                x0, float(s), int(max_iter), False, 0.0, FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
+                STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
+                *tables)
             if ok:
                 return x, self.evaluate(x, act, s), True, it
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
