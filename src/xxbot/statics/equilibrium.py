@@ -1104,9 +1104,9 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     m = solver.model
     robot = solver.robot
     q = x[:N_DOF].copy()
-    # the evaluation at x has the frame and, for a held topology, the loop (its lifts are x's)
-    at_x = ev is not None and ev.fr is not None and np.array_equal(ev.fr.q, q)
-    fr = ev.fr if at_x else m.frame(q)
+    fr = m.frame(q)  # the model's memo: the evaluation at x asked for it
+    # an evaluation at x (its frame) has, for a held topology, the loop (its lifts are x's)
+    at_x = ev is not None and ev.fr is fr
     lam = solver.multipliers(x, act)
     thr = 1e-9 * solver.W
     for key in list(lam):
