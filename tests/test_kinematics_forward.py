@@ -134,6 +134,9 @@ def test_vectorised_over_leading_axes():
     assert KIN.cog(qs).shape == (4, 5, 2)
     assert KIN.wheel_centers(qs).shape == (4, 5, 8, 2)
     assert KIN.outline(qs, "SF").shape == (4, 5, len(ROBOT.body("SF").outline), 2)
+    for b in BODY_NAMES:
+        # the batch (numpy) and the one-configuration (compiled) outlines
+        assert np.allclose(KIN.outline(qs, b)[2, 3], KIN.outline(qs[2, 3], b), rtol=0, atol=1e-15)
 
 
 def test_cog_is_the_mass_weighted_mean():

@@ -264,8 +264,24 @@ class Kinematics:
             out[b.name] = (np.full(len(pts), k), pts)
         return out
 
+    @cached_property
+    def _outline_tables(self) -> dict[str, tuple[np.ndarray, ...]]:
+        """:meth:`_tables` of each body's outline polygon."""
+        out = {}
+        for name, (idx, local) in self.outlines.items():
+            out[name] = (np.ascontiguousarray(self._dof_of_body, dtype=np.int64),
+                         np.ascontiguousarray(self._design_angle, dtype=float),
+                         np.ascontiguousarray(idx, dtype=np.int64),
+                         np.ascontiguousarray(local, dtype=float),
+                         np.ascontiguousarray(self._pivot_local[idx], dtype=float))
+        return out
+
     def outline(self, q: np.ndarray, body: str) -> np.ndarray:
-        """World outline polygon of ``body``, ``(..., n, 2)``."""
+        """World outline polygon of ``body``, ``(..., n, 2)``; for one configuration ``q``
+        ``(9,)`` compiled (:meth:`_single`, the same numbers as :meth:`transform`)."""
+        q = np.asarray(q, dtype=float)
+        if q.ndim == 1:
+            return self._single(q, self._outline_tables[body])[0]
         idx, local = self.outlines[body]
         return self.transform(q, idx, local)
 

@@ -101,11 +101,12 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     couple = np.zeros(len(BODY_NAMES))
     q = np.asarray(eq.q, float)
     for h in eq.hinges:
-        rot = float(q[BODY_DOF[h.name]] - q[2] - robot.body(h.name).design_angle)
+        body = robot.body(h.name)
+        rot = float(q[BODY_DOF[h.name]] - q[2] - body.design_angle)
         if abs(rot - h.rotation) > ANGLE_TOL:
             failures.append(f"{h.name}: reported rotation off the DOFs by {h.rotation - rot:.3g}"
                             " rad")
-        rng = robot.body(h.name).rotation_range
+        rng = body.rotation_range
         M = float(h.stop_moment)
         if rng is None:
             if abs(M) > mtol:

@@ -225,6 +225,26 @@ class StationSolver:
         return rows
 
     @property
+    def spring_bodies(self) -> tuple[tuple[str, str], ...]:
+        """The bodies each spring's anchors a and b are on (SPRING_NAMES order)."""
+        rows = getattr(self, "_spring_bodies_cache", None)
+        if rows is None:
+            rows = self._spring_bodies_cache = tuple(
+                (self.robot.spring(name).body_a, self.robot.spring(name).body_b)
+                for name in SPRING_NAMES)
+        return rows
+
+    @property
+    def pivot_rows(self) -> np.ndarray:
+        """The kinematics' rows of the hinges D, F, V, E (FSA, BFF, BRR, RSA)."""
+        rows = getattr(self, "_pivot_rows_cache", None)
+        if rows is None:
+            m = self.model
+            rows = self._pivot_rows_cache = np.array(
+                [m.kin.index(ARM_PIVOT_NAME[arm]) for arm in ("FSA", "BFF", "BRR", "RSA")])
+        return rows
+
+    @property
     def body_weights(self) -> list[float]:
         """Each body's weight ``m g`` [N] (BODY_NAMES order)."""
         return self.model._w_grav.tolist()
@@ -552,7 +572,8 @@ class StationSolver:
         keep = set()
         if act is not None:
             keep = {ws for ws in act.contacts if gap[ws] < 3 * window}
-        near = {(int(w), int(c)) for w, c in zip(*np.nonzero(gap < window), strict=True)}
+        ws, cs = np.nonzero(gap < window)
+        near = set(zip(ws.tolist(), cs.tolist(), strict=True))
         contacts = sorted(keep | near)
         # every spring stop is a candidate: a spring may travel to its stop during the solve
         stops = [(k, side) for k in range(4) for side in ("max", "min")]
@@ -566,9 +587,10 @@ class StationSolver:
         gap = ev.gaps[0]
         out = []
         have = set(act.contacts)
-        for w, c in zip(*np.nonzero(gap < -FEAS_TOL), strict=True):
-            if (int(w), int(c)) not in have:
-                out.append(("contact", (int(w), int(c))))
+        ws, cs = np.nonzero(gap < -FEAS_TOL)
+        for wc in zip(ws.tolist(), cs.tolist(), strict=True):
+            if wc not in have:
+                out.append(("contact", wc))
         L, _, _ = m.springs(ev.fr, hessian=False)
         st = set(act.stops)
         for k in range(4):
@@ -630,7 +652,7 @@ class StationSolver:
             share = self.W / max(1, len(aa.contacts))
             loaded = frozenset(w for w, ch in aa.contacts
                                if lam.get(("contact", (w, ch)), share) > 0)
-            sig, pinch = m.loop(fr0, keep=loaded).topology
+            sig, pinch = m.taut_topology(fr0, keep=loaded)
             if signature is not None:
                 sig = signature
                 pinch = near_pinches(sig, fr0.pos[m.i_wheel], m.radii, m.corners)
@@ -1112,7 +1134,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     for key in list(lam):
         if key != "Ft" and key[0] != "lift" and lam[key] < thr:
             lam[key] = 0.0
-    loaded = frozenset(w for w, c in act.contacts if x[N_DOF + 1 + act.contacts.index((w, c))] > 0)
+    loaded = frozenset(w for i, (w, _) in enumerate(act.contacts) if x[N_DOF + 1 + i] > 0)
     lift = {p: lam[("lift", p)] for p in act.pinches}
     if act.topology is None:
         lp = m.loop(fr, keep=loaded)
@@ -1147,9 +1169,10 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     n_edge_sum = 0.0
     traction_contacts = [WHEEL_NAMES[w] for (w, _), c in zip(act.contacts, carries.tolist(),
                                                             strict=True) if c]
+    starts_l, ends_l, tension_l = lp.start.tolist(), lp.end.tolist(), tension.tolist()
     spans = tuple(
-        Span(elem_names[j], elem_names[(j + 1) % n], tuple(lp.start[j]), tuple(lp.end[j]),
-             float(tension[j]))
+        Span(elem_names[j], elem_names[(j + 1) % n], tuple(starts_l[j]), tuple(ends_l[j]),
+             tension_l[j])
         for j in range(n)
     )
     T_down = float(tension[(p1 - 1) % n])
@@ -1241,14 +1264,15 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
                                         ("preload stop", "bump stop"))
     springs = []
-    for k, name in enumerate(SPRING_NAMES):
-        spr = robot.spring(name)
-        a, b = fr.pos[m.i_spring[k, 0]], fr.pos[m.i_spring[k, 1]]
-        Fel = m.Fpre[k] + m.kspring[k] * (m.Lmax[k] - L[k])
-        springs.append(SpringState(name=name, length=float(L[k]), force=float(Fel + stop_force[k]),
-                                   anchor_a=tuple(a), anchor_b=tuple(b), body_a=spr.body_a,
-                                   body_b=spr.body_b, state=state[k],
-                                   stop_force=float(stop_force[k])))
+    anchors = fr.pos[m.i_spring].tolist()
+    Fel = (m.Fpre + m.kspring * (m.Lmax - L)).tolist()
+    L_l, stop_l = L.tolist(), stop_force.tolist()
+    for k, (name, (body_a, body_b)) in enumerate(zip(SPRING_NAMES, solver.spring_bodies,
+                                                     strict=True)):
+        springs.append(SpringState(name=name, length=L_l[k], force=Fel[k] + stop_l[k],
+                                   anchor_a=tuple(anchors[k][0]), anchor_b=tuple(anchors[k][1]),
+                                   body_a=body_a, body_b=body_b, state=state[k],
+                                   stop_force=stop_l[k]))
     # hinge stops: moment on the arm (counter-clockwise positive), -moment on SF
     rot = m.arm_rotations(q)
     h_moment, h_state = _stop_reactions(lam, "hinge", act.hinges, len(ARM_NAMES), "free",
@@ -1269,18 +1293,16 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     bodies = tuple(BodyState(b, weight, tuple(cogs_l[i]))
                    for i, (b, weight) in enumerate(zip(BODY_NAMES, solver.body_weights,
                                                        strict=True)))
-    cog = tuple(m.masses @ cogs / m.masses.sum())
-    pivots = {"A": tuple(fr.A)}
-    for arm in ("FSA", "BFF", "BRR", "RSA"):
-        pv = ARM_PIVOT_NAME[arm]
-        pivots[pv] = tuple(fr.pos[m.kin.index(pv)])
-    pivots = {k2: pivots[k2] for k2 in ("A", "D", "F", "V", "E")}
+    cog = tuple((m.masses @ cogs / m.masses.sum()).tolist())
+    pivots = {"A": tuple(fr.A.tolist())}
+    for pv, xy in zip(("D", "F", "V", "E"), fr.pos[solver.pivot_rows].tolist(), strict=True):
+        pivots[pv] = tuple(xy)
     # every loaded wheel contact supplies the same fraction |mu| of its normal force
     fric = abs(mu) if traction_contacts else 0.0
     clearance = body_clearance(m, fr)
     E, _, _ = m.energy(fr, hessian=False)
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
-    eq = Equilibrium(
+    fields = dict(
         s=s, success=False, outcome="no_equilibrium", message=msg, q=q, pivots=pivots, cog=cog,
         bodies=bodies, wheels=tuple(wheels), edges=tuple(edges), springs=tuple(springs),
         track=track, traction=traction, drive_torque=drive_torque,
@@ -1290,13 +1312,13 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         residual_norm=float(np.max(np.abs(ev.F / ev.scale))),
         extras={"warm": WarmStart(q.copy(), act.copy(), dict(lam))}, hinges=hinges,
     )
+    eq = Equilibrium(**fields)
     stab = run_stability(eq)
     au = run_audit(robot, solver.terrain, eq) if audit else None
     outcome, message, success = classify(solver, eq, au, stab, converged, msg)
-    import dataclasses
-
-    return dataclasses.replace(eq, audit=au if au is not None else _no_audit(), stability=stab,
-                               outcome=outcome, message=message, success=success)
+    fields.update(audit=au if au is not None else _no_audit(), stability=stab, outcome=outcome,
+                  message=message, success=success)
+    return Equilibrium(**fields)
 
 
 def _same_lifts(lp, lift: dict) -> bool:
@@ -1396,9 +1418,8 @@ def body_clearance(m: StaticsModel, fr: Frame) -> float:
 
     Negative when a terrain vertex lies inside the outline or an outline vertex below the
     terrain."""
-    idx, local = m.kin.outlines["SF"]
-    if len(local) < 2:
+    if len(m.kin.outlines["SF"][1]) < 2:
         return math.inf
-    poly = np.ascontiguousarray(m.kin.transform(fr.q, idx, local), dtype=float)
+    poly = m.kin.outline(fr.q, "SF")
     return float(kernels.outline_clearance(poly, m.seg_a, m.seg_b, m.seg_u, m.seg_n,
                                            m.seg_len, np.ascontiguousarray(m.vertices)))

@@ -36,6 +36,7 @@ d_out`` and ``dd/dD = m m^T / l``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -264,6 +265,7 @@ def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
                                     np.ascontiguousarray(poly, dtype=float).reshape(-1, 2))
 
 
+@functools.lru_cache(maxsize=4096)
 def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = frozenset(),
                    exclude: frozenset[int] = frozenset()
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -272,7 +274,8 @@ def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = f
     number, 8 for a step edge; ``_Topology.kernel_rows``) the wrap below which the element is
     dropped (a wheel: -KEEP_TOL if kept, -WRAP_TOL otherwise; never the sprocket W1, always at
     position 0, nor a forced wheel) and the wrap above which it is dropped (a step edge the
-    belt turns clockwise around no longer presses on it), and the excluded wheels."""
+    belt turns clockwise around no longer presses on it), and the excluded wheels. Built once
+    per set of wheels (read-only arrays)."""
     lo_row = np.full(9, -WRAP_TOL)
     lo_row[[w for w in keep if 0 <= w < 8]] = -KEEP_TOL
     lo_row[[w for w in force if 0 <= w < 8]] = -np.inf
@@ -281,7 +284,31 @@ def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = f
     hi_row[8] = WRAP_TOL
     excluded = np.zeros(8, dtype=bool)
     excluded[[w for w in exclude if 0 < w < 8]] = True
+    for a in (lo_row, hi_row, excluded):
+        a.flags.writeable = False
     return lo_row, hi_row, excluded
+
+
+def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
+                  keep: frozenset[int] = frozenset(), force: frozenset[int] = frozenset(),
+                  exclude: frozenset[int] = frozenset(), pinches: bool = True
+                  ) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]] | None]:
+    """The topology of :func:`belt_loop`'s path (its :attr:`Loop.topology`: the elements in
+    order and the pinches), without its geometry; ``pinches`` False: the elements only (None
+    for the pinches)."""
+    centers = np.ascontiguousarray(wheel_centers, dtype=float)
+    radii = np.ascontiguousarray(wheel_radii, dtype=float)
+    corners = np.ascontiguousarray(corners, dtype=float).reshape(-1, 2)
+    lo_row, hi_row, excluded = taut_path_rows(keep, force, exclude)
+    is_w, idx = kernels.taut_loop(centers, radii, corners, lo_row, hi_row, excluded,
+                                  CORNER_RIM_TOL, CROSS_TOL)
+    sig = tuple(("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(),
+                                                       strict=True))
+    if not pinches:
+        return sig, None
+    pinch = _pinch_pairs(sig, kernels.near_pinch_spans(is_w, idx, centers, radii, corners,
+                                                       PINCH_GAP))
+    return sig, frozenset(p for p in pinch if p is not None)
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
@@ -295,18 +322,9 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     Wheels in ``keep`` (loaded ground wheels of a solution, which touch the track's line) stay in
     the loop unless their wrap is below ``-KEEP_TOL``; wheels in ``force`` stay whatever their
     wrap, wheels in ``exclude`` are left out (candidate topologies for a solve that failed).
+    The elements and pinches: :func:`taut_topology`.
     """
-    lo_row, hi_row, excluded = taut_path_rows(keep, force, exclude)
-    is_w, idx = kernels.taut_loop(np.ascontiguousarray(wheel_centers, dtype=float),
-                                  np.ascontiguousarray(wheel_radii, dtype=float),
-                                  np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
-                                  lo_row, hi_row, excluded, CORNER_RIM_TOL, CROSS_TOL)
-    sig = tuple(("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(),
-                                                       strict=True))
-    pinch = _pinch_pairs(sig, kernels.near_pinch_spans(
-        is_w, idx, np.ascontiguousarray(wheel_centers, dtype=float),
-        np.ascontiguousarray(wheel_radii, dtype=float),
-        np.ascontiguousarray(corners, dtype=float).reshape(-1, 2), PINCH_GAP))
+    sig, pinch = taut_topology(wheel_centers, wheel_radii, corners, keep, force, exclude)
     return fixed_loop(wheel_centers, wheel_radii, corners, sig, pinch)
 
 
@@ -571,6 +589,12 @@ class StaticsModel:
             return fixed_loop(fr.wheel_pos, self.radii, self.corners, sig, pinch, lift)
         return belt_loop(fr.wheel_pos, self.radii, self.corners, keep)
 
+    def taut_topology(self, fr: Frame, keep: frozenset[int] = frozenset()
+                      ) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]]]:
+        """The :attr:`Loop.topology` of :meth:`loop` ``(fr, keep)`` (:func:`taut_topology`),
+        without the path's geometry."""
+        return taut_topology(fr.wheel_pos, self.radii, self.corners, keep)
+
     def topology_defects(self, fr: Frame, lp: Loop, tol: float = KEEP_TOL) -> list[str]:
         """Why a given loop is not the track's taut path at ``fr`` (empty when it is, within
         ``tol`` of wrap): a wheel wrapped the wrong way, an edge the track no longer presses,
@@ -589,9 +613,9 @@ class StaticsModel:
                 out.append(f"W{w + 1} crosses the track by {d:.3g} m")
         for w, e in self.pinches_off_corner(fr, lp):
             out.append(f"pinch W{w + 1}-E{e} off its corner")
-        free = self.loop(fr)
+        free, _ = taut_topology(fr.wheel_pos, self.radii, self.corners, pinches=False)
         present = set(lp.signature)
-        for kind, i in free.signature:
+        for kind, i in free:
             # a wheel that only touches a span (within CROSS_ACCEPT_TOL) may be left out
             if (kind, i) not in present and not (kind == "W" and depth.get(i, 1.0)
                                                  <= CROSS_ACCEPT_TOL):

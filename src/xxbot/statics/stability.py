@@ -18,39 +18,32 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from xxbot.statics.result import Equilibrium, Stability
 
 #: Smallest force [N] for a support to count as loaded.
 LOADED_N = 1e-6
 
 
-def support_points(eq: Equilibrium, loaded: float = LOADED_N) -> np.ndarray:
-    """Loaded support points ``(k, 2)``: wheel contact points and step edges."""
-    pts = [w.contact_point for w in eq.wheels
-           if w.contact_point is not None and w.normal_force > loaded]
-    pts += [e.point for e in eq.edges if e.normal_force > loaded]
-    return np.array(pts, dtype=float).reshape(-1, 2)
-
-
 def stability(eq: Equilibrium) -> Stability:
     """Stability margin and tipping angle margin of a station (see the module docstring)."""
-    pts = support_points(eq)
+    pts = [w.contact_point for w in eq.wheels
+           if w.contact_point is not None and w.normal_force > LOADED_N]
+    pts += [e.point for e in eq.edges if e.normal_force > LOADED_N]
     gx, gz = eq.cog
-    if len(pts) == 0:
+    if not pts:
         # nothing loaded (no equilibrium): the lowest points of the ground wheels stand in
-        pts = np.array([(w.center[0], w.center[1] - w.radius) for w in eq.wheels[2:]])
-    r = pts[np.argmin(pts[:, 0])]
-    f = pts[np.argmax(pts[:, 0])]
-    mb = float(gx - r[0])
-    mf = float(f[0] - gx)
-    ab = float(math.atan2(gx - r[0], gz - r[1]))
-    af = float(math.atan2(f[0] - gx, gz - f[1]))
+        pts = [(w.center[0], w.center[1] - w.radius) for w in eq.wheels[2:]]
+    # the first of equals, as numpy's argmin and argmax
+    r = min(pts, key=lambda p: p[0])
+    f = max(pts, key=lambda p: p[0])
+    rx, rz, fx, fz = float(r[0]), float(r[1]), float(f[0]), float(f[1])
+    mb = float(gx - rx)
+    mf = float(fx - gx)
+    ab = math.atan2(gx - rx, gz - rz)
+    af = math.atan2(fx - gx, gz - fz)
     direction = "backward" if mb <= mf else "forward"
     return Stability(
         margin=min(mb, mf), margin_backward=mb, margin_forward=mf,
         tipping_angle_margin=min(ab, af), tipping_angle_backward=ab, tipping_angle_forward=af,
-        rear_support=(float(r[0]), float(r[1])), front_support=(float(f[0]), float(f[1])),
-        tipping_direction=direction,
+        rear_support=(rx, rz), front_support=(fx, fz), tipping_direction=direction,
     )
