@@ -289,6 +289,10 @@ def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = f
     return lo_row, hi_row, excluded
 
 
+#: The loop signatures met so far, by the bytes of the taut path's element arrays.
+_SIGNATURES: dict[bytes, tuple[tuple[str, int], ...]] = {}
+
+
 def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
                   keep: frozenset[int] = frozenset(), force: frozenset[int] = frozenset(),
                   exclude: frozenset[int] = frozenset(), pinches: bool = True
@@ -302,8 +306,13 @@ def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
     lo_row, hi_row, excluded = taut_path_rows(keep, force, exclude)
     is_w, idx = kernels.taut_loop(centers, radii, corners, lo_row, hi_row, excluded,
                                   CORNER_RIM_TOL, CROSS_TOL)
-    sig = tuple(("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(),
-                                                       strict=True))
+    key = is_w.tobytes() + idx.tobytes()
+    sig = _SIGNATURES.get(key)
+    if sig is None:
+        if len(_SIGNATURES) > 100000:
+            _SIGNATURES.clear()
+        sig = _SIGNATURES[key] = tuple(
+            ("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(), strict=True))
     if not pinches:
         return sig, None
     pinch = _pinch_pairs(sig, kernels.near_pinch_spans(is_w, idx, centers, radii, corners,
