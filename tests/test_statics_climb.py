@@ -377,3 +377,23 @@ def test_settle_needs_room_before_the_station():
 
     s0, _ = sweep_range(ROBOT, STAIRS)
     assert settle(ROBOT, STAIRS, s0) is None
+
+
+def test_step_independence_where_the_branch_is_steep():
+    """Issue 3 item 5, where the front wheel W3 lifts off the first step (x_A 0.807-0.814 m):
+    an angle changes there by 0.02 rad over the 5 mm sweep's smallest sub-step, faster than
+    the sub-step continuity test allows. The secant rule (``_on_secant``) follows the branch on,
+    as the 1 mm sweep's finer sub-steps do; without it the 5 mm sweep reports a snap-through
+    at 0.8069 m and stands 0.76 rad away from the 1 mm sweep at 0.810 m (measured 24 Dec)."""
+    s_range = (0.72, 0.82)  # both land at 0.774-0.775 m as the whole sweeps do
+    coarse = climb(ROBOT, STAIRS, step=0.005, s_range=s_range)
+    fine = climb(ROBOT, STAIRS, step=0.001, s_range=s_range)
+    by_s = {round(st.s, 6): st for st in fine.stations}
+    for st in coarse.stations:
+        other = by_s[round(st.s, 6)]
+        assert st.success and other.success, st.s
+        np.testing.assert_allclose(st.q, other.q, atol=1e-6, err_msg=f"s = {st.s:.3f} m")
+    at = {round(st.s, 6): st for st in coarse.stations}[0.81]
+    # on the steep branch (W3 off the step), not yet fallen onto W3 and W4
+    assert "W3@chain2" not in at.active
+    assert not any(0.805 < j.s_after <= 0.81 for j in coarse.jumps)

@@ -110,6 +110,35 @@ def _continuous(a: Equilibrium | WarmStart, b: Equilibrium, ds: float) -> bool:
     return ang <= max(0.02, 20.0 * abs(ds)) and float(dq[1]) <= max(0.01, 5.0 * abs(ds))
 
 
+#: A sub-step's solution lying within this of the branch's secant extrapolation (the line
+#: through its two last stations) is on the branch whatever its change (:func:`_on_secant`):
+#: angles [rad], and z_A [m].
+SECANT_ANGLE_TOL = 0.0125
+SECANT_Z_TOL = 0.00625
+
+
+def _on_secant(a: Equilibrium, b: Equilibrium | None, e: Equilibrium) -> bool:
+    """Whether the verified solution ``e`` lies on the secant extrapolation of the branch
+    through its two last stations ``b`` and ``a`` (:data:`SECANT_ANGLE_TOL`,
+    :data:`SECANT_Z_TOL`): a steep stretch of the branch, where the angles change faster than
+    :func:`_continuous` allows at the smallest sub-step, followed on.
+
+    Measured 24 Dec on the default ascent: just past x_A = 0.807 m, where the front wheel W3
+    lifts off the first step, an angle changes by 0.0201 rad over the 5 mm sweep's smallest
+    sub-step (0.31 mm), 0.009 rad off the secant. The 1 mm sweep's smallest sub-step (0.125 mm)
+    stays within 0.02 rad, so that sweep followed the branch on to 0.814 m, while the 5 mm
+    sweep reported a snap-through at 0.8069 m: the two disagreed at 0.810 m. With the secant
+    rule the 5 mm and the 1 mm ascents agree at all 403 common stations, the rear-first
+    descents at 402 of 403. Tolerances from 0.0091 to 0.0175 rad give these numbers; 0.005
+    leaves 0.810 m, and 0.02 takes in a neighbouring branch of the 1 mm descent (383 of
+    403)."""
+    if b is None or not b.audit.success or b.s == a.s:
+        return False
+    pred = a.q + (a.q - b.q) * ((e.s - a.s) / (a.s - b.s))
+    d = np.abs(e.q - pred)
+    return float(d[2:].max()) <= SECANT_ANGLE_TOL and float(d[1]) <= SECANT_Z_TOL
+
+
 def _describe(before: Equilibrium, after: Equilibrium) -> tuple[str, tuple[float, float] | None]:
     a, b = set(before.active), set(after.active)
     gained = sorted(x for x in b - a if "@" in x and not x.startswith("traction"))
@@ -173,7 +202,8 @@ def _predicted(a_eq: Equilibrium, b_eq: Equilibrium | None, t: float) -> WarmSta
 def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, s: float,
             min_substep: float, budget: int, seen: list[Equilibrium] | None = None):
     """Follow the branch of ``a_eq`` towards ``s`` with sub-steps, doubled after each
-    verified, continuous solve and halved after each other one (down to ``min_substep``); each
+    verified solve continuous with the branch (:func:`_continuous`, or on its secant:
+    :func:`_on_secant`) and halved after each other one (down to ``min_substep``); each
     sub-step warm-started from the last station reached, then (if that fails) from the secant
     predictor through the one before (:func:`_predicted`); at most ``budget`` solves. Verified
     solutions that are not continuous with the branch (another branch, seen on the way: a
@@ -191,11 +221,13 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
         if (h > 0 and t >= s) or (h < 0 and t <= s):
             t = s
         e = solver_solve(solver, t, a_eq.extras["warm"], allow_fallback=False)
-        good = e.audit.success and _continuous(a_eq, e, t - a_eq.s)
+        good = e.audit.success and (_continuous(a_eq, e, t - a_eq.s)
+                                    or _on_secant(a_eq, b_eq, e))
         if not good and b_eq is not None and b_eq.audit.success and budget > 0:
             budget -= 1
             e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
-            good = e.audit.success and _continuous(a_eq, e, t - a_eq.s)
+            good = e.audit.success and (_continuous(a_eq, e, t - a_eq.s)
+                                        or _on_secant(a_eq, b_eq, e))
         if not good and seen is not None and e.audit.success:
             seen.append(e)
         if good:
