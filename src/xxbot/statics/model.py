@@ -265,10 +265,16 @@ def _point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
                                     np.ascontiguousarray(poly, dtype=float).reshape(-1, 2))
 
 
-@functools.lru_cache(maxsize=4096)
 def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = frozenset(),
                    exclude: frozenset[int] = frozenset()
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_taut_path_rows` of the three sets (any iterables of wheel numbers)."""
+    return _taut_path_rows(frozenset(keep), frozenset(force), frozenset(exclude))
+
+
+@functools.lru_cache(maxsize=4096)
+def _taut_path_rows(keep: frozenset[int], force: frozenset[int], exclude: frozenset[int]
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """What :func:`xxbot.statics.kernels.taut_loop` takes to find the taut path with the wheels
     ``keep``, ``force`` and ``exclude`` of :func:`belt_loop`: per element row (a wheel's
     number, 8 for a step edge; ``_Topology.kernel_rows``) the wrap below which the element is
