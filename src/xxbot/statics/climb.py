@@ -50,6 +50,7 @@ from xxbot.statics.equilibrium import (
     solve_other_paths,
     solver_solve,
 )
+from xxbot.statics.model import taut_topology
 from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
 
 #: Smallest sub-step used to follow a branch to its end [m] (and at least
@@ -365,7 +366,8 @@ def _tip_pose(solver: StationSolver, eq: Equilibrium, direction: str
     def state(q: np.ndarray):
         fr = m.frame(q)
         gap = np.min(m.chain_gaps(fr)[0], axis=1)
-        wrapped = {i for k, i in m.loop(fr).signature if k == "E"}
+        wrapped = {i for k, i in taut_topology(fr.wheel_pos, m.radii, m.corners,
+                                                pinches=False)[0] if k == "E"}
         return fr, gap, wrapped
 
     _, gap0, wrapped0 = state(eq.q)

@@ -68,11 +68,11 @@ from xxbot.statics.model import (
     Frame,
     Loop,
     StaticsModel,
-    belt_loop,
     loop_topology,
     near_pinches,
     perp,
     taut_path_rows,
+    taut_topology,
 )
 from xxbot.statics.result import (
     BodyState,
@@ -692,9 +692,9 @@ class StationSolver:
                 dropped |= set(m.pinches_off_corner(ev.fr, ev.loop))
                 if outside:
                     loaded = {w for w, ch in act.contacts if lam[("contact", (w, ch))] > 0}
-                    next_signature = belt_loop(ev.fr.pos[m.i_wheel], m.radii, m.corners,
-                                               keep=frozenset(loaded),
-                                               force=frozenset(outside)).signature
+                    next_signature, _ = taut_topology(
+                        ev.fr.pos[m.i_wheel], m.radii, m.corners, keep=frozenset(loaded),
+                        force=frozenset(outside), pinches=False)
                 top = free_topology(act, next_signature)
                 if top in tried or top == act.topology:
                     return x, act, ev, False, total, ("no consistent track path ("
@@ -734,13 +734,14 @@ class StationSolver:
         for n_flip in range(1, len(near) + 1):
             for flip in combinations(near, n_flip):
                 want_in = (inside ^ set(flip)) & set(near)
-                lp = belt_loop(c, m.radii, m.corners, force=frozenset(want_in),
-                               exclude=frozenset(set(near) - want_in))
-                if lp.signature in seen:
+                signature, _ = taut_topology(c, m.radii, m.corners, force=frozenset(want_in),
+                                             exclude=frozenset(set(near) - want_in),
+                                             pinches=False)
+                if signature in seen:
                     continue
-                seen.add(lp.signature)
+                seen.add(signature)
                 tries += 1
-                out = self.solve(q0, act, s, lam0, signature0=lp.signature, quick=True)
+                out = self.solve(q0, act, s, lam0, signature0=signature, quick=True)
                 if out[3]:
                     return out
                 if tries >= max_tries:
