@@ -397,3 +397,33 @@ def test_step_independence_where_the_branch_is_steep():
     # on the steep branch (W3 off the step), not yet fallen onto W3 and W4
     assert "W3@chain2" not in at.active
     assert not any(0.805 < j.s_after <= 0.81 for j in coarse.jumps)
+
+
+def test_the_secant_rule_reads_the_branch_through_its_two_last_stations():
+    """``_on_secant``: a solution on the line through the branch's two last stations is on the
+    branch however far it moved; one off that line by more than the tolerance (an angle or
+    z_A) is not; without a verified station before the last one there is no secant."""
+    on = climb_module._on_secant
+    tol = climb_module.SECANT_ANGLE_TOL
+
+    def station(s, q, verified=True):
+        return SimpleNamespace(s=s, q=np.asarray(q, dtype=float),
+                               audit=SimpleNamespace(success=verified))
+
+    slope = np.array([1.0, 0.5, 80.0, -60.0, 0.0, 10.0, 0.0, 0.0, 0.0])  # steep: 80 rad/m
+    q_b = np.zeros(9)
+    b, a = station(0.800, q_b), station(0.801, q_b + 0.001 * slope)
+    e = station(0.802, q_b + 0.002 * slope)
+    assert on(a, b, e)  # 0.08 rad moved in 1 mm, on the line
+    off = e.q.copy()
+    off[3] += 1.1 * tol
+    assert not on(a, b, station(0.802, off))
+    off = e.q.copy()
+    off[1] += 1.1 * climb_module.SECANT_Z_TOL
+    assert not on(a, b, station(0.802, off))
+    off = e.q.copy()
+    off[3] += 0.9 * tol
+    assert on(a, b, station(0.802, off))
+    assert not on(a, None, e)
+    assert not on(a, station(0.800, q_b, verified=False), e)
+    assert not on(a, station(0.801, q_b), e)  # no secant through one station
