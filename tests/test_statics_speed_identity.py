@@ -335,10 +335,13 @@ def test_compiled_newton_evaluates_as_the_python_assembled_residual(one_step_cli
 
 def test_compiled_newton_converges_to_the_climbs_solutions(one_step_climb):
     """Started from each station's own warm start moved by a tenth of a millimetre and of a
-    milliradian (from further away the semi-smooth iterations may stall where a contact
-    switches, which the solver's other starts are for), the compiled full-step and damped
-    iterations converge onto a pose whose residual is below the tolerance (checked by
-    evaluate, not by the kernel)."""
+    milliradian, the solver's Newton iteration (full steps, then damped, then smoothed)
+    converges; at every station at least one of the compiled full-step and damped iterations
+    converges alone (near a kink of the semi-smooth system, a hinge or spring stop or a contact
+    switching, one of them may stall: measured 24 Dec, the damped one at 0.83 m, 5.9e-9 x
+    weight, and the full-step one at 0.98 m for other random starts; that is why the solver has
+    both). Whenever one reports convergence, its pose's residual is below the tolerance
+    (checked by evaluate, not by the kernel)."""
     from xxbot.statics.equilibrium import FORCE_TOL, StationSolver
 
     solver = StationSolver(ROBOT, Terrain.staircase(0.14, 0.25, 1))
@@ -346,12 +349,20 @@ def test_compiled_newton_converges_to_the_climbs_solutions(one_step_climb):
     for st_ in one_step_climb.stations[::3]:
         w = st_.extras["warm"]
         x0 = solver.pack(w.q + np.r_[0.0, rng.normal(0.0, 1e-4, 8)], w.active, w.lam)
+        x, ev, ok, it = solver.newton(x0, w.active, st_.s, 25)
+        assert ok and it > 0, st_.s
+        assert np.abs(solver.evaluate(x, w.active, st_.s).F / solver.W).max() < FORCE_TOL
+        converged = 0
         for method in (solver._newton_full, solver._newton_damped):
             x, ev, ok, it = method(x0, w.active, st_.s, 50)
-            assert ok and it > 0
+            if not ok:
+                continue
+            converged += 1
+            assert it > 0
             check = solver.evaluate(x, w.active, st_.s)
             assert np.abs(check.F / solver.W).max() < FORCE_TOL
             assert np.array_equal(check.F, ev.F)
+        assert converged >= 1, st_.s
 
 
 # ---------------------------------------------------------------- the body's clearance
