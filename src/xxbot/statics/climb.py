@@ -204,7 +204,10 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
             min_substep: float, budget: int, seen: list[Equilibrium] | None = None):
     """Follow the branch of ``a_eq`` towards ``s`` with sub-steps, doubled after each
     verified solve continuous with the branch (:func:`_continuous`, or on its secant:
-    :func:`_on_secant`) and halved after each other one (down to ``min_substep``); each
+    :func:`_on_secant`) and halved after each other one (down to ``min_substep``, and to half
+    of it after a verified solution off the branch there: the 5 mm sweep's smallest sub-step
+    is then 0.16 mm, near the 1 mm sweep's 0.125 mm; measured 24 Dec, that makes the 5 mm
+    rear-first descent agree with the 1 mm one at 0.765 m, 403 of 403 stations); each
     sub-step warm-started from the last station reached, then (if that fails) from the secant
     predictor through the one before (:func:`_predicted`); at most ``budget`` solves. Verified
     solutions that are not continuous with the branch (another branch, seen on the way: a
@@ -224,11 +227,13 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
         e = solver_solve(solver, t, a_eq.extras["warm"], allow_fallback=False)
         good = e.audit.success and (_continuous(a_eq, e, t - a_eq.s)
                                     or _on_secant(a_eq, b_eq, e))
+        verified = e.audit.success
         if not good and b_eq is not None and b_eq.audit.success and budget > 0:
             budget -= 1
             e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
             good = e.audit.success and (_continuous(a_eq, e, t - a_eq.s)
                                         or _on_secant(a_eq, b_eq, e))
+            verified = verified or e.audit.success
         if not good and seen is not None and e.audit.success:
             seen.append(e)
         if good:
@@ -238,7 +243,10 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
             h *= 2
             continue
         h /= 2
-        if abs(h) < min_substep * (1.0 - 1e-9):
+        # a verified solution off the branch at the smallest sub-step: once more at half of it
+        # before the branch is taken to end there
+        floor = min_substep / 2 if verified else min_substep
+        if abs(h) < floor * (1.0 - 1e-9):
             break
     return None, a_eq, b_eq
 
