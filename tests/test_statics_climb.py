@@ -427,3 +427,22 @@ def test_the_secant_rule_reads_the_branch_through_its_two_last_stations():
     assert not on(a, None, e)
     assert not on(a, station(0.800, q_b, verified=False), e)
     assert not on(a, station(0.801, q_b), e)  # no secant through one station
+
+
+def test_descent_step_independence_past_a_kink():
+    """Issue 3 item 5 on the rear-first descent: past a kink of the branch at x_A = 0.7669 m
+    the 5 mm sweep's smallest sub-step (0.31 mm) lies 0.02 rad off the last station and off the
+    secant, which spans the kink. Looking once more at half that sub-step, as ``_follow`` does
+    after a verified solution off the branch, follows the branch on as the 1 mm sweep does;
+    without it the 5 mm sweep lands at 0.765 m on another state, 0.47 J lower (measured 24 Dec,
+    also on the whole descent)."""
+    stairs = climb_module.default_staircase("descend")
+    s_range = (0.75, 0.78)
+    coarse = climb(ROBOT, stairs, "descend", 0.005, s_range=s_range)
+    fine = climb(ROBOT, stairs, "descend", 0.001, s_range=s_range)
+    by_s = {round(st.s, 6): st for st in fine.stations}
+    assert len(coarse.stations) == 7
+    for st in coarse.stations:
+        other = by_s[round(st.s, 6)]
+        assert st.success and other.success, st.s
+        np.testing.assert_allclose(st.q, other.q, atol=1e-6, err_msg=f"s = {st.s:.3f} m")
