@@ -170,12 +170,16 @@ class Kinematics:
         """What :meth:`_single` needs of the points ``idx``, built once (contiguous, for the
         compiled kernel): the body angles' DOF indices and design angles, the points' body
         indices, local offsets and pivots (from A)."""
-        bi = self._points.body_index[idx]
+        return self._body_point_tables(self._points.body_index[idx], self._points.local[idx])
+
+    def _body_point_tables(self, body_index: np.ndarray, local: np.ndarray
+                           ) -> tuple[np.ndarray, ...]:
+        """:meth:`_tables` of body-fixed points given by their bodies and local offsets."""
         return (np.ascontiguousarray(self._dof_of_body, dtype=np.int64),
                 np.ascontiguousarray(self._design_angle, dtype=float),
-                np.ascontiguousarray(bi, dtype=np.int64),
-                np.ascontiguousarray(self._points.local[idx], dtype=float),
-                np.ascontiguousarray(self._pivot_local[bi], dtype=float))
+                np.ascontiguousarray(body_index, dtype=np.int64),
+                np.ascontiguousarray(local, dtype=float),
+                np.ascontiguousarray(self._pivot_local[body_index], dtype=float))
 
     @cached_property
     def _wheel_tables(self) -> tuple[np.ndarray, ...]:
@@ -267,14 +271,8 @@ class Kinematics:
     @cached_property
     def _outline_tables(self) -> dict[str, tuple[np.ndarray, ...]]:
         """:meth:`_tables` of each body's outline polygon."""
-        out = {}
-        for name, (idx, local) in self.outlines.items():
-            out[name] = (np.ascontiguousarray(self._dof_of_body, dtype=np.int64),
-                         np.ascontiguousarray(self._design_angle, dtype=float),
-                         np.ascontiguousarray(idx, dtype=np.int64),
-                         np.ascontiguousarray(local, dtype=float),
-                         np.ascontiguousarray(self._pivot_local[idx], dtype=float))
-        return out
+        return {name: self._body_point_tables(idx, local)
+                for name, (idx, local) in self.outlines.items()}
 
     def outline(self, q: np.ndarray, body: str) -> np.ndarray:
         """World outline polygon of ``body``, ``(..., n, 2)``; for one configuration ``q``

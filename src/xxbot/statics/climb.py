@@ -130,9 +130,9 @@ def _on_secant(a: Equilibrium, b: Equilibrium | None, e: Equilibrium) -> bool:
     stays within 0.02 rad, so that sweep followed the branch on to 0.814 m, while the 5 mm
     sweep reported a snap-through at 0.8069 m: the two disagreed at 0.810 m. With the secant
     rule the 5 mm and the 1 mm ascents agree at all 403 common stations, the rear-first
-    descents at 402 of 403. Tolerances from 0.0091 to 0.0175 rad give these numbers; 0.005
-    leaves 0.810 m, and 0.02 takes in a neighbouring branch of the 1 mm descent (383 of
-    403)."""
+    descents at 402 of 403 (403 with :func:`_follow`'s extra half sub-step). Tolerances
+    from 0.0091 to 0.0175 rad give these numbers; 0.005 leaves 0.810 m, and 0.02 takes in a
+    neighbouring branch of the 1 mm descent (383 of 403)."""
     if b is None or not b.audit.success or b.s == a.s:
         return False
     pred = a.q + (a.q - b.q) * ((e.s - a.s) / (a.s - b.s))
