@@ -235,16 +235,6 @@ class StationSolver:
         return rows
 
     @property
-    def pivot_rows(self) -> np.ndarray:
-        """The kinematics' rows of the hinges D, F, V, E (FSA, BFF, BRR, RSA)."""
-        rows = getattr(self, "_pivot_rows_cache", None)
-        if rows is None:
-            m = self.model
-            rows = self._pivot_rows_cache = np.array(
-                [m.kin.index(ARM_PIVOT_NAME[arm]) for arm in ("FSA", "BFF", "BRR", "RSA")])
-        return rows
-
-    @property
     def body_weights(self) -> list[float]:
         """Each body's weight ``m g`` [N] (BODY_NAMES order)."""
         return self.model._w_grav.tolist()
@@ -1296,8 +1286,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                                                        strict=True)))
     cog = tuple((m.masses @ cogs / m.masses.sum()).tolist())
     pivots = {"A": tuple(fr.A.tolist())}
-    for pv, xy in zip(("D", "F", "V", "E"), fr.pos[solver.pivot_rows].tolist(), strict=True):
-        pivots[pv] = tuple(xy)
+    for arm in ("FSA", "BFF", "BRR", "RSA"):  # the hinges D, F, V, E
+        pivots[ARM_PIVOT_NAME[arm]] = tuple(pivot_pos[ARM_NAMES.index(arm)])
     # every loaded wheel contact supplies the same fraction |mu| of its normal force
     fric = abs(mu) if traction_contacts else 0.0
     clearance = body_clearance(m, fr)

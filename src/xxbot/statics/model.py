@@ -321,9 +321,8 @@ def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
             ("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(), strict=True))
     if not pinches:
         return sig, None
-    pinch = _pinch_pairs(sig, kernels.near_pinch_spans(is_w, idx, centers, radii, corners,
-                                                       PINCH_GAP))
-    return sig, frozenset(p for p in pinch if p is not None)
+    return sig, _pinch_pairs(sig, kernels.near_pinch_spans(is_w, idx, centers, radii, corners,
+                                                           PINCH_GAP))
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
