@@ -269,7 +269,7 @@ class StationSolver:
 
     # ------------------------------------------------------------------ residual
     def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True,
-                 smoothing: float = 0.0) -> _Eval:
+                 smoothing: float = 0.0, residual: tuple | None = None) -> _Eval:
         """The residual ``F`` and its Jacobian ``J`` at ``x`` (the 9 DOFs, the candidates'
         multipliers in the order track, contacts, stops, hinges, the traction coefficient
         ``mu`` and the pinches' lifts) for the active set ``act`` at station ``s``: the
@@ -280,7 +280,8 @@ class StationSolver:
         checks that follow a solve. Without a held topology the loop is the taut path at ``x``
         (the loaded wheels kept), its pinches at zero lift without lift unknowns.
         ``hessian`` is kept for the callers: the Jacobian is always computed (the residual
-        does not depend on it)."""
+        does not depend on it). ``residual``: ``(F, J)`` at ``x`` when the caller has them
+        from that kernel (a converged full-step iteration), not evaluated again."""
         m = self.model
         x = np.ascontiguousarray(x, dtype=float)
         q = x[:N_DOF]
@@ -298,10 +299,13 @@ class StationSolver:
             lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:],
                                                                   strict=False) if v > 0))
             tables = self._solve_tables(act, lp.topology, lifts=False)
-        *_, F, J = kernels.newton(
-            x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
-            STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-            *tables)
+        if residual is not None:
+            F, J = residual
+        else:
+            *_, F, J = kernels.newton(
+                x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
+                STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
+                *tables)
         scale = np.empty(len(F))
         scale.fill(self.W)
         return _Eval(F, J, scale, fr, lp, fr.energy[0], fr.chain_gaps)
@@ -444,12 +448,13 @@ class StationSolver:
         x0 = np.ascontiguousarray(x0, dtype=float)
         try:
             tables = self._solve_tables(act)
-            x, ok, it, _, _, _ = kernels.newton(
+            x, ok, it, _, F, J = kernels.newton(
                 x0, float(s), int(max_iter), False, 0.0, FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
                 *tables)
             if ok:
-                return x, self.evaluate(x, act, s), True, it
+                # a converged full-step run returns its evaluation at x
+                return x, self.evaluate(x, act, s, residual=(F, J)), True, it
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             pass
         try:
