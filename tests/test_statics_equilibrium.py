@@ -188,6 +188,35 @@ def test_audit_residuals_respond_to_a_force_as_statics_says(flat_eq):
     assert checked >= 4
 
 
+def test_result_objects_are_views_of_the_reported_record():
+    """The wheels, spans, edges, springs, hinges and bodies an equilibrium reports are built
+    (on first access) from the record the solver filled in and the audit read: flattened
+    back they give that record bit for bit; a copy made by dataclasses.replace carries the
+    objects and no record, and audits and pickles the same."""
+    import pickle
+
+    from xxbot.statics.result import reported_arrays
+
+    eq = solve_station(ROBOT, STAIRS, 1.2, guess=solve_station(ROBOT, STAIRS, 1.2).extras["warm"])
+    assert eq.reported is not None
+    assert eq.success and len(eq.edges) >= 2 and any(w.contact_point is None for w in eq.wheels)
+    rec = eq.reported
+    again = reported_arrays(eq)
+    for f in dataclasses.fields(rec):
+        a, b = getattr(rec, f.name), getattr(again, f.name)
+        if isinstance(a, np.ndarray):
+            assert np.array_equal(np.asarray(a, float), b), f.name
+        else:
+            assert tuple(a) == tuple(b) if isinstance(a, tuple) else a == b, f.name
+    copy = dataclasses.replace(eq, message="copy")
+    assert copy.reported is None and copy.wheels == eq.wheels and copy.track == eq.track
+    assert audit(ROBOT, STAIRS, copy) == audit(ROBOT, STAIRS, eq) == eq.audit
+    fresh = solve_station(ROBOT, STAIRS, 1.2, guess=eq.extras["warm"])
+    assert "_wheels" not in fresh.__dict__  # nothing built yet
+    back = pickle.loads(pickle.dumps(fresh))
+    assert back.wheels == eq.wheels and back.springs == eq.springs and back.hinges == eq.hinges
+
+
 def test_result_exports(flat_eq):
     d = flat_eq.to_dict()
     assert d["s_m"] == pytest.approx(1.0)

@@ -33,7 +33,7 @@ import numpy as np
 
 from xxbot.description.robot import ARM_PIVOT_NAME, BODY_DOF, BODY_NAMES, WHEEL_BODY, Robot
 from xxbot.statics import audit_kernels as ak
-from xxbot.statics.result import Audit, Equilibrium
+from xxbot.statics.result import Audit, Equilibrium, ReportedArrays, reported_arrays
 
 FORCE_REL_TOL = 1e-6
 LENGTH_TOL = 1e-9
@@ -69,115 +69,119 @@ def _element_id(name: str, wheel_index: dict[str, int]) -> int:
 def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     """Check one equilibrium (see the module docstring). Never raises for a physical failure.
 
-    The reported quantities are flattened into arrays and balanced by the audit's own
+    The reported quantities (:func:`~xxbot.statics.result.reported_arrays`, the record the
+    result's objects were built from when it has one) are balanced by the audit's own
     compiled kernels (:mod:`xxbot.statics.audit_kernels`); the terrain's distances are its
     own (:meth:`~xxbot.description.terrain.Terrain.distance`)."""
+    reported = eq.reported if eq.reported is not None else reported_arrays(eq)
+    return audit_reported(robot, terrain, eq.q, eq.pivots, reported)
+
+
+def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Audit:
+    """:func:`audit` of the station with DOFs ``q``, pivots ``pivots`` (A, D, F, V, E) and
+    the wheels, spans, edges, springs, hinges and bodies of ``rep``."""
     W = robot.weight
     ftol = FORCE_REL_TOL * W
     mtol = FORCE_REL_TOL * W * 1.0
     failures: list[str] = []
     body_index = {b: i for i, b in enumerate(BODY_NAMES)}
-    wheels = eq.wheels
-    wheel_index = {w.name: i for i, w in enumerate(wheels)}
-    spans = eq.track.spans
-    weights = np.array([b.weight for b in eq.bodies], dtype=float)
-    wsum = sum(b.weight for b in eq.bodies)
+    wheel_names = rep.wheel_name
+    wheel_index = {name: i for i, name in enumerate(wheel_names)}
+    weights = rep.body_weight
+    wsum = sum(weights.tolist())
     if abs(wsum - W) > 1e-9 * W:
         failures.append(f"body weights add up to {wsum:.6f} N, not {W:.6f} N")
-    centers = np.array([w.center for w in wheels], dtype=float).reshape(-1, 2)
-    radii = np.array([w.radius for w in wheels], dtype=float)
-    ground = np.array([w.ground_force for w in wheels], dtype=float).reshape(-1, 2)
-    has_contact = np.array([w.contact_point is not None for w in wheels], dtype=bool)
-    contact = np.array([w.contact_point if w.contact_point is not None else (0.0, 0.0)
-                        for w in wheels], dtype=float).reshape(-1, 2)
-    starts = np.array([sp.start for sp in spans], dtype=float).reshape(-1, 2)
-    ends = np.array([sp.end for sp in spans], dtype=float).reshape(-1, 2)
-    tensions = np.array([sp.tension for sp in spans], dtype=float)
-    start_of = np.array([_element_id(sp.start_of, wheel_index) for sp in spans],
+    centers, radii, ground, contact, starts, ends, tensions = (
+        np.ascontiguousarray(a, dtype=float) for a in (
+            rep.wheel_center, rep.wheel_radius, rep.wheel_ground, rep.wheel_contact,
+            rep.span_start, rep.span_end, rep.span_tension))
+    has_contact = np.ascontiguousarray(rep.wheel_has_contact, dtype=bool)
+    start_of = np.array([_element_id(name, wheel_index) for name in rep.span_start_of],
                         dtype=np.int64)
-    end_of = np.array([_element_id(sp.end_of, wheel_index) for sp in spans], dtype=np.int64)
-    springs = eq.springs
+    end_of = np.array([_element_id(name, wheel_index) for name in rep.span_end_of],
+                      dtype=np.int64)
     # hinge stops: internal couples between each arm and SF
     couple = np.zeros(len(BODY_NAMES))
-    q = np.asarray(eq.q, float)
-    for h in eq.hinges:
-        body = robot.body(h.name)
-        rot = float(q[BODY_DOF[h.name]] - q[2] - body.design_angle)
-        if abs(rot - h.rotation) > ANGLE_TOL:
-            failures.append(f"{h.name}: reported rotation off the DOFs by {h.rotation - rot:.3g}"
+    q = np.asarray(q, float)
+    for name, rot_reported, M in zip(rep.hinge_name, rep.hinge_rotation.tolist(),
+                                     rep.hinge_stop_moment.tolist(), strict=True):
+        body = robot.body(name)
+        rot = float(q[BODY_DOF[name]] - q[2] - body.design_angle)
+        if abs(rot - rot_reported) > ANGLE_TOL:
+            failures.append(f"{name}: reported rotation off the DOFs by {rot_reported - rot:.3g}"
                             " rad")
         rng = body.rotation_range
-        M = float(h.stop_moment)
         if rng is None:
             if abs(M) > mtol:
-                failures.append(f"{h.name}: hinge-stop moment {M:.3g} N m without a stop")
+                failures.append(f"{name}: hinge-stop moment {M:.3g} N m without a stop")
         else:
             lo, hi = rng
             if rot < lo - ANGLE_TOL or rot > hi + ANGLE_TOL:
-                failures.append(f"{h.name}: rotation {math.degrees(rot):.4f} deg outside its "
+                failures.append(f"{name}: rotation {math.degrees(rot):.4f} deg outside its "
                                 f"range [{math.degrees(lo):.4f}, {math.degrees(hi):.4f}] deg")
             if mtol < M and rot > lo + ANGLE_TOL:
-                failures.append(f"{h.name}: stop moment {M:.3g} N m off the lower stop")
+                failures.append(f"{name}: stop moment {M:.3g} N m off the lower stop")
             if -mtol > M and rot < hi - ANGLE_TOL:
-                failures.append(f"{h.name}: stop moment {M:.3g} N m off the upper stop")
-        couple[body_index[h.name]] += M
+                failures.append(f"{name}: stop moment {M:.3g} N m off the upper stop")
+        couple[body_index[name]] += M
         couple[0] -= M
-    pivots = np.array([eq.pivots["A"]] + [eq.pivots[ARM_PIVOT_NAME[arm]]
+    pivot_arr = np.array([pivots["A"]] + [pivots[ARM_PIVOT_NAME[arm]]
                                           for arm in BODY_NAMES[1:]], dtype=float)
-    edge_force = np.array([e.force for e in eq.edges], dtype=float).reshape(-1, 2)
     (d, ln, wheel_moment, mres_arr, fres_sf, push, gap, spring_len, n_in, n_out, edge_res,
      edge_push) = ak.balances(
-        weights, np.array([b.cog for b in eq.bodies], dtype=float).reshape(-1, 2),
-        np.array([body_index[b.name] for b in eq.bodies], dtype=np.int64), centers, radii,
-        np.array([body_index[WHEEL_BODY[w.name]] for w in wheels], dtype=np.int64), ground,
-        contact, has_contact, starts, ends, tensions, start_of, end_of,
-        np.array([s.anchor_a for s in springs], dtype=float).reshape(-1, 2),
-        np.array([s.anchor_b for s in springs], dtype=float).reshape(-1, 2),
-        np.array([s.force for s in springs], dtype=float),
-        np.array([body_index[s.body_a] for s in springs], dtype=np.int64),
-        np.array([body_index[s.body_b] for s in springs], dtype=np.int64), couple, pivots,
-        edge_force, PINCH_LENGTH)
+        np.ascontiguousarray(weights, dtype=float), np.ascontiguousarray(rep.body_cog),
+        np.array([body_index[b] for b in rep.body_name], dtype=np.int64), centers, radii,
+        np.array([body_index[WHEEL_BODY[name]] for name in wheel_names], dtype=np.int64),
+        ground, contact, has_contact, starts, ends, tensions, start_of, end_of,
+        np.ascontiguousarray(rep.spring_anchor_a),
+        np.ascontiguousarray(rep.spring_anchor_b),
+        np.ascontiguousarray(rep.spring_force, dtype=float),
+        np.array([body_index[b] for b in rep.spring_body_a], dtype=np.int64),
+        np.array([body_index[b] for b in rep.spring_body_b], dtype=np.int64), couple,
+        pivot_arr, np.ascontiguousarray(rep.edge_force), PINCH_LENGTH)
     # track spans: tensions >= 0
-    for sp, tens in zip(spans, tensions, strict=True):
+    for a, b, tens in zip(rep.span_start_of, rep.span_end_of, tensions.tolist(), strict=True):
         if tens < -ftol:
-            failures.append(f"negative tension {tens:.3g} N on span {sp.start_of}->{sp.end_of}")
+            failures.append(f"negative tension {tens:.3g} N on span {a}->{b}")
     # ground forces under the wheels
-    for i, (w, (gx, gz)) in enumerate(zip(wheels, ground.tolist(), strict=True)):
+    for i, (name, (gx, gz)) in enumerate(zip(wheel_names, ground.tolist(), strict=True)):
         fn = math.hypot(gx, gz)
         if not has_contact[i]:
             if fn > ftol:
-                failures.append(f"{w.name} carries {fn:.3g} N with no contact")
+                failures.append(f"{name} carries {fn:.3g} N with no contact")
             continue
         if push[i] < -ftol:
-            failures.append(f"{w.name}: the terrain pulls the wheel ({push[i]:.3g} N)")
+            failures.append(f"{name}: the terrain pulls the wheel ({push[i]:.3g} N)")
         if abs(gap[i]) > PENETRATION_TOL and fn > ftol:
-            failures.append(f"{w.name} carries a force {gap[i]:.3g} m away from its contact "
+            failures.append(f"{name} carries a force {gap[i]:.3g} m away from its contact "
                             "point")
     # springs (compression positive pushes the anchors apart)
-    for s, ls in zip(springs, spring_len.tolist(), strict=True):
-        spr = robot.spring(s.name)
-        if abs(ls - s.length) > LENGTH_TOL:
-            failures.append(f"{s.name}: reported length off its anchors by {ls - s.length:.3g} m")
+    for name, length, force, ls in zip(rep.spring_name, rep.spring_length.tolist(),
+                                       rep.spring_force.tolist(), spring_len.tolist(),
+                                       strict=True):
+        spr = robot.spring(name)
+        if abs(ls - length) > LENGTH_TOL:
+            failures.append(f"{name}: reported length off its anchors by {ls - length:.3g} m")
         if ls > spr.max_length + LENGTH_TOL or ls < spr.min_length - LENGTH_TOL:
-            failures.append(f"{s.name}: length {ls * 1e3:.4f} mm outside its stops")
+            failures.append(f"{name}: length {ls * 1e3:.4f} mm outside its stops")
         Fel = float(spr.force(ls))
         if spr.min_length + LENGTH_TOL < ls < spr.max_length - LENGTH_TOL:
-            if abs(s.force - Fel) > ftol:
-                failures.append(f"{s.name}: force {s.force:.6g} N but eq. 10 gives {Fel:.6g} N")
-        elif ls >= spr.max_length - LENGTH_TOL and s.force > spr.preload + ftol:
-            failures.append(f"{s.name}: force above the preload on the top-out stop")
-        elif ls <= spr.min_length + LENGTH_TOL and s.force < Fel - ftol:
-            failures.append(f"{s.name}: force below eq. 10 on the bump stop")
+            if abs(force - Fel) > ftol:
+                failures.append(f"{name}: force {force:.6g} N but eq. 10 gives {Fel:.6g} N")
+        elif ls >= spr.max_length - LENGTH_TOL and force > spr.preload + ftol:
+            failures.append(f"{name}: force above the preload on the top-out stop")
+        elif ls <= spr.min_length + LENGTH_TOL and force < Fel - ftol:
+            failures.append(f"{name}: force below eq. 10 on the bump stop")
     fres = {b: (0.0, 0.0) for b in BODY_NAMES}
     fres["SF"] = (float(fres_sf[0]), float(fres_sf[1]))
     mres = {b: float(v) for b, v in zip(BODY_NAMES, mres_arr.tolist(), strict=True)}
     # free wheels: no moment about the axle
-    for w, mw in zip(wheels, wheel_moment.tolist(), strict=True):
-        if w.name != "W1" and abs(mw) > mtol:
-            failures.append(f"{w.name}: moment {mw:.3g} N m about its axle (tension jump "
+    for name, mw in zip(wheel_names, wheel_moment.tolist(), strict=True):
+        if name != "W1" and abs(mw) > mtol:
+            failures.append(f"{name}: moment {mw:.3g} N m about its axle (tension jump "
                             "without traction)")
     # edge pieces of track
-    for k in range(len(eq.edges)):
+    for k in range(len(rep.edge_corner)):
         name = f"E{k}"
         if n_in[k] != 1 or n_out[k] != 1:
             failures.append(f"edge {name} is not a wrap point of the track")
@@ -198,26 +202,26 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     # track length and tangency
     chains, tangent, wrap, broken, length = ak.track_path(
         centers, radii, starts, ends, start_of, end_of, d, ln, LENGTH_TOL, 1e-7)
-    for j, sp in enumerate(spans):
+    for j, end_name in enumerate(rep.span_end_of):
         if not chains[j]:
-            failures.append(f"spans do not chain at {sp.end_of}")
+            failures.append(f"spans do not chain at {end_name}")
             continue
-        if sp.end_of in wheel_index:
+        if end_name in wheel_index:
             if not tangent[j]:
-                failures.append(f"span not tangent to {sp.end_of}")
+                failures.append(f"span not tangent to {end_name}")
             if wrap[j] < -WRAP_TOL:
-                failures.append(f"the track wraps {sp.end_of} the wrong way ({wrap[j]:.3g} rad)")
+                failures.append(f"the track wraps {end_name} the wrong way ({wrap[j]:.3g} rad)")
         elif broken[j]:
-            failures.append(f"the track is broken at {sp.end_of}")
+            failures.append(f"the track is broken at {end_name}")
     L_nom = robot.track.nominal_length
     err = float(length - L_nom)
     if err > LENGTH_TOL:
         failures.append(f"track stretched by {err:.3g} m")
-    if eq.track.taut and abs(err) > LENGTH_TOL:
+    if rep.taut and abs(err) > LENGTH_TOL:
         failures.append(f"taut track length off nominal by {err:.3g} m")
-    if not eq.track.taut and abs(eq.track.tension_up) > ftol:
+    if not rep.taut and abs(rep.tension_up) > ftol:
         failures.append("slack track reported with tension")
-    if abs(length - eq.track.length) > LENGTH_TOL:
+    if abs(length - rep.track_length) > LENGTH_TOL:
         failures.append("reported track length differs from its spans")
     # penetration: wheels, sampled spans, terrain corners inside the track loop
     pts = ak.span_samples(starts, ends, SPAN_SAMPLES)
@@ -228,18 +232,19 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     pen = max(pen, float(np.max(-dist[len(centers):])))
     corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
                        dtype=float).reshape(-1, 2)
-    edge_pts = np.array([e.point for e in eq.edges], dtype=float).reshape(-1, 2)
+    edge_pts = np.ascontiguousarray(rep.edge_point, dtype=float).reshape(-1, 2)
     pen = max(pen, float(ak.corner_depths(corners, edge_pts, centers, radii, starts, ends)))
     if pen > PENETRATION_TOL:
         failures.append(f"penetration {pen:.3g} m")
     # no wheel cuts through the track (a wheel the track does not wrap lies inside the loop)
     cuts = ak.wheel_cuts(centers, radii, starts, ends)
-    for w, cut in zip(wheels, cuts.tolist(), strict=True):
+    for name, cut in zip(wheel_names, cuts.tolist(), strict=True):
         if cut > PENETRATION_TOL:
-            failures.append(f"{w.name} cuts through the track by {cut:.3g} m")
-    for w, dist in zip(wheels, center_dist.tolist(), strict=True):
-        if w.normal_force > ftol and abs(dist - w.radius) > PENETRATION_TOL:
-            failures.append(f"{w.name} is loaded but {dist - w.radius:.3g} m off the terrain")
+            failures.append(f"{name} cuts through the track by {cut:.3g} m")
+    for name, normal, radius, dist in zip(wheel_names, rep.wheel_normal.tolist(),
+                                          radii.tolist(), center_dist.tolist(), strict=True):
+        if normal > ftol and abs(dist - radius) > PENETRATION_TOL:
+            failures.append(f"{name} is loaded but {dist - radius:.3g} m off the terrain")
     ok = not failures
     msg = "ok" if ok else "; ".join(failures[:6]) + (" ..." if len(failures) > 6 else "")
     return Audit(success=ok, message=msg, force_residuals=fres, moment_residuals=mres,

@@ -75,16 +75,13 @@ from xxbot.statics.model import (
     taut_topology,
 )
 from xxbot.statics.result import (
-    BodyState,
-    EdgeState,
     Equilibrium,
-    HingeState,
-    Span,
-    SpringState,
-    TrackState,
+    ReportedArrays,
     Traction,
-    WheelState,
+    reported_arrays,
 )
+
+_WHEEL_BODIES = tuple(WHEEL_BODY[name] for name in WHEEL_NAMES)
 
 #: Relative force tolerance of the Newton solve (x weight).
 FORCE_TOL = 1e-10
@@ -1116,8 +1113,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                       ev: _Eval, converged: bool, iters: int, msg: str, used: str,
                       audit: bool = True) -> Equilibrium:
     """Assemble the result object (forces on the robot, spans, tensions) and audit it."""
-    from xxbot.statics.audit import audit as run_audit
-    from xxbot.statics.stability import stability as run_stability
+    from xxbot.statics.audit import audit_reported as run_audit
+    from xxbot.statics.stability import stability_of
 
     m = solver.model
     robot = solver.robot
@@ -1165,12 +1162,6 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     n_edge_sum = 0.0
     traction_contacts = [WHEEL_NAMES[w] for (w, _), c in zip(act.contacts, carries.tolist(),
                                                             strict=True) if c]
-    starts_l, ends_l, tension_l = lp.start.tolist(), lp.end.tolist(), tension.tolist()
-    spans = tuple(
-        Span(elem_names[j], elem_names[(j + 1) % n], tuple(starts_l[j]), tuple(ends_l[j]),
-             tension_l[j])
-        for j in range(n)
-    )
     T_down = float(tension[(p1 - 1) % n])
     T_upspan = float(tension[p1])
     # each wheel's terrain force acts at the point of its rim that gives the moment of its
@@ -1207,16 +1198,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                 best = (score, ux, uy)
         c = centers_l[w]
         cpoint[w] = (c[0] - r * best[1], c[1] - r * best[2])
-    wheels = []
     touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
-    g_min = gap.min(axis=1).tolist()
-    normal_l = normal_mag.tolist()
-    for w, name in enumerate(WHEEL_NAMES):
-        wheels.append(WheelState(
-            name=name, body=WHEEL_BODY[name], center=tuple(centers_l[w]), radius=radii_l[w],
-            ground_force=tuple(ground_l[w]), normal_force=normal_l[w],
-            contact_point=cpoint[w], touched=w in touched, clearance=g_min[w]))
-    edges = []
+    edge_pts, edge_forces, edge_normals, edge_corners = [], [], [], []
     for j in range(n):
         if lp.kind[j] != "E":
             continue
@@ -1225,9 +1208,10 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         R = T_in * d_in - T_out * d_out
         bis = d_in - d_out
         nb = bis / max(np.linalg.norm(bis), 1e-300)
-        edges.append(EdgeState(point=tuple(lp.centers[j]), force=tuple(R),
-                               normal_force=float(R @ nb),
-                               corner=int(m.corner_vertex[lp.index[j]])))
+        edge_pts.append(lp.centers[j])
+        edge_forces.append(R)
+        edge_normals.append(float(R @ nb))
+        edge_corners.append(int(m.corner_vertex[lp.index[j]]))
         # the edge's friction (its tangential reaction) is part of the traction
         ft = R - (R @ nb) * nb
         if float(np.linalg.norm(ft)) > thr:
@@ -1259,62 +1243,58 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     L, _, _ = m.springs(fr, hessian=False)
     stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
                                         ("preload stop", "bump stop"))
-    springs = []
-    anchors = fr.pos[m.i_spring].tolist()
-    Fel = (m.Fpre + m.kspring * (m.Lmax - L)).tolist()
-    L_l, stop_l = L.tolist(), stop_force.tolist()
-    for k, (name, (body_a, body_b)) in enumerate(zip(SPRING_NAMES, solver.spring_bodies,
-                                                     strict=True)):
-        springs.append(SpringState(name=name, length=L_l[k], force=Fel[k] + stop_l[k],
-                                   anchor_a=tuple(anchors[k][0]), anchor_b=tuple(anchors[k][1]),
-                                   body_a=body_a, body_b=body_b, state=state[k],
-                                   stop_force=stop_l[k]))
+    anchors = fr.pos[m.i_spring]
     # hinge stops: moment on the arm (counter-clockwise positive), -moment on SF
-    rot = m.arm_rotations(q)
     h_moment, h_state = _stop_reactions(lam, "hinge", act.hinges, len(ARM_NAMES), "free",
                                         ("upper stop", "lower stop"))
     ranges, i_pivots = solver.hinge_rows
-    pivot_pos = fr.pos[i_pivots].tolist()
-    rot_l, h_l = rot.tolist(), h_moment.tolist()
-    hinges = tuple(
-        HingeState(name=name, rotation=rot_l[a], rotation_range=ranges[a], state=h_state[a],
-                   stop_moment=h_l[a], stop_moment_magnitude=abs(h_l[a]),
-                   pivot=tuple(pivot_pos[a]))
-        for a, name in enumerate(ARM_NAMES))
-    track = TrackState(length=lp.length, nominal_length=m.L_nom, tension_up=T_upspan,
-                       tension_down=T_down, spans=spans, taut=T_up > 0)
-    traction = Traction(force=tuple(traction_vec), point=tuple(traction_pt), contact=contact_name)
+    pivot_pos = fr.pos[i_pivots]
+    has_contact = [p is not None for p in cpoint]
     cogs = fr.pos[m.i_cog]
-    cogs_l = cogs.tolist()
-    bodies = tuple(BodyState(b, weight, tuple(cogs_l[i]))
-                   for i, (b, weight) in enumerate(zip(BODY_NAMES, solver.body_weights,
-                                                       strict=True)))
+    reported = ReportedArrays(
+        wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=fr.pos[m.i_wheel],
+        wheel_radius=m.radii, wheel_ground=ground, wheel_normal=normal_mag,
+        wheel_contact=np.array([p if p is not None else (0.0, 0.0) for p in cpoint]),
+        wheel_has_contact=np.array(has_contact), wheel_touched=np.array(
+            [w in touched for w in range(8)]), wheel_clearance=gap.min(axis=1),
+        span_start_of=tuple(elem_names), span_end_of=tuple(elem_names[1:] + elem_names[:1]),
+        span_start=lp.start, span_end=lp.end, span_tension=tension,
+        edge_point=np.array(edge_pts, dtype=float).reshape(-1, 2),
+        edge_force=np.array(edge_forces, dtype=float).reshape(-1, 2),
+        edge_normal=np.array(edge_normals, dtype=float), edge_corner=tuple(edge_corners),
+        spring_name=SPRING_NAMES, spring_body_a=tuple(a for a, _ in solver.spring_bodies),
+        spring_body_b=tuple(b for _, b in solver.spring_bodies), spring_state=tuple(state),
+        spring_length=L, spring_force=(m.Fpre + m.kspring * (m.Lmax - L)) + stop_force,
+        spring_stop_force=stop_force, spring_anchor_a=anchors[:, 0],
+        spring_anchor_b=anchors[:, 1], hinge_name=ARM_NAMES, hinge_state=tuple(h_state),
+        hinge_range=ranges, hinge_rotation=m.arm_rotations(q), hinge_stop_moment=h_moment,
+        hinge_pivot=pivot_pos, body_name=BODY_NAMES, body_weight=m._w_grav,
+        body_cog=cogs, track_length=lp.length, track_nominal_length=m.L_nom,
+        tension_up=T_upspan, tension_down=T_down, taut=T_up > 0)
+    traction = Traction(force=tuple(traction_vec), point=tuple(traction_pt), contact=contact_name)
     cog = tuple((m.masses @ cogs / m.masses.sum()).tolist())
+    pivot_l = pivot_pos.tolist()
     pivots = {"A": tuple(fr.A.tolist())}
     for arm in ("FSA", "BFF", "BRR", "RSA"):  # the hinges D, F, V, E
-        pivots[ARM_PIVOT_NAME[arm]] = tuple(pivot_pos[ARM_NAMES.index(arm)])
+        pivots[ARM_PIVOT_NAME[arm]] = tuple(pivot_l[ARM_NAMES.index(arm)])
     # every loaded wheel contact supplies the same fraction |mu| of its normal force
     fric = abs(mu) if traction_contacts else 0.0
     clearance = body_clearance(m, fr)
     E, _, _ = m.energy(fr, hessian=False)
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
-    fields = dict(
-        s=s, success=False, outcome="no_equilibrium", message=msg, q=q, pivots=pivots, cog=cog,
-        bodies=bodies, wheels=tuple(wheels), edges=tuple(edges), springs=tuple(springs),
-        track=track, traction=traction, drive_torque=drive_torque,
+    residual_norm = float(np.max(np.abs(ev.F / ev.scale)))
+    stab = stability_of(reported, cog)
+    au = run_audit(robot, solver.terrain, q, pivots, reported) if audit else None
+    outcome, message, success = _outcome(solver, reported, clearance, residual_norm, au, stab,
+                                         converged, msg)
+    return Equilibrium.from_reported(
+        reported, s=s, success=success, outcome=outcome, message=message, q=q, pivots=pivots,
+        cog=cog, traction=traction, drive_torque=drive_torque,
         friction_required=float(fric) if math.isfinite(fric) else 1e9,
         friction_exceeded=bool(fric > solver.mu_static), clearance=clearance, energy=E,
-        audit=None, stability=None, iterations=iters, solver=used, active=_names(act, lam),
-        residual_norm=float(np.max(np.abs(ev.F / ev.scale))),
-        extras={"warm": WarmStart(q.copy(), act.copy(), dict(lam))}, hinges=hinges,
-    )
-    eq = Equilibrium(**fields)
-    stab = run_stability(eq)
-    au = run_audit(robot, solver.terrain, eq) if audit else None
-    outcome, message, success = classify(solver, eq, au, stab, converged, msg)
-    fields.update(audit=au if au is not None else _no_audit(), stability=stab, outcome=outcome,
-                  message=message, success=success)
-    return Equilibrium(**fields)
+        audit=au if au is not None else _no_audit(), stability=stab, iterations=iters,
+        solver=used, active=_names(act, lam), residual_norm=residual_norm,
+        extras={"warm": WarmStart(q.copy(), act.copy(), dict(lam))})
 
 
 def _same_lifts(lp, lift: dict) -> bool:
@@ -1368,29 +1348,37 @@ def classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool, 
     A Newton iteration that stalled (``converged`` False) at an iterate the audit verifies,
     its residual below :data:`STALL_ACCEPT`, is classified as a converged one, its message
     saying so; any other unconverged iterate is no equilibrium."""
+    reported = eq.reported if eq.reported is not None else reported_arrays(eq)
+    return _outcome(solver, reported, eq.clearance, eq.residual_norm, au, stab, converged, msg)
+
+
+def _outcome(solver: StationSolver, reported: ReportedArrays, clearance: float,
+             residual_norm: float, au, stab, converged: bool, msg: str):
+    """:func:`classify` from the station's record, body clearance and residual."""
     note = ""
-    if (not converged and au is not None and au.success
-            and eq.residual_norm < STALL_ACCEPT):
+    if not converged and au is not None and au.success and residual_norm < STALL_ACCEPT:
         converged = True
-        note = (f" (Newton stalled at a residual of {eq.residual_norm:.2g} x weight: {msg}; "
+        note = (f" (Newton stalled at a residual of {residual_norm:.2g} x weight: {msg}; "
                 "the audit verifies the equilibrium)")
-    outcome, message, success = _classify(solver, eq, au, stab, converged, msg)
+    outcome, message, success = _classify(solver, reported, clearance, au, stab, converged,
+                                          msg)
     return outcome, message + note, success
 
 
-def _classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool, msg: str):
+def _classify(solver: StationSolver, reported: ReportedArrays, clearance: float, au, stab,
+              converged: bool, msg: str):
     """:func:`classify` without the stalled iterations."""
     if not converged:
         if stab.margin_backward < 0:
             return "tips_backward", f"no equilibrium ({msg}); the robot tips backwards", False
         if stab.margin_forward < 0:
             return "tips_forward", f"no equilibrium ({msg}); the robot tips forwards", False
-        if eq.track.taut and eq.track.tension_up > 50 * solver.W:
+        if reported.taut and reported.tension_up > 50 * solver.W:
             return "track_would_stretch", f"no equilibrium ({msg}); the track would stretch", False
         return "no_equilibrium", f"no equilibrium found ({msg})", False
-    if eq.track.tension_down < -SIGN_TOL * solver.W:
+    if reported.tension_down < -SIGN_TOL * solver.W:
         return ("no_equilibrium", "the braking traction exceeds the track pretension: the tight "
-                f"side would need compression (T_down = {eq.track.tension_down:.1f} N)", False)
+                f"side would need compression (T_down = {reported.tension_down:.1f} N)", False)
     if au is not None and not au.success:
         return "no_equilibrium", f"audit failed: {au.message}", False
     if stab.margin < MIN_MARGIN:
@@ -1399,12 +1387,13 @@ def _classify(solver: StationSolver, eq: Equilibrium, au, stab, converged: bool,
             return (f"tips_{d}", f"balanced on a single support (stability margin "
                     f"{stab.margin * 1e3:.2f} mm): unstable ({d})", False)
         return f"tips_{d}", f"stability margin {stab.margin * 1e3:.1f} mm < 0 ({d})", False
-    bottomed = [s.name for s in eq.springs if s.state == "bump stop"]
+    bottomed = [name for name, state in zip(reported.spring_name, reported.spring_state,
+                                            strict=True) if state == "bump stop"]
     if bottomed:
         return "spring_bottomed_out", f"spring(s) on the bump stop: {', '.join(bottomed)}", False
-    if eq.clearance < 0:
+    if clearance < 0:
         return ("body_strikes_terrain",
-                f"the subframe outline cuts the terrain by {-eq.clearance * 1e3:.1f} mm", False)
+                f"the subframe outline cuts the terrain by {-clearance * 1e3:.1f} mm", False)
     return "ok", "ok", au is not None and au.success
 
 

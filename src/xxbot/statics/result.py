@@ -334,6 +334,207 @@ class Jump:
         }
 
 
+@dataclass(frozen=True, eq=False)
+class ReportedArrays:
+    """What an :class:`Equilibrium` reports about its wheels, track spans, step edges, springs,
+    hinges and bodies, as flat arrays (the order of :attr:`Equilibrium.wheels` and the other
+    tuples; SI units, the fields' meanings those of the component classes).
+
+    The solver fills it in once per station; the audit and the stability margin read it, and
+    the component objects (:class:`WheelState`, :class:`Span`, ...) are built from it when they
+    are first asked for (a sweep asks for them only at the stations it keeps).
+    :func:`reported_arrays` gives the same record from the objects themselves.
+    """
+
+    wheel_name: tuple[str, ...]
+    wheel_body: tuple[str, ...]
+    wheel_center: np.ndarray
+    wheel_radius: np.ndarray
+    wheel_ground: np.ndarray
+    wheel_normal: np.ndarray
+    #: Contact points, ``(0, 0)`` where :attr:`wheel_has_contact` is False.
+    wheel_contact: np.ndarray
+    wheel_has_contact: np.ndarray
+    wheel_touched: np.ndarray
+    wheel_clearance: np.ndarray
+    span_start_of: tuple[str, ...]
+    span_end_of: tuple[str, ...]
+    span_start: np.ndarray
+    span_end: np.ndarray
+    span_tension: np.ndarray
+    edge_point: np.ndarray
+    edge_force: np.ndarray
+    edge_normal: np.ndarray
+    edge_corner: tuple[int, ...]
+    spring_name: tuple[str, ...]
+    spring_body_a: tuple[str, ...]
+    spring_body_b: tuple[str, ...]
+    spring_state: tuple[str, ...]
+    spring_length: np.ndarray
+    spring_force: np.ndarray
+    spring_stop_force: np.ndarray
+    spring_anchor_a: np.ndarray
+    spring_anchor_b: np.ndarray
+    hinge_name: tuple[str, ...]
+    hinge_state: tuple[str, ...]
+    hinge_range: tuple[tuple[float, float] | None, ...]
+    hinge_rotation: np.ndarray
+    hinge_stop_moment: np.ndarray
+    hinge_pivot: np.ndarray
+    body_name: tuple[str, ...]
+    body_weight: np.ndarray
+    body_cog: np.ndarray
+    track_length: float
+    track_nominal_length: float
+    tension_up: float
+    tension_down: float
+    taut: bool
+
+
+def _points(a: np.ndarray) -> np.ndarray:
+    return np.array(a, dtype=float).reshape(-1, 2)
+
+
+def reported_arrays(eq: Equilibrium) -> ReportedArrays:
+    """The :class:`ReportedArrays` of ``eq`` read from its component objects (what
+    :func:`xxbot.statics.audit.audit` checks: the objects as they are, changed or not)."""
+    wheels, spans, edges, springs, hinges = (eq.wheels, eq.track.spans, eq.edges, eq.springs,
+                                             eq.hinges)
+    return ReportedArrays(
+        wheel_name=tuple(w.name for w in wheels), wheel_body=tuple(w.body for w in wheels),
+        wheel_center=_points([w.center for w in wheels]),
+        wheel_radius=np.array([w.radius for w in wheels], dtype=float),
+        wheel_ground=_points([w.ground_force for w in wheels]),
+        wheel_normal=np.array([w.normal_force for w in wheels], dtype=float),
+        wheel_contact=_points([w.contact_point if w.contact_point is not None else (0.0, 0.0)
+                               for w in wheels]),
+        wheel_has_contact=np.array([w.contact_point is not None for w in wheels], dtype=bool),
+        wheel_touched=np.array([w.touched for w in wheels], dtype=bool),
+        wheel_clearance=np.array([w.clearance for w in wheels], dtype=float),
+        span_start_of=tuple(sp.start_of for sp in spans),
+        span_end_of=tuple(sp.end_of for sp in spans),
+        span_start=_points([sp.start for sp in spans]),
+        span_end=_points([sp.end for sp in spans]),
+        span_tension=np.array([sp.tension for sp in spans], dtype=float),
+        edge_point=_points([e.point for e in edges]),
+        edge_force=_points([e.force for e in edges]),
+        edge_normal=np.array([e.normal_force for e in edges], dtype=float),
+        edge_corner=tuple(int(e.corner) for e in edges),
+        spring_name=tuple(s.name for s in springs),
+        spring_body_a=tuple(s.body_a for s in springs),
+        spring_body_b=tuple(s.body_b for s in springs),
+        spring_state=tuple(s.state for s in springs),
+        spring_length=np.array([s.length for s in springs], dtype=float),
+        spring_force=np.array([s.force for s in springs], dtype=float),
+        spring_stop_force=np.array([s.stop_force for s in springs], dtype=float),
+        spring_anchor_a=_points([s.anchor_a for s in springs]),
+        spring_anchor_b=_points([s.anchor_b for s in springs]),
+        hinge_name=tuple(h.name for h in hinges), hinge_state=tuple(h.state for h in hinges),
+        hinge_range=tuple(h.rotation_range for h in hinges),
+        hinge_rotation=np.array([h.rotation for h in hinges], dtype=float),
+        hinge_stop_moment=np.array([h.stop_moment for h in hinges], dtype=float),
+        hinge_pivot=_points([h.pivot for h in hinges]),
+        body_name=tuple(b.name for b in eq.bodies),
+        body_weight=np.array([b.weight for b in eq.bodies], dtype=float),
+        body_cog=_points([b.cog for b in eq.bodies]),
+        track_length=eq.track.length, track_nominal_length=eq.track.nominal_length,
+        tension_up=eq.track.tension_up, tension_down=eq.track.tension_down,
+        taut=eq.track.taut,
+    )
+
+
+def _wheels_of(r: ReportedArrays) -> tuple[WheelState, ...]:
+    c, g, cp = r.wheel_center.tolist(), r.wheel_ground.tolist(), r.wheel_contact.tolist()
+    has, touched = r.wheel_has_contact.tolist(), r.wheel_touched.tolist()
+    radius, normal, clear = (r.wheel_radius.tolist(), r.wheel_normal.tolist(),
+                             r.wheel_clearance.tolist())
+    return tuple(
+        WheelState(name=name, body=r.wheel_body[i], center=tuple(c[i]), radius=radius[i],
+                   ground_force=tuple(g[i]), normal_force=normal[i],
+                   contact_point=tuple(cp[i]) if has[i] else None, touched=touched[i],
+                   clearance=clear[i])
+        for i, name in enumerate(r.wheel_name))
+
+
+def _edges_of(r: ReportedArrays) -> tuple[EdgeState, ...]:
+    return tuple(
+        EdgeState(point=tuple(r.edge_point[k]), force=tuple(r.edge_force[k]),
+                  normal_force=float(r.edge_normal[k]), corner=corner)
+        for k, corner in enumerate(r.edge_corner))
+
+
+def _springs_of(r: ReportedArrays) -> tuple[SpringState, ...]:
+    a, b = r.spring_anchor_a.tolist(), r.spring_anchor_b.tolist()
+    length, force, stop = (r.spring_length.tolist(), r.spring_force.tolist(),
+                           r.spring_stop_force.tolist())
+    return tuple(
+        SpringState(name=name, length=length[k], force=force[k], anchor_a=tuple(a[k]),
+                    anchor_b=tuple(b[k]), body_a=r.spring_body_a[k], body_b=r.spring_body_b[k],
+                    state=r.spring_state[k], stop_force=stop[k])
+        for k, name in enumerate(r.spring_name))
+
+
+def _hinges_of(r: ReportedArrays) -> tuple[HingeState, ...]:
+    rot, moment, pivot = (r.hinge_rotation.tolist(), r.hinge_stop_moment.tolist(),
+                          r.hinge_pivot.tolist())
+    return tuple(
+        HingeState(name=name, rotation=rot[a], rotation_range=r.hinge_range[a],
+                   state=r.hinge_state[a], stop_moment=moment[a],
+                   stop_moment_magnitude=abs(moment[a]), pivot=tuple(pivot[a]))
+        for a, name in enumerate(r.hinge_name))
+
+
+def _bodies_of(r: ReportedArrays) -> tuple[BodyState, ...]:
+    weight, cog = r.body_weight.tolist(), r.body_cog.tolist()
+    return tuple(BodyState(name, weight[i], tuple(cog[i])) for i, name in enumerate(r.body_name))
+
+
+def _track_of(r: ReportedArrays) -> TrackState:
+    start, end, tension = r.span_start.tolist(), r.span_end.tolist(), r.span_tension.tolist()
+    spans = tuple(Span(a, b, tuple(start[j]), tuple(end[j]), tension[j])
+                  for j, (a, b) in enumerate(zip(r.span_start_of, r.span_end_of, strict=True)))
+    return TrackState(length=r.track_length, nominal_length=r.track_nominal_length,
+                      tension_up=r.tension_up, tension_down=r.tension_down, spans=spans,
+                      taut=r.taut)
+
+
+class _Reported:
+    """A field of :class:`Equilibrium` that, given as :data:`FROM_REPORTED`, is built from the
+    instance's :class:`ReportedArrays` on first access (then kept); given as a value, it is
+    that value (as :func:`dataclasses.replace` gives it). No default: the field stays
+    required (a dataclass descriptor field whose class access raises AttributeError)."""
+
+    def __init__(self, build, default: Any = dataclasses.MISSING) -> None:
+        self.build = build
+        self.default = default
+
+    def __set_name__(self, owner, name: str) -> None:
+        self.name = name
+        self.slot = "_" + name
+
+    def __get__(self, obj, objtype=None):
+        if obj is None:
+            if self.default is dataclasses.MISSING:
+                raise AttributeError(self.name)
+            return self.default
+        d = obj.__dict__
+        value = d.get(self.slot)
+        if value is None:
+            value = d[self.slot] = self.build(d["reported"])
+        return value
+
+    def __set__(self, obj, value) -> None:
+        if value is not FROM_REPORTED:
+            obj.__dict__[self.slot] = value
+
+
+_REPORTED_FIELDS = ("bodies", "wheels", "edges", "springs", "track", "hinges")
+
+#: Passed for a component field of :class:`Equilibrium` built from its record
+#: (:meth:`Equilibrium.from_reported`).
+FROM_REPORTED = object()
+
+
 @dataclass(frozen=True)
 class Equilibrium:
     """The quasi-static equilibrium at one station (see ``solve_station``).
@@ -386,11 +587,11 @@ class Equilibrium:
     q: np.ndarray
     pivots: Mapping[str, Point]
     cog: Point
-    bodies: tuple[BodyState, ...]
-    wheels: tuple[WheelState, ...]
-    edges: tuple[EdgeState, ...]
-    springs: tuple[SpringState, ...]
-    track: TrackState
+    bodies: tuple[BodyState, ...] = _Reported(_bodies_of)
+    wheels: tuple[WheelState, ...] = _Reported(_wheels_of)
+    edges: tuple[EdgeState, ...] = _Reported(_edges_of)
+    springs: tuple[SpringState, ...] = _Reported(_springs_of)
+    track: TrackState = _Reported(_track_of)
     traction: Traction
     drive_torque: float
     friction_required: float
@@ -405,7 +606,21 @@ class Equilibrium:
     jump: Jump | None = None
     residual_norm: float = float("nan")
     extras: Mapping[str, Any] = field(default_factory=dict)
-    hinges: tuple[HingeState, ...] = ()
+    hinges: tuple[HingeState, ...] = _Reported(_hinges_of, default=())
+    #: The flat record the component fields above were built from (None when they were given
+    #: as objects, e.g. by :func:`dataclasses.replace`).
+    reported: ReportedArrays | None = field(default=None, init=False, repr=False,
+                                            compare=False)
+
+    @classmethod
+    def from_reported(cls, reported: ReportedArrays, **fields: Any) -> Equilibrium:
+        """An equilibrium whose component fields (bodies, wheels, edges, springs, track,
+        hinges) are built from ``reported`` when first asked for."""
+        for name in _REPORTED_FIELDS:
+            fields.setdefault(name, FROM_REPORTED)
+        eq = cls(**fields)
+        object.__setattr__(eq, "reported", reported)
+        return eq
 
     # -- convenience ----------------------------------------------------------------------
     @property

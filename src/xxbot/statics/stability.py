@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 
-from xxbot.statics.result import Equilibrium, Stability
+from xxbot.statics.result import Equilibrium, ReportedArrays, Stability, reported_arrays
 
 #: Smallest force [N] for a support to count as loaded.
 LOADED_N = 1e-6
@@ -26,13 +26,23 @@ LOADED_N = 1e-6
 
 def stability(eq: Equilibrium) -> Stability:
     """Stability margin and tipping angle margin of a station (see the module docstring)."""
-    pts = [w.contact_point for w in eq.wheels
-           if w.contact_point is not None and w.normal_force > LOADED_N]
-    pts += [e.point for e in eq.edges if e.normal_force > LOADED_N]
-    gx, gz = eq.cog
+    return stability_of(eq.reported if eq.reported is not None else reported_arrays(eq), eq.cog)
+
+
+def stability_of(reported: ReportedArrays, cog) -> Stability:
+    """:func:`stability` from a station's :class:`~xxbot.statics.result.ReportedArrays` and its
+    centre of gravity ``cog``."""
+    contact = reported.wheel_contact.tolist()
+    normal = reported.wheel_normal.tolist()
+    pts = [contact[i] for i, has in enumerate(reported.wheel_has_contact.tolist())
+           if has and normal[i] > LOADED_N]
+    pts += [p for p, n in zip(reported.edge_point.tolist(), reported.edge_normal.tolist(),
+                              strict=True) if n > LOADED_N]
+    gx, gz = cog
     if not pts:
         # nothing loaded (no equilibrium): the lowest points of the ground wheels stand in
-        pts = [(w.center[0], w.center[1] - w.radius) for w in eq.wheels[2:]]
+        center, radius = reported.wheel_center.tolist(), reported.wheel_radius.tolist()
+        pts = [(c[0], c[1] - r) for c, r in zip(center[2:], radius[2:], strict=True)]
     # the first of equals, as numpy's argmin and argmax
     r = min(pts, key=lambda p: p[0])
     f = max(pts, key=lambda p: p[0])
