@@ -27,6 +27,7 @@ times 1 m, track length within ``1e-9`` m of nominal when taut, penetration belo
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -47,6 +48,8 @@ PINCH_LENGTH = 1e-9
 WRAP_TOL = 1e-5
 #: Points along each span at which the track's penetration into the terrain is measured.
 SPAN_SAMPLES = 65
+
+_BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
 
 
 def _terrain_distance(terrain, pts: np.ndarray) -> np.ndarray:
@@ -77,14 +80,56 @@ def audit(robot: Robot, terrain, eq: Equilibrium) -> Audit:
     return audit_reported(robot, terrain, eq.q, eq.pivots, reported)
 
 
+@functools.lru_cache(maxsize=256)
+def _rows(names: tuple[str, ...], table: tuple[str, ...]) -> np.ndarray:
+    """The position of each of ``names`` in ``table`` (int64, read-only)."""
+    index = {b: i for i, b in enumerate(table)}
+    out = np.array([index[b] for b in names], dtype=np.int64)
+    out.flags.writeable = False
+    return out
+
+
+@functools.lru_cache(maxsize=1024)
+def _element_ids(names: tuple[str, ...], wheel_names: tuple[str, ...]) -> np.ndarray:
+    """:func:`_element_id` of each of ``names`` (int64, read-only)."""
+    wheel_index = {name: i for i, name in enumerate(wheel_names)}
+    out = np.array([_element_id(name, wheel_index) for name in names], dtype=np.int64)
+    out.flags.writeable = False
+    return out
+
+
+_TABLES: dict[tuple[int, int], tuple[Robot, object, tuple]] = {}
+
+
+def _tables(robot: Robot, terrain) -> tuple:
+    """The robot's weight, per arm and spring what the audit checks them against, and the
+    terrain's corners ``(k, 2)``: taken once per robot and terrain (the last few pairs are
+    kept, each with its robot and terrain)."""
+    key = (id(robot), id(terrain))
+    hit = _TABLES.get(key)
+    if hit is not None and hit[0] is robot and hit[1] is terrain:
+        return hit[2]
+    hinges = {b.name: (BODY_DOF[b.name], b.design_angle, b.rotation_range)
+              for b in robot.bodies if b.name in BODY_DOF}
+    springs = {sp.name: sp for sp in robot.springs}
+    corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
+                       dtype=float).reshape(-1, 2)
+    corners.flags.writeable = False
+    tables = (robot.weight, hinges, springs, corners)
+    if len(_TABLES) >= 8:
+        _TABLES.pop(next(iter(_TABLES)))
+    _TABLES[key] = (robot, terrain, tables)
+    return tables
+
+
 def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Audit:
     """:func:`audit` of the station with DOFs ``q``, pivots ``pivots`` (A, D, F, V, E) and
     the wheels, spans, edges, springs, hinges and bodies of ``rep``."""
-    W = robot.weight
+    W, hinge_rows, spring_of, corners = _tables(robot, terrain)
     ftol = FORCE_REL_TOL * W
     mtol = FORCE_REL_TOL * W * 1.0
     failures: list[str] = []
-    body_index = {b: i for i, b in enumerate(BODY_NAMES)}
+    body_index = _BODY_INDEX
     wheel_names = rep.wheel_name
     wheel_index = {name: i for i, name in enumerate(wheel_names)}
     weights = rep.body_weight
@@ -96,21 +141,18 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
             rep.wheel_center, rep.wheel_radius, rep.wheel_ground, rep.wheel_contact,
             rep.span_start, rep.span_end, rep.span_tension))
     has_contact = np.ascontiguousarray(rep.wheel_has_contact, dtype=bool)
-    start_of = np.array([_element_id(name, wheel_index) for name in rep.span_start_of],
-                        dtype=np.int64)
-    end_of = np.array([_element_id(name, wheel_index) for name in rep.span_end_of],
-                      dtype=np.int64)
+    start_of = _element_ids(rep.span_start_of, wheel_names)
+    end_of = _element_ids(rep.span_end_of, wheel_names)
     # hinge stops: internal couples between each arm and SF
     couple = np.zeros(len(BODY_NAMES))
     q = np.asarray(q, float)
     for name, rot_reported, M in zip(rep.hinge_name, rep.hinge_rotation.tolist(),
                                      rep.hinge_stop_moment.tolist(), strict=True):
-        body = robot.body(name)
-        rot = float(q[BODY_DOF[name]] - q[2] - body.design_angle)
+        dof, design_angle, rng = hinge_rows[name]
+        rot = float(q[dof] - q[2] - design_angle)
         if abs(rot - rot_reported) > ANGLE_TOL:
             failures.append(f"{name}: reported rotation off the DOFs by {rot_reported - rot:.3g}"
                             " rad")
-        rng = body.rotation_range
         if rng is None:
             if abs(M) > mtol:
                 failures.append(f"{name}: hinge-stop moment {M:.3g} N m without a stop")
@@ -130,14 +172,13 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     (d, ln, wheel_moment, mres_arr, fres_sf, push, gap, spring_len, n_in, n_out, edge_res,
      edge_push) = ak.balances(
         np.ascontiguousarray(weights, dtype=float), np.ascontiguousarray(rep.body_cog),
-        np.array([body_index[b] for b in rep.body_name], dtype=np.int64), centers, radii,
-        np.array([body_index[WHEEL_BODY[name]] for name in wheel_names], dtype=np.int64),
+        _rows(rep.body_name, BODY_NAMES), centers, radii,
+        _rows(tuple(WHEEL_BODY[name] for name in wheel_names), BODY_NAMES),
         ground, contact, has_contact, starts, ends, tensions, start_of, end_of,
         np.ascontiguousarray(rep.spring_anchor_a),
         np.ascontiguousarray(rep.spring_anchor_b),
         np.ascontiguousarray(rep.spring_force, dtype=float),
-        np.array([body_index[b] for b in rep.spring_body_a], dtype=np.int64),
-        np.array([body_index[b] for b in rep.spring_body_b], dtype=np.int64), couple,
+        _rows(rep.spring_body_a, BODY_NAMES), _rows(rep.spring_body_b, BODY_NAMES), couple,
         pivot_arr, np.ascontiguousarray(rep.edge_force), PINCH_LENGTH)
     # track spans: tensions >= 0
     for a, b, tens in zip(rep.span_start_of, rep.span_end_of, tensions.tolist(), strict=True):
@@ -159,7 +200,7 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     for name, length, force, ls in zip(rep.spring_name, rep.spring_length.tolist(),
                                        rep.spring_force.tolist(), spring_len.tolist(),
                                        strict=True):
-        spr = robot.spring(name)
+        spr = spring_of[name]
         if abs(ls - length) > LENGTH_TOL:
             failures.append(f"{name}: reported length off its anchors by {ls - length:.3g} m")
         if ls > spr.max_length + LENGTH_TOL or ls < spr.min_length - LENGTH_TOL:
@@ -230,8 +271,6 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     center_dist = dist[:len(centers)]
     pen = max(0.0, float(np.max(radii - center_dist)))
     pen = max(pen, float(np.max(-dist[len(centers):])))
-    corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
-                       dtype=float).reshape(-1, 2)
     edge_pts = np.ascontiguousarray(rep.edge_point, dtype=float).reshape(-1, 2)
     pen = max(pen, float(ak.corner_depths(corners, edge_pts, centers, radii, starts, ends)))
     if pen > PENETRATION_TOL:

@@ -1155,8 +1155,9 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     c_wheel, c_chain = solver._contact_arrays(act.contacts)
     N_c = np.array([lam[("contact", ws)] for ws in act.contacts], dtype=float)
     _, el_is_w, el_idx, _ = lp.topo.kernel_rows
-    (ground, normal_mag, moment, tension, traction_vec, traction_moment, cp_sum,
-     carries) = kernels.contact_forces(
+    # the rim point of each wheel where its terrain force acts: kernels.contact_forces
+    (ground, normal_mag, moment, tension, traction_vec, traction_moment, cp_sum, carries,
+     cpoint, has_cpoint) = kernels.contact_forces(
         c_wheel, c_chain, N_c, mu, T_up, normal, closest, m.radii, el_is_w, el_idx, lp.wrap,
         int(p1), m.corner_chains, m.corners, fr.wheel_pos, CAPSTAN_DEN_MIN)
     n_edge_sum = 0.0
@@ -1164,40 +1165,6 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                                                             strict=True) if c]
     T_down = float(tension[(p1 - 1) % n])
     T_upspan = float(tension[p1])
-    # each wheel's terrain force acts at the point of its rim that gives the moment of its
-    # contact forces (the contact point itself when there is one contact)
-    cpoint: list = [None] * 8
-    centers_l = fr.pos[m.i_wheel].tolist()
-    ground_l, moment_l, radii_l = ground.tolist(), moment.tolist(), m.radii.tolist()
-    for w in range(8):
-        Fx, Fy = ground_l[w]
-        Fn = math.sqrt(Fx * Fx + Fy * Fy)
-        if normal_mag[w] == 0.0 or Fn == 0.0:
-            continue
-        nx = ny = 0.0
-        for ws in act.contacts:
-            v = lam[("contact", ws)]
-            if ws[0] == w and v > 0:
-                n_ws = normal[ws]
-                nx += v * float(n_ws[0])
-                ny += v * float(n_ws[1])
-        nn = max(math.sqrt(nx * nx + ny * ny), 1e-300)
-        nx, ny = nx / nn, ny / nn
-        r = radii_l[w]
-        # rim point c - r u with cross(-r u, F) = moment: cross(u, F) = -moment / r
-        sin_a = min(max(-moment_l[w] / (r * Fn), -1.0), 1.0)
-        cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
-        fx, fy = Fx / Fn, Fy / Fn
-        # u = cos_a fh + sin_a * (fh turned by -90 deg): of the two roots, the one nearest the
-        # mean contact normal
-        best = None
-        for cs in (cos_a, -cos_a):
-            ux, uy = cs * fx + sin_a * fy, cs * fy - sin_a * fx
-            score = ux * nx + uy * ny
-            if best is None or score > best[0]:
-                best = (score, ux, uy)
-        c = centers_l[w]
-        cpoint[w] = (c[0] - r * best[1], c[1] - r * best[2])
     touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
     edge_pts, edge_forces, edge_normals, edge_corners = [], [], [], []
     for j in range(n):
@@ -1249,13 +1216,11 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                                         ("upper stop", "lower stop"))
     ranges, i_pivots = solver.hinge_rows
     pivot_pos = fr.pos[i_pivots]
-    has_contact = [p is not None for p in cpoint]
     cogs = fr.pos[m.i_cog]
     reported = ReportedArrays(
         wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=fr.pos[m.i_wheel],
         wheel_radius=m.radii, wheel_ground=ground, wheel_normal=normal_mag,
-        wheel_contact=np.array([p if p is not None else (0.0, 0.0) for p in cpoint]),
-        wheel_has_contact=np.array(has_contact), wheel_touched=np.array(
+        wheel_contact=cpoint, wheel_has_contact=has_cpoint, wheel_touched=np.array(
             [w in touched for w in range(8)]), wheel_clearance=gap.min(axis=1),
         span_start_of=tuple(elem_names), span_end_of=tuple(elem_names[1:] + elem_names[:1]),
         span_start=lp.start, span_end=lp.end, span_tension=tension,

@@ -1384,8 +1384,11 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
         Per wheel the terrain force ``(8, 2)``, the sum of its normal forces ``(8,)`` and the
         moment of its tractions about the axle ``(8,)``; the span tensions in loop order
         ``(n,)``; the traction (force ``(2,)`` and moment about the origin), the sum of the
-        tractions' contact points weighted by their normal forces ``(2,)``; and per contact
-        whether it carries traction ``(K,)``.
+        tractions' contact points weighted by their normal forces ``(2,)``; per contact
+        whether it carries traction ``(K,)``; and per wheel the point of its rim where its
+        terrain force acts (the one that gives the moment of its tractions; of the two, the
+        nearer to the mean normal of its contacts) ``(8, 2)`` and whether it has one (a
+        loaded wheel) ``(8,)``.
     """
     n_w = wheel_pos.shape[0]
     n = el_is_w.shape[0]
@@ -1437,4 +1440,35 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
                 T *= _capstan(mu, math.tan(0.5 * max(-wrap[j], 0.0)), capstan_den_min)
             T += step[j]
         tension[j] = T
-    return ground, normal_mag, moment, tension, traction, traction_moment, cp_sum, carries
+    # each wheel's terrain force acts at the point of its rim that gives the moment of its
+    # contact forces (the contact point itself when there is one contact)
+    point = np.zeros((n_w, 2))
+    has_point = np.zeros(n_w, dtype=np.bool_)
+    for w in range(n_w):
+        Fx, Fy = ground[w, 0], ground[w, 1]
+        Fn = math.sqrt(Fx * Fx + Fy * Fy)
+        if normal_mag[w] == 0.0 or Fn == 0.0:
+            continue
+        nx = ny = 0.0
+        for k in range(K):
+            if c_wheel[k] == w and N[k] > 0:
+                nx += N[k] * normal[w, c_chain[k], 0]
+                ny += N[k] * normal[w, c_chain[k], 1]
+        nn = max(math.sqrt(nx * nx + ny * ny), 1e-300)
+        nx, ny = nx / nn, ny / nn
+        r = radii[w]
+        # rim point c - r u with cross(-r u, F) = moment: cross(u, F) = -moment / r
+        sin_a = min(max(-moment[w] / (r * Fn), -1.0), 1.0)
+        cos_a = math.sqrt(max(0.0, 1.0 - sin_a * sin_a))
+        fx, fy = Fx / Fn, Fy / Fn
+        # u = cos_a fh + sin_a * (fh turned by -90 deg): of the two roots, the one nearest the
+        # mean contact normal (the first of equals)
+        ux, uy = cos_a * fx + sin_a * fy, cos_a * fy - sin_a * fx
+        vx, vy = -cos_a * fx + sin_a * fy, -cos_a * fy - sin_a * fx
+        if vx * nx + vy * ny > ux * nx + uy * ny:
+            ux, uy = vx, vy
+        point[w, 0] = wheel_pos[w, 0] - r * ux
+        point[w, 1] = wheel_pos[w, 1] - r * uy
+        has_point[w] = True
+    return (ground, normal_mag, moment, tension, traction, traction_moment, cp_sum, carries,
+            point, has_point)
