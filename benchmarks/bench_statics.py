@@ -15,7 +15,9 @@ it). Measures, in this one run:
    stability; goal < 2 s at 5 mm;
 2. **warm-started solves**: every station of that climb solved again by
    :func:`xxbot.statics.equilibrium.solver_solve`, each warm-started from the climb's previous
-   station (pose, active set, multipliers), audited: solves per second and *verified* solves
+   station (pose, active set, multipliers), the solver's remembered solves forgotten first
+   (the climb made the same solve; before 24 Dec the last 16 re-solves could be answered
+   from its memo), audited: solves per second and *verified* solves
    per second (the audit passed: a verified equilibrium, whatever its outcome -- a spring on
    its bump stop or a body touching a nosing is a verified result that is not a ``success``);
    goal >= 1000 verified solves/s;
@@ -114,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     verified = np.zeros(len(st) - 1, bool)
     for k in range(1, len(st)):
         warm = st[k - 1].extras.get("warm")
+        solver.forget_solves()  # the climb solved this one from the same start: solve again
         t0 = time.perf_counter()
         eq = solver_solve(solver, st[k].s, warm)
         times[k - 1] = time.perf_counter() - t0

@@ -209,6 +209,12 @@ class StationSolver:
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
 
+    def forget_solves(self) -> None:
+        """Forget the remembered solves and fallbacks (:meth:`solve`, :meth:`fallback`): the
+        next call solves again (a benchmark timing a solve it has seen before)."""
+        self._solve_memo.clear()
+        self._fallback_memo.clear()
+
     @property
     def hinge_rows(self) -> tuple[tuple, np.ndarray]:
         """Each arm's rotation range (ARM_NAMES order) and the kinematics' index of its hinge
