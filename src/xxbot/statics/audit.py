@@ -49,7 +49,6 @@ WRAP_TOL = 1e-5
 #: Points along each span at which the track's penetration into the terrain is measured.
 SPAN_SAMPLES = 65
 
-_BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
 
 
 def _terrain_distance(terrain, pts: np.ndarray) -> np.ndarray:
@@ -102,9 +101,9 @@ _TABLES: dict[tuple[int, int], tuple[Robot, object, tuple]] = {}
 
 
 def _tables(robot: Robot, terrain) -> tuple:
-    """The robot's weight, per arm and spring what the audit checks them against, and the
-    terrain's corners ``(k, 2)``: taken once per robot and terrain (the last few pairs are
-    kept, each with its robot and terrain)."""
+    """The robot's weight, per arm and spring what the audit checks them against, the
+    terrain's corners ``(k, 2)`` and a memo of the hinges' and springs' rows: taken once per
+    robot and terrain (the last few pairs are kept, each with its robot and terrain)."""
     key = (id(robot), id(terrain))
     hit = _TABLES.get(key)
     if hit is not None and hit[0] is robot and hit[1] is terrain:
@@ -115,7 +114,7 @@ def _tables(robot: Robot, terrain) -> tuple:
     corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
                        dtype=float).reshape(-1, 2)
     corners.flags.writeable = False
-    tables = (robot.weight, hinges, springs, corners)
+    tables = (robot.weight, hinges, springs, corners, {})
     if len(_TABLES) >= 8:
         _TABLES.pop(next(iter(_TABLES)))
     _TABLES[key] = (robot, terrain, tables)
@@ -124,15 +123,14 @@ def _tables(robot: Robot, terrain) -> tuple:
 
 def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Audit:
     """:func:`audit` of the station with DOFs ``q``, pivots ``pivots`` (A, D, F, V, E) and
-    the wheels, spans, edges, springs, hinges and bodies of ``rep``."""
-    W, hinge_rows, spring_of, corners = _tables(robot, terrain)
+    the wheels, spans, edges, springs, hinges and bodies of ``rep``: the per-element checks
+    compiled (:func:`xxbot.statics.audit_kernels.checks`), their failures worded here."""
+    W, hinges, springs, corners, rows = _tables(robot, terrain)
     ftol = FORCE_REL_TOL * W
     mtol = FORCE_REL_TOL * W * 1.0
     failures: list[str] = []
-    body_index = _BODY_INDEX
     wheel_names = rep.wheel_name
-    wheel_index = {name: i for i, name in enumerate(wheel_names)}
-    weights = rep.body_weight
+    weights = np.ascontiguousarray(rep.body_weight, dtype=float)
     wsum = sum(weights.tolist())
     if abs(wsum - W) > 1e-9 * W:
         failures.append(f"body weights add up to {wsum:.6f} N, not {W:.6f} N")
@@ -140,98 +138,44 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
         np.ascontiguousarray(a, dtype=float) for a in (
             rep.wheel_center, rep.wheel_radius, rep.wheel_ground, rep.wheel_contact,
             rep.span_start, rep.span_end, rep.span_tension))
-    has_contact = np.ascontiguousarray(rep.wheel_has_contact, dtype=bool)
     start_of = _element_ids(rep.span_start_of, wheel_names)
     end_of = _element_ids(rep.span_end_of, wheel_names)
-    # hinge stops: internal couples between each arm and SF
-    couple = np.zeros(len(BODY_NAMES))
-    q = np.asarray(q, float)
-    for name, rot_reported, M in zip(rep.hinge_name, rep.hinge_rotation.tolist(),
-                                     rep.hinge_stop_moment.tolist(), strict=True):
-        dof, design_angle, rng = hinge_rows[name]
-        rot = float(q[dof] - q[2] - design_angle)
-        if abs(rot - rot_reported) > ANGLE_TOL:
-            failures.append(f"{name}: reported rotation off the DOFs by {rot_reported - rot:.3g}"
-                            " rad")
-        if rng is None:
-            if abs(M) > mtol:
-                failures.append(f"{name}: hinge-stop moment {M:.3g} N m without a stop")
-        else:
-            lo, hi = rng
-            if rot < lo - ANGLE_TOL or rot > hi + ANGLE_TOL:
-                failures.append(f"{name}: rotation {math.degrees(rot):.4f} deg outside its "
-                                f"range [{math.degrees(lo):.4f}, {math.degrees(hi):.4f}] deg")
-            if mtol < M and rot > lo + ANGLE_TOL:
-                failures.append(f"{name}: stop moment {M:.3g} N m off the lower stop")
-            if -mtol > M and rot < hi - ANGLE_TOL:
-                failures.append(f"{name}: stop moment {M:.3g} N m off the upper stop")
-        couple[body_index[name]] += M
-        couple[0] -= M
+    hinge = rows.get(("hinge", rep.hinge_name))
+    if hinge is None:
+        hinge = rows["hinge", rep.hinge_name] = _hinge_rows(rep.hinge_name, hinges)
+    spring = rows.get(("spring", rep.spring_name))
+    if spring is None:
+        spring = rows["spring", rep.spring_name] = _spring_rows(rep.spring_name, springs)
+    # one distance query for the wheel centres and the span samples
+    pts = ak.span_samples(starts, ends, SPAN_SAMPLES)
+    dist = _terrain_distance(terrain, np.concatenate((centers, pts)))
+    center_dist = np.ascontiguousarray(dist[:len(centers)])
+    edge_pts = np.ascontiguousarray(rep.edge_point, dtype=float).reshape(-1, 2)
     pivot_arr = np.array([pivots["A"]] + [pivots[ARM_PIVOT_NAME[arm]]
                                           for arm in BODY_NAMES[1:]], dtype=float)
-    (d, ln, wheel_moment, mres_arr, fres_sf, push, gap, spring_len, n_in, n_out, edge_res,
-     edge_push) = ak.balances(
-        np.ascontiguousarray(weights, dtype=float), np.ascontiguousarray(rep.body_cog),
+    mres_arr, fres_sf, length, deepest, codes, index, v1, v2 = ak.checks(
+        weights, np.ascontiguousarray(rep.body_cog, dtype=float),
         _rows(rep.body_name, BODY_NAMES), centers, radii,
-        _rows(tuple(WHEEL_BODY[name] for name in wheel_names), BODY_NAMES),
-        ground, contact, has_contact, starts, ends, tensions, start_of, end_of,
-        np.ascontiguousarray(rep.spring_anchor_a),
-        np.ascontiguousarray(rep.spring_anchor_b),
+        _rows(tuple(WHEEL_BODY[name] for name in wheel_names), BODY_NAMES), ground, contact,
+        np.ascontiguousarray(rep.wheel_has_contact, dtype=bool), starts, ends, tensions,
+        start_of, end_of, np.ascontiguousarray(rep.spring_anchor_a, dtype=float),
+        np.ascontiguousarray(rep.spring_anchor_b, dtype=float),
         np.ascontiguousarray(rep.spring_force, dtype=float),
-        _rows(rep.spring_body_a, BODY_NAMES), _rows(rep.spring_body_b, BODY_NAMES), couple,
-        pivot_arr, np.ascontiguousarray(rep.edge_force), PINCH_LENGTH)
-    # track spans: tensions >= 0
-    for a, b, tens in zip(rep.span_start_of, rep.span_end_of, tensions.tolist(), strict=True):
-        if tens < -ftol:
-            failures.append(f"negative tension {tens:.3g} N on span {a}->{b}")
-    # ground forces under the wheels
-    for i, (name, (gx, gz)) in enumerate(zip(wheel_names, ground.tolist(), strict=True)):
-        fn = math.hypot(gx, gz)
-        if not has_contact[i]:
-            if fn > ftol:
-                failures.append(f"{name} carries {fn:.3g} N with no contact")
-            continue
-        if push[i] < -ftol:
-            failures.append(f"{name}: the terrain pulls the wheel ({push[i]:.3g} N)")
-        if abs(gap[i]) > PENETRATION_TOL and fn > ftol:
-            failures.append(f"{name} carries a force {gap[i]:.3g} m away from its contact "
-                            "point")
-    # springs (compression positive pushes the anchors apart)
-    for name, length, force, ls in zip(rep.spring_name, rep.spring_length.tolist(),
-                                       rep.spring_force.tolist(), spring_len.tolist(),
-                                       strict=True):
-        spr = spring_of[name]
-        if abs(ls - length) > LENGTH_TOL:
-            failures.append(f"{name}: reported length off its anchors by {ls - length:.3g} m")
-        if ls > spr.max_length + LENGTH_TOL or ls < spr.min_length - LENGTH_TOL:
-            failures.append(f"{name}: length {ls * 1e3:.4f} mm outside its stops")
-        Fel = float(spr.force(ls))
-        if spr.min_length + LENGTH_TOL < ls < spr.max_length - LENGTH_TOL:
-            if abs(force - Fel) > ftol:
-                failures.append(f"{name}: force {force:.6g} N but eq. 10 gives {Fel:.6g} N")
-        elif ls >= spr.max_length - LENGTH_TOL and force > spr.preload + ftol:
-            failures.append(f"{name}: force above the preload on the top-out stop")
-        elif ls <= spr.min_length + LENGTH_TOL and force < Fel - ftol:
-            failures.append(f"{name}: force below eq. 10 on the bump stop")
+        _rows(rep.spring_body_a, BODY_NAMES), _rows(rep.spring_body_b, BODY_NAMES), pivot_arr,
+        np.ascontiguousarray(rep.edge_force, dtype=float).reshape(-1, 2),
+        np.ascontiguousarray(q, dtype=float), *hinge,
+        np.ascontiguousarray(rep.hinge_rotation, dtype=float),
+        np.ascontiguousarray(rep.hinge_stop_moment, dtype=float),
+        _rows(rep.hinge_name, BODY_NAMES), np.ascontiguousarray(rep.spring_length, dtype=float),
+        *spring, _free_wheels(wheel_names),
+        np.ascontiguousarray(rep.wheel_normal, dtype=float), center_dist, corners, edge_pts,
+        ftol, mtol, ANGLE_TOL, LENGTH_TOL, 1e-7, PENETRATION_TOL, WRAP_TOL, PINCH_LENGTH)
+    found = list(zip(codes.tolist(), index.tolist(), v1.tolist(), v2.tolist(), strict=True))
+    words = _Words(rep, hinges)
+    failures += [words(*f) for f in found if f[0] < ak.FIRST_AFTER_BODIES]
     fres = {b: (0.0, 0.0) for b in BODY_NAMES}
     fres["SF"] = (float(fres_sf[0]), float(fres_sf[1]))
     mres = {b: float(v) for b, v in zip(BODY_NAMES, mres_arr.tolist(), strict=True)}
-    # free wheels: no moment about the axle
-    for name, mw in zip(wheel_names, wheel_moment.tolist(), strict=True):
-        if name != "W1" and abs(mw) > mtol:
-            failures.append(f"{name}: moment {mw:.3g} N m about its axle (tension jump "
-                            "without traction)")
-    # edge pieces of track
-    for k in range(len(rep.edge_corner)):
-        name = f"E{k}"
-        if n_in[k] != 1 or n_out[k] != 1:
-            failures.append(f"edge {name} is not a wrap point of the track")
-            continue
-        if edge_res[k] > ftol:
-            failures.append(f"edge {name}: the track piece is out of balance by "
-                            f"{edge_res[k]:.3g} N")
-        if edge_push[k] < -ftol:
-            failures.append(f"edge {name}: the terrain pulls the track")
     worst_f = max(math.hypot(*v) for v in fres.values())
     worst_m = max(abs(v) for v in mres.values())
     for b in BODY_NAMES:
@@ -240,20 +184,9 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
         if abs(mres[b]) > mtol:
             failures.append(f"{b}: moment residual {mres[b]:.3g} N m")
     rel = max(worst_f / W, worst_m / (W * 1.0))
-    # track length and tangency
-    chains, tangent, wrap, broken, length = ak.track_path(
-        centers, radii, starts, ends, start_of, end_of, d, ln, LENGTH_TOL, 1e-7)
-    for j, end_name in enumerate(rep.span_end_of):
-        if not chains[j]:
-            failures.append(f"spans do not chain at {end_name}")
-            continue
-        if end_name in wheel_index:
-            if not tangent[j]:
-                failures.append(f"span not tangent to {end_name}")
-            if wrap[j] < -WRAP_TOL:
-                failures.append(f"the track wraps {end_name} the wrong way ({wrap[j]:.3g} rad)")
-        elif broken[j]:
-            failures.append(f"the track is broken at {end_name}")
+    failures += [words(*f) for f in found
+                 if ak.FIRST_AFTER_BODIES <= f[0] < ak.FIRST_AFTER_PENETRATION]
+    # track length
     L_nom = robot.track.nominal_length
     err = float(length - L_nom)
     if err > LENGTH_TOL:
@@ -265,27 +198,107 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     if abs(length - rep.track_length) > LENGTH_TOL:
         failures.append("reported track length differs from its spans")
     # penetration: wheels, sampled spans, terrain corners inside the track loop
-    pts = ak.span_samples(starts, ends, SPAN_SAMPLES)
-    # one distance query for the wheel centres and the span samples
-    dist = _terrain_distance(terrain, np.concatenate((centers, pts)))
-    center_dist = dist[:len(centers)]
     pen = max(0.0, float(np.max(radii - center_dist)))
     pen = max(pen, float(np.max(-dist[len(centers):])))
-    edge_pts = np.ascontiguousarray(rep.edge_point, dtype=float).reshape(-1, 2)
-    pen = max(pen, float(ak.corner_depths(corners, edge_pts, centers, radii, starts, ends)))
+    pen = max(pen, float(deepest))
     if pen > PENETRATION_TOL:
         failures.append(f"penetration {pen:.3g} m")
-    # no wheel cuts through the track (a wheel the track does not wrap lies inside the loop)
-    cuts = ak.wheel_cuts(centers, radii, starts, ends)
-    for name, cut in zip(wheel_names, cuts.tolist(), strict=True):
-        if cut > PENETRATION_TOL:
-            failures.append(f"{name} cuts through the track by {cut:.3g} m")
-    for name, normal, radius, dist in zip(wheel_names, rep.wheel_normal.tolist(),
-                                          radii.tolist(), center_dist.tolist(), strict=True):
-        if normal > ftol and abs(dist - radius) > PENETRATION_TOL:
-            failures.append(f"{name} is loaded but {dist - radius:.3g} m off the terrain")
+    # wheels through the track (a wheel the track does not wrap lies inside the loop), loaded
+    # wheels off the terrain
+    failures += [words(*f) for f in found if f[0] >= ak.FIRST_AFTER_PENETRATION]
     ok = not failures
     msg = "ok" if ok else "; ".join(failures[:6]) + (" ..." if len(failures) > 6 else "")
     return Audit(success=ok, message=msg, force_residuals=fres, moment_residuals=mres,
                  max_relative_residual=float(rel), track_length_error=err, penetration=pen,
                  failures=tuple(failures))
+
+
+@functools.lru_cache(maxsize=64)
+def _free_wheels(wheel_names: tuple[str, ...]) -> np.ndarray:
+    """Which wheels turn freely (no moment about the axle): all but the sprocket W1."""
+    out = np.array([name != "W1" for name in wheel_names], dtype=bool)
+    out.flags.writeable = False
+    return out
+
+
+def _hinge_rows(names: tuple[str, ...], hinges: dict) -> tuple[np.ndarray, ...]:
+    """Per hinge of ``names``: its DOF, design angle, whether it has a rotation range, and
+    the range's ends (0 without one)."""
+    rows = [hinges[name] for name in names]
+    return (np.array([r[0] for r in rows], dtype=np.int64),
+            np.array([r[1] for r in rows], dtype=float),
+            np.array([r[2] is not None for r in rows], dtype=bool),
+            np.array([r[2][0] if r[2] is not None else 0.0 for r in rows], dtype=float),
+            np.array([r[2][1] if r[2] is not None else 0.0 for r in rows], dtype=float))
+
+
+def _spring_rows(names: tuple[str, ...], springs: dict) -> tuple[np.ndarray, ...]:
+    """Per spring of ``names``: its stops (min and max length), preload and stiffness."""
+    rows = [springs[name] for name in names]
+    return tuple(np.array([getattr(sp, f) for sp in rows], dtype=float)
+                 for f in ("min_length", "max_length", "preload", "stiffness"))
+
+
+class _Words:
+    """The words of a failure that :func:`xxbot.statics.audit_kernels.checks` found."""
+
+    def __init__(self, rep: ReportedArrays, hinges: dict) -> None:
+        self.rep = rep
+        self.hinges = hinges
+
+    def __call__(self, code: int, i: int, v1: float, v2: float) -> str:
+        rep = self.rep
+        if code <= ak.HINGE_UPPER:
+            name = rep.hinge_name[i]
+            if code == ak.HINGE_ROTATION:
+                return f"{name}: reported rotation off the DOFs by {v1:.3g} rad"
+            if code == ak.HINGE_NO_STOP:
+                return f"{name}: hinge-stop moment {v1:.3g} N m without a stop"
+            if code == ak.HINGE_RANGE:
+                lo, hi = self.hinges[name][2]
+                return (f"{name}: rotation {math.degrees(v1):.4f} deg outside its range "
+                        f"[{math.degrees(lo):.4f}, {math.degrees(hi):.4f}] deg")
+            side = "lower" if code == ak.HINGE_LOWER else "upper"
+            return f"{name}: stop moment {v1:.3g} N m off the {side} stop"
+        if code == ak.NEGATIVE_TENSION:
+            return (f"negative tension {v1:.3g} N on span {rep.span_start_of[i]}->"
+                    f"{rep.span_end_of[i]}")
+        if code <= ak.FORCE_OFF_CONTACT:
+            name = rep.wheel_name[i]
+            if code == ak.FORCE_NO_CONTACT:
+                return f"{name} carries {v1:.3g} N with no contact"
+            if code == ak.TERRAIN_PULLS_WHEEL:
+                return f"{name}: the terrain pulls the wheel ({v1:.3g} N)"
+            return f"{name} carries a force {v1:.3g} m away from its contact point"
+        if code <= ak.SPRING_BUMP:
+            name = rep.spring_name[i]
+            if code == ak.SPRING_LENGTH:
+                return f"{name}: reported length off its anchors by {v1:.3g} m"
+            if code == ak.SPRING_RANGE:
+                return f"{name}: length {v1 * 1e3:.4f} mm outside its stops"
+            if code == ak.SPRING_LAW:
+                return f"{name}: force {v1:.6g} N but eq. 10 gives {v2:.6g} N"
+            if code == ak.SPRING_PRELOAD:
+                return f"{name}: force above the preload on the top-out stop"
+            return f"{name}: force below eq. 10 on the bump stop"
+        if code == ak.WHEEL_MOMENT:
+            return (f"{rep.wheel_name[i]}: moment {v1:.3g} N m about its axle (tension jump "
+                    "without traction)")
+        if code <= ak.EDGE_PULLS:
+            if code == ak.EDGE_NOT_WRAPPED:
+                return f"edge E{i} is not a wrap point of the track"
+            if code == ak.EDGE_BALANCE:
+                return f"edge E{i}: the track piece is out of balance by {v1:.3g} N"
+            return f"edge E{i}: the terrain pulls the track"
+        if code <= ak.SPAN_BROKEN:
+            end = rep.span_end_of[i]
+            if code == ak.SPAN_CHAIN:
+                return f"spans do not chain at {end}"
+            if code == ak.SPAN_TANGENT:
+                return f"span not tangent to {end}"
+            if code == ak.SPAN_WRAP:
+                return f"the track wraps {end} the wrong way ({v1:.3g} rad)"
+            return f"the track is broken at {end}"
+        if code == ak.WHEEL_CUT:
+            return f"{rep.wheel_name[i]} cuts through the track by {v1:.3g} m"
+        return f"{rep.wheel_name[i]} is loaded but {v1:.3g} m off the terrain"

@@ -8,8 +8,10 @@ force and moment balances of the seven bodies (Appendix C, A20-A27: each arm abo
 the subframe taking the hinge reactions), each free wheel's moment about its axle (eq. 18),
 each step edge's piece of track (eqs. 19-20), the track's length along its spans and wraps
 (A13-A19) with the spans' tangency, and the distances the penetration checks need. Nothing
-here is shared with :mod:`xxbot.statics.kernels`. The audit compares the values with its
-tolerances and words the failures.
+here is shared with :mod:`xxbot.statics.kernels`. :func:`checks` compares the values with
+the audit's tolerances, element by element, and hands back what failed as codes; the audit
+words them (and checks the bodies' residuals, the track's length and the penetration
+itself).
 
 Element ids of a span's ends: ``0..7`` the wheels W1..W8, ``8 + k`` the step edge ``E<k>``,
 ``-1`` anything else.
@@ -317,3 +319,164 @@ def corner_depths(corners: np.ndarray, edge_points: np.ndarray, centers: np.ndar
                                                  ends[j, 0], ends[j, 1]))
         deepest = max(deepest, depth)
     return deepest
+
+
+#: Codes of the failures :func:`checks` finds (:mod:`xxbot.statics.audit` words them), in
+#: the order the audit reports them.
+(HINGE_ROTATION, HINGE_NO_STOP, HINGE_RANGE, HINGE_LOWER, HINGE_UPPER, NEGATIVE_TENSION,
+ FORCE_NO_CONTACT, TERRAIN_PULLS_WHEEL, FORCE_OFF_CONTACT, SPRING_LENGTH, SPRING_RANGE,
+ SPRING_LAW, SPRING_PRELOAD, SPRING_BUMP, WHEEL_MOMENT, EDGE_NOT_WRAPPED, EDGE_BALANCE,
+ EDGE_PULLS, SPAN_CHAIN, SPAN_TANGENT, SPAN_WRAP, SPAN_BROKEN, WHEEL_CUT,
+ WHEEL_OFF_TERRAIN) = range(24)
+#: The first code found after the bodies' residuals, and the first after the penetration
+#: (where the audit puts its own checks of those in the list).
+FIRST_AFTER_BODIES = SPAN_CHAIN
+FIRST_AFTER_PENETRATION = WHEEL_CUT
+
+
+@numba.njit(cache=True)
+def checks(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact, has_contact,
+           starts, ends, tensions, start_of, end_of, anchor_a, anchor_b, spring_force,
+           spring_body_a, spring_body_b, pivots, edge_force, q, hinge_dof, hinge_design,
+           hinge_has_range, hinge_lo, hinge_hi, hinge_rotation, hinge_moment, hinge_body,
+           spring_length, spring_min, spring_max, spring_preload, spring_stiffness, wheel_free,
+           wheel_normal, center_dist, corners, edge_points, ftol, mtol, angle_tol, length_tol,
+           tangent_tol, penetration_tol, wrap_tol, pinch_length):
+    """Every per-element check of the audit (:func:`xxbot.statics.audit.audit` lists them)
+    on one reported equilibrium, in its order: the hinges (rotation from the DOFs ``q``
+    within ``angle_tol`` of the reported one; a stop moment only on a stop, pushing the arm
+    back into its range), whose couples then load the bodies (:func:`balances`); the spans'
+    tensions; the ground forces; the springs (eq. 10 within the stops); the free wheels'
+    moments (``wheel_free``); the step edges' pieces of track; the spans' chain, tangency and
+    wrap (:func:`track_path`); each wheel's cut through the track (:func:`wheel_cuts`) and, a
+    loaded one (``wheel_normal``), its centre's distance to the terrain (``center_dist``)
+    against its radius.
+
+    Returns
+    -------
+    tuple
+        The body balances' moment residuals ``(7,)`` and SF's force residual ``(2,)``; the
+        track's length along its spans and wraps; the deepest terrain corner inside the loop
+        (:func:`corner_depths`); and the failures found: codes (the constants above),
+        element indices and two values each, as arrays, with their count.
+    """
+    n_h = hinge_dof.shape[0]
+    n_b = weights.shape[0]
+    cap = 8 * (n_h + starts.shape[0] + centers.shape[0] + spring_length.shape[0]
+               + edge_force.shape[0]) + 8
+    code = np.empty(cap, dtype=np.int64)
+    index = np.empty(cap, dtype=np.int64)
+    v1 = np.empty(cap)
+    v2 = np.empty(cap)
+    k = 0
+    couple = np.zeros(n_b)
+    for h in range(n_h):
+        M = hinge_moment[h]
+        rot = q[hinge_dof[h]] - q[2] - hinge_design[h]
+        if abs(rot - hinge_rotation[h]) > angle_tol:
+            code[k], index[k], v1[k], v2[k] = HINGE_ROTATION, h, hinge_rotation[h] - rot, 0.0
+            k += 1
+        if not hinge_has_range[h]:
+            if abs(M) > mtol:
+                code[k], index[k], v1[k], v2[k] = HINGE_NO_STOP, h, M, 0.0
+                k += 1
+        else:
+            lo, hi = hinge_lo[h], hinge_hi[h]
+            if rot < lo - angle_tol or rot > hi + angle_tol:
+                code[k], index[k], v1[k], v2[k] = HINGE_RANGE, h, rot, 0.0
+                k += 1
+            if mtol < M and rot > lo + angle_tol:
+                code[k], index[k], v1[k], v2[k] = HINGE_LOWER, h, M, 0.0
+                k += 1
+            if -mtol > M and rot < hi - angle_tol:
+                code[k], index[k], v1[k], v2[k] = HINGE_UPPER, h, M, 0.0
+                k += 1
+        couple[hinge_body[h]] += M
+        couple[0] -= M
+    (d, ln, wheel_moment, mres, fres, push, gap, spring_len, n_in, n_out, edge_res,
+     edge_push) = balances(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact,
+                           has_contact, starts, ends, tensions, start_of, end_of, anchor_a,
+                           anchor_b, spring_force, spring_body_a, spring_body_b, couple,
+                           pivots, edge_force, pinch_length)
+    for j in range(tensions.shape[0]):
+        if tensions[j] < -ftol:
+            code[k], index[k], v1[k], v2[k] = NEGATIVE_TENSION, j, tensions[j], 0.0
+            k += 1
+    for i in range(centers.shape[0]):
+        fn = math.hypot(ground[i, 0], ground[i, 1])
+        if not has_contact[i]:
+            if fn > ftol:
+                code[k], index[k], v1[k], v2[k] = FORCE_NO_CONTACT, i, fn, 0.0
+                k += 1
+            continue
+        if push[i] < -ftol:
+            code[k], index[k], v1[k], v2[k] = TERRAIN_PULLS_WHEEL, i, push[i], 0.0
+            k += 1
+        if abs(gap[i]) > penetration_tol and fn > ftol:
+            code[k], index[k], v1[k], v2[k] = FORCE_OFF_CONTACT, i, gap[i], 0.0
+            k += 1
+    for s in range(spring_length.shape[0]):
+        ls, force = spring_len[s], spring_force[s]
+        lo, hi = spring_min[s], spring_max[s]
+        if abs(ls - spring_length[s]) > length_tol:
+            code[k], index[k], v1[k], v2[k] = SPRING_LENGTH, s, ls - spring_length[s], 0.0
+            k += 1
+        if ls > hi + length_tol or ls < lo - length_tol:
+            code[k], index[k], v1[k], v2[k] = SPRING_RANGE, s, ls, 0.0
+            k += 1
+        law = spring_preload[s] + spring_stiffness[s] * (hi - ls)
+        if lo + length_tol < ls < hi - length_tol:
+            if abs(force - law) > ftol:
+                code[k], index[k], v1[k], v2[k] = SPRING_LAW, s, force, law
+                k += 1
+        elif ls >= hi - length_tol and force > spring_preload[s] + ftol:
+            code[k], index[k], v1[k], v2[k] = SPRING_PRELOAD, s, force, law
+            k += 1
+        elif ls <= lo + length_tol and force < law - ftol:
+            code[k], index[k], v1[k], v2[k] = SPRING_BUMP, s, force, law
+            k += 1
+    for i in range(centers.shape[0]):
+        if wheel_free[i] and abs(wheel_moment[i]) > mtol:
+            code[k], index[k], v1[k], v2[k] = WHEEL_MOMENT, i, wheel_moment[i], 0.0
+            k += 1
+    for e in range(edge_force.shape[0]):
+        if n_in[e] != 1 or n_out[e] != 1:
+            code[k], index[k], v1[k], v2[k] = EDGE_NOT_WRAPPED, e, 0.0, 0.0
+            k += 1
+            continue
+        if edge_res[e] > ftol:
+            code[k], index[k], v1[k], v2[k] = EDGE_BALANCE, e, edge_res[e], 0.0
+            k += 1
+        if edge_push[e] < -ftol:
+            code[k], index[k], v1[k], v2[k] = EDGE_PULLS, e, edge_push[e], 0.0
+            k += 1
+    chains, tangent, wrap, broken, length = track_path(centers, radii, starts, ends, start_of,
+                                                       end_of, d, ln, length_tol, tangent_tol)
+    n_w = centers.shape[0]
+    for j in range(starts.shape[0]):
+        if not chains[j]:
+            code[k], index[k], v1[k], v2[k] = SPAN_CHAIN, j, 0.0, 0.0
+            k += 1
+            continue
+        if 0 <= end_of[j] < n_w:
+            if not tangent[j]:
+                code[k], index[k], v1[k], v2[k] = SPAN_TANGENT, j, 0.0, 0.0
+                k += 1
+            if wrap[j] < -wrap_tol:
+                code[k], index[k], v1[k], v2[k] = SPAN_WRAP, j, wrap[j], 0.0
+                k += 1
+        elif broken[j]:
+            code[k], index[k], v1[k], v2[k] = SPAN_BROKEN, j, 0.0, 0.0
+            k += 1
+    deepest = corner_depths(corners, edge_points, centers, radii, starts, ends)
+    cuts = wheel_cuts(centers, radii, starts, ends)
+    for i in range(n_w):
+        if cuts[i] > penetration_tol:
+            code[k], index[k], v1[k], v2[k] = WHEEL_CUT, i, cuts[i], 0.0
+            k += 1
+    for i in range(n_w):
+        off = center_dist[i] - radii[i]
+        if wheel_normal[i] > ftol and abs(off) > penetration_tol:
+            code[k], index[k], v1[k], v2[k] = WHEEL_OFF_TERRAIN, i, off, 0.0
+            k += 1
+    return mres, fres, length, deepest, code[:k], index[:k], v1[:k], v2[:k]
