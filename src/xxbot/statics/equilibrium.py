@@ -237,11 +237,6 @@ class StationSolver:
                 for name in SPRING_NAMES)
         return rows
 
-    @property
-    def body_weights(self) -> list[float]:
-        """Each body's weight ``m g`` [N] (BODY_NAMES order)."""
-        return self.model._w_grav.tolist()
-
     def _stop_arrays(self, stops: list[tuple[int, str]]):
         """Springs, signs (-1 on the upper stop) and bounds of the stop candidates ``stops``
         (``c = sign (L - bound)``)."""
@@ -1161,7 +1156,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     c_wheel, c_chain = solver._contact_arrays(act.contacts)
     N_c = np.array([lam[("contact", ws)] for ws in act.contacts], dtype=float)
     _, el_is_w, el_idx, _ = lp.topo.kernel_rows
-    # the rim point of each wheel where its terrain force acts: kernels.contact_forces
+    # with each wheel's force point (the rim point where its terrain force acts)
     (ground, normal_mag, moment, tension, traction_vec, traction_moment, cp_sum, carries,
      cpoint, has_cpoint) = kernels.contact_forces(
         c_wheel, c_chain, N_c, mu, T_up, normal, closest, m.radii, el_is_w, el_idx, lp.wrap,

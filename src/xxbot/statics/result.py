@@ -343,7 +343,8 @@ class ReportedArrays:
     The solver fills it in once per station; the audit and the stability margin read it, and
     the component objects (:class:`WheelState`, :class:`Span`, ...) are built from it when they
     are first asked for (a sweep asks for them only at the stations it keeps).
-    :func:`reported_arrays` gives the same record from the objects themselves.
+    :func:`reported_arrays` gives the same record from the objects themselves. Its arrays may
+    be the solver's own (the model's radii, the loop's span ends): read them, never write them.
     """
 
     wheel_name: tuple[str, ...]
