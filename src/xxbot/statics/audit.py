@@ -50,7 +50,6 @@ WRAP_TOL = 1e-5
 SPAN_SAMPLES = 65
 
 
-
 def _terrain_distance(terrain, pts: np.ndarray) -> np.ndarray:
     if hasattr(terrain, "distance"):
         return np.asarray(terrain.distance(pts).distance, dtype=float)

@@ -228,13 +228,14 @@ class StationSolver:
         return rows
 
     @property
-    def spring_bodies(self) -> tuple[tuple[str, str], ...]:
-        """The bodies each spring's anchors a and b are on (SPRING_NAMES order)."""
+    def spring_bodies(self) -> tuple[tuple[str, ...], tuple[str, ...]]:
+        """The bodies the springs' anchors a are on, and those their anchors b are on
+        (SPRING_NAMES order; taken once)."""
         rows = getattr(self, "_spring_bodies_cache", None)
         if rows is None:
-            rows = self._spring_bodies_cache = tuple(
-                (self.robot.spring(name).body_a, self.robot.spring(name).body_b)
-                for name in SPRING_NAMES)
+            springs = [self.robot.spring(name) for name in SPRING_NAMES]
+            rows = self._spring_bodies_cache = (tuple(sp.body_a for sp in springs),
+                                                tuple(sp.body_b for sp in springs))
         return rows
 
     def _stop_arrays(self, stops: list[tuple[int, str]]):
@@ -1228,8 +1229,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         edge_point=np.array(edge_pts, dtype=float).reshape(-1, 2),
         edge_force=np.array(edge_forces, dtype=float).reshape(-1, 2),
         edge_normal=np.array(edge_normals, dtype=float), edge_corner=tuple(edge_corners),
-        spring_name=SPRING_NAMES, spring_body_a=tuple(a for a, _ in solver.spring_bodies),
-        spring_body_b=tuple(b for _, b in solver.spring_bodies), spring_state=tuple(state),
+        spring_name=SPRING_NAMES, spring_body_a=solver.spring_bodies[0],
+        spring_body_b=solver.spring_bodies[1], spring_state=tuple(state),
         spring_length=L, spring_force=(m.Fpre + m.kspring * (m.Lmax - L)) + stop_force,
         spring_stop_force=stop_force, spring_anchor_a=anchors[:, 0],
         spring_anchor_b=anchors[:, 1], hinge_name=ARM_NAMES, hinge_state=tuple(h_state),
