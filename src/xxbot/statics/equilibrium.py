@@ -825,39 +825,24 @@ class StationSolver:
         return out
 
     def _fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
-        """:meth:`fallback` without the memo."""
-        from scipy.optimize import minimize
+        """:meth:`fallback` without the memo: SLSQP (``maxiter`` 80, ``ftol`` 1e-12) on the
+        energy and the constraints of one compiled call per point
+        (:meth:`energy_and_constraints`), driven directly
+        (:func:`xxbot.statics.slsqp_driver.minimize_slsqp`: the same steps as
+        ``scipy.optimize.minimize``, without its wrappers)."""
+        from xxbot.statics.slsqp_driver import minimize_slsqp
 
-        # SLSQP asks for the energy and the constraints at the same points: both come from one
-        # compiled call per point
-        last: list = [None, None]
-
-        def at(z):
-            key = z.tobytes()
-            if last[0] != key:
-                last[0] = key
-                last[1] = self.energy_and_constraints(np.concatenate([[s], z]))
-            return last[1]
-
-        def fun(z):
-            E, g, _, _ = at(z)
-            return E, g[1:]
-
-        def cons(z):
-            return at(z)[2]
-
-        def cons_jac(z):
-            return at(z)[3][:, 1:]
+        def evaluate(z):
+            E, g, val, jac = self.energy_and_constraints(np.concatenate([[s], z]))
+            return E, g[1:], val, jac[:, 1:]
 
         try:
-            res = minimize(fun, q0[1:], jac=True, method="SLSQP",
-                           constraints=[{"type": "ineq", "fun": cons, "jac": cons_jac}],
-                           options={"maxiter": 80, "ftol": 1e-12})
+            run = minimize_slsqp(evaluate, q0[1:], maxiter=80, ftol=1e-12)
         except (ValueError, RuntimeError, FloatingPointError):
             return None
-        if not np.isfinite(res.x).all() or np.abs(res.x - q0[1:]).max() > 1.0:
+        if not np.isfinite(run.x).all() or np.abs(run.x - q0[1:]).max() > 1.0:
             return None
-        return np.concatenate([[s], res.x])
+        return np.concatenate([[s], run.x])
 
 
 #: Smallest denominator ``cos - mu sin`` (over ``cos``) of the capstan ratio: beyond it
