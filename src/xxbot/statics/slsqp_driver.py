@@ -6,8 +6,9 @@ the landings of a snap-through) is found by SLSQP on one compiled call a point t
 energy, its gradient, the inequality constraints and their Jacobian together
 (:func:`xxbot.statics.kernels.energy_and_constraints`). Through ``minimize`` each SLSQP
 iteration also goes through scipy's objective wrappers (``ScalarFunction``, ``MemoizeJac``, the
-constraint dictionaries): measured 24 Dec on the default ascent, about 100 us an evaluation,
-more than the compiled evaluation (50 us) or SLSQP's own step (50 us) take.
+constraint dictionaries): measured 24 Dec on two of the default ascent's fallbacks (433 and
+470 evaluations), 161-163 us an evaluation through ``minimize`` against 92-94 us driven
+directly, of which the compiled evaluation takes 34 us.
 
 :func:`minimize_slsqp` runs SciPy's SLSQP routine itself (``scipy.optimize._slsqplib.slsqp``,
 SciPy >= 1.16) in the loop ``minimize`` runs, with the same state, buffers and reverse
