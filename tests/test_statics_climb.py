@@ -195,11 +195,12 @@ E0, K, S_END, S_NEXT = 100.0, 500.0, 0.50, 0.51
 
 def _advance_past_the_end(monkeypatch, fake_solve, minimum):
     """The sweep's step from S_END (the old branch E0 + K s, its last station) to S_NEXT with
-    ``fake_solve`` for every Newton solve, ``minimum`` for every energy minimisation and no
-    other track path."""
+    ``fake_solve`` for every Newton solve, ``minimum`` for every energy minimisation, no
+    other track path and no overdamped fall (``_relaxed``)."""
     monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
     monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: minimum)
     monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
+    monkeypatch.setattr(climb_module, "_relaxed", lambda *a: None)
     prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
     return climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
 
@@ -446,3 +447,39 @@ def test_descent_step_independence_past_a_kink():
         other = by_s[round(st.s, 6)]
         assert st.success and other.success, st.s
         np.testing.assert_allclose(st.q, other.q, atol=1e-6, err_msg=f"s = {st.s:.3f} m")
+
+
+def test_a_landing_does_not_depend_on_round_off(monkeypatch):
+    """Issue 3 item 5 on the rear-first descent: where its branch ends at x_A = 0.9880 m (the
+    1 mm sweep from 1.17 m), the landing from the last pose and from that pose with every DOF
+    and multiplier changed by 1e-13 (relative, as another BLAS or thread count changes them)
+    is the same equilibrium, 1.13 J below the old branch: the robot's overdamped fall under
+    the station's own forces (``_relaxed``). Measured 24 Dec: before the fall was a landing
+    candidate, SLSQP's energy minimum from the last pose pitched by -3 deg was taken there,
+    and the same six perturbations landed 1.13, 2.92 or 5.25 J below the old branch, up to
+    0.40 rad apart (docs/climb.md)."""
+    landings = []
+    land = climb_module._land
+
+    def spy(solver, end, before, s, step, seen=(), **kwargs):
+        out = land(solver, end, before, s, step, seen, **kwargs)
+        landings.append((solver, end, before, s, step, out))
+        return out
+
+    monkeypatch.setattr(climb_module, "_land", spy)
+    stairs = climb_module.default_staircase("descend")
+    climb(ROBOT, stairs, "descend", 0.001, s_range=(0.975, 1.17))
+    solver, end, before, s, step, out = next(c for c in landings if abs(c[1].s - 0.988) < 1e-3)
+    assert out[0].success and out[2] == pytest.approx(1.132, abs=0.005)
+    warm = end.extras["warm"]
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        q = warm.q * (1.0 + 1e-13 * rng.choice((-1.0, 1.0), 9))
+        lam = {k: v * (1.0 + 1e-13 * rng.choice((-1.0, 1.0))) for k, v in warm.lam.items()}
+        shaken = dataclasses.replace(end, q=q.copy(),
+                                     extras={"warm": WarmStart(q, warm.active.copy(), lam)})
+        solver.forget_solves()
+        again = land(solver, shaken, before, s, step)
+        assert again[0].success, again[0].message
+        np.testing.assert_allclose(again[0].q, out[0].q, atol=1e-9, err_msg=f"seed {seed}")
+        assert again[2] == pytest.approx(out[2], abs=1e-9)

@@ -45,14 +45,16 @@ def stretch():
     levels: list = []
     orig, orig_damped = StationSolver._newton, StationSolver._newton_damped
 
-    def record(self, x0, act, s, max_iter, quick):
-        calls.append((self, x0.copy(), act.copy(), s, max_iter, quick))
-        return orig(self, x0, act, s, max_iter, quick)
+    # the steps of an overdamped fall (a viscous pull) are not plain solves: not recorded
+    def record(self, x0, act, s, max_iter, quick, pull=None):
+        if pull is None:
+            calls.append((self, x0.copy(), act.copy(), s, max_iter, quick))
+        return orig(self, x0, act, s, max_iter, quick, pull)
 
-    def record_level(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None):
-        if smoothing > 0:
+    def record_level(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None, pull=None):
+        if smoothing > 0 and pull is None:
             levels.append((self, x0.copy(), act.copy(), s, max_iter, smoothing))
-        return orig_damped(self, x0, act, s, max_iter, smoothing, ev0)
+        return orig_damped(self, x0, act, s, max_iter, smoothing, ev0, pull)
 
     robot = default_robot()
     solver = StationSolver(robot, default_staircase("ascend"))
@@ -182,7 +184,7 @@ def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch):
 
     def full_steps(x0, s, max_iter, tables):
         return kernels.newton(x0, float(s), max_iter, False, 0.0, FORCE_TOL, KINK_RES, 0.0,
-                              0.0, 0, 0, 0.0, *tables)
+                              0.0, 0, 0, 0.0, *tables, 0.0, np.zeros(9))
 
     _, calls, _ = stretch
     for solver, x0, act, s, max_iter, _quick in calls:

@@ -50,7 +50,7 @@ from xxbot.statics.equilibrium import (
     solve_other_paths,
     solver_solve,
 )
-from xxbot.statics.model import taut_topology
+from xxbot.statics.model import N_DOF, taut_topology
 from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
 
 #: Smallest sub-step used to follow a branch to its end [m] (and at least
@@ -313,6 +313,82 @@ def _minimum_from(solver: StationSolver, q: np.ndarray, s: float,
     return build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
 
 
+#: The overdamped fall of :func:`_relaxed`: the first viscous coefficient (over the weight, per
+#: m or rad), the factor it is multiplied by after a step that did not converge and divided
+#: by after one that did, the largest and the smallest coefficient, the number of steps.
+RELAX_START = 1.0
+RELAX_FACTOR = (4.0, 2.0)
+RELAX_RANGE = (1e-4, 1e4)
+RELAX_STEPS = 200
+#: The fall is given up after this many steps that did not converge (a fall that needs the
+#: track to change its path through a wheel, which a step cannot do, stalls there).
+RELAX_FAILURES = 8
+#: A relaxed step whose viscous force (its coefficient times its length, over the weight) is
+#: below this, and below half the previous step's (the robot slows down: not the slow start of
+#: a fall from where a branch ends, whose force stays small while the robot gathers pace),
+#: ends near rest: the plain equilibrium is solved for from there.
+RELAX_REST = 1e-3
+
+
+def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium | None:
+    """Where the robot comes to rest falling from the last pose ``end`` of an ended branch at
+    ``s``: the overdamped motion ``c dq/dt = F(q)`` under the station's own forces (the
+    generalised forces of the station equations, the traction included: not an energy
+    descent), in implicit steps (pseudo-transient continuation). Each step solves the station
+    equations with the viscous force ``-c W (q - q_k)`` on z_A and the angles
+    (:meth:`~xxbot.statics.equilibrium.StationSolver.solve` with ``pull``), the active set and
+    the track's path free, from the last step's pose, active set and
+    multipliers. ``c`` starts
+    at :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
+    steps grow as the robot gathers pace) and multiplied by ``RELAX_FACTOR[0]`` after one that
+    did not converge; near rest (:data:`RELAX_REST`) the plain equilibrium is solved for from
+    the step's pose (Newton, no SLSQP) and returned when it is verified.
+
+    Unlike SLSQP's energy minimum (:func:`_minimum_from`), which descends the energy of a
+    problem whose minima are not the station's equilibria on the stairs and whose path ends
+    where round-off takes it, the fall follows the station's own forces with short steps:
+    measured 24 Dec at the 1 mm rear-first descent's branch end (0.9880 m) it lands on the
+    same equilibrium with one BLAS thread and with two, where the energy minima land on
+    two different ones (docs/climb.md). None when no verified rest is reached."""
+    warm = end.extras["warm"]
+    q = warm.q.copy()
+    q[0] = s
+    act = solver.start_set(q, warm.active)
+    lam = dict(warm.lam)
+    c = RELAX_START
+    c_min, c_max = RELAX_RANGE
+    grow, shrink = RELAX_FACTOR
+    force_prev = math.inf
+    failures = 0
+    for _ in range(RELAX_STEPS):
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                x, act2, _, ok, _, _ = solver.solve(q, act, s, lam, pull=(c * solver.W, q))
+        except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
+            ok = False
+        if not ok or not np.isfinite(x).all():
+            c *= grow
+            failures += 1
+            if c > c_max or failures >= RELAX_FAILURES:
+                return None
+            continue
+        q_new = x[:N_DOF].copy()
+        step = float(np.abs(q_new - q).max())
+        lam = solver.multipliers(x, act2)
+        act = solver.start_set(q_new, act2)
+        q = q_new
+        force = c * step
+        if c <= RELAX_REST or (force < RELAX_REST and force < 0.5 * force_prev):
+            with np.errstate(over="ignore", invalid="ignore"):
+                e = solver_solve(solver, s, WarmStart(q.copy(), act.copy(), dict(lam)),
+                                 allow_fallback=False)
+            if e.audit.success:
+                return e
+        force_prev = force
+        c = max(c / shrink, c_min)
+    return None
+
+
 #: A branch that ends with a stability margin below this [m] ends where the robot is about to
 #: tip: its landing is also looked for where the robot comes to rest tipping over its support
 #: (:func:`_tip_candidates`).
@@ -454,6 +530,9 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     3. the other track paths from the last pose
        (:func:`~xxbot.statics.equilibrium.solve_other_paths`: wheels near the terrain put in or
        out of the loop);
+    3a. where the robot comes to rest falling from the last pose under the station's own
+       forces (:func:`_relaxed`, an overdamped fall: a landing that round-off does not move,
+       where SLSQP's minima below are decided by it);
     4. Newton from the energy minimum SLSQP reaches from the last pose (with the solver's
        starting multipliers, then with the last pose's), and from the last pose pitched by
        :data:`LANDING_PITCH_KICKS`;
@@ -512,6 +591,7 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
         if fall or _about_to_tip(end):
             yield from _tip_candidates(solver, end, s, step, ahead)
         yield solve_other_paths(solver, s, warm)
+        yield _relaxed(solver, end, s)
         yield _minimum_from(solver, end.q, s, None)
         yield _minimum_from(solver, end.q, s, warm.lam)
         for k in LANDING_PITCH_KICKS:

@@ -268,7 +268,8 @@ class StationSolver:
 
     # ------------------------------------------------------------------ residual
     def evaluate(self, x: np.ndarray, act: ActiveSet, s: float, hessian: bool = True,
-                 smoothing: float = 0.0, residual: tuple | None = None) -> _Eval:
+                 smoothing: float = 0.0, residual: tuple | None = None,
+                 pull: tuple | None = None) -> _Eval:
         """The residual ``F`` and its Jacobian ``J`` at ``x`` (the 9 DOFs, the candidates'
         multipliers in the order track, contacts, stops, hinges, the traction coefficient
         ``mu`` and the pinches' lifts) for the active set ``act`` at station ``s``: the
@@ -280,7 +281,9 @@ class StationSolver:
         (the loaded wheels kept), its pinches at zero lift without lift unknowns.
         ``hessian`` is kept for the callers: the Jacobian is always computed (the residual
         does not depend on it). ``residual``: ``(F, J)`` at ``x`` when the caller has them
-        from that kernel (a converged full-step iteration), not evaluated again."""
+        from that kernel (a converged full-step iteration), not evaluated again. ``pull``:
+        ``(c, q_ref)``, the viscous force ``-c (q - q_ref)`` added to the generalised forces
+        of z_A and the angles (:func:`xxbot.statics.kernels.newton`), None for none."""
         m = self.model
         x = np.ascontiguousarray(x, dtype=float)
         q = x[:N_DOF]
@@ -304,7 +307,7 @@ class StationSolver:
             *_, F, J = kernels.newton(
                 x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-                *tables)
+                *tables, *_pull_args(pull))
         scale = np.empty(len(F))
         scale.fill(self.W)
         return _Eval(F, J, scale, fr, lp, fr.energy[0], fr.chain_gaps)
@@ -397,27 +400,30 @@ class StationSolver:
 
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
-               quick: bool = False):
+               quick: bool = False, pull: tuple | None = None):
         """Semi-smooth Newton: full steps first (limited in size), then, if that fails, from the
         start again with backtracking on ``|F / W|^2``.
 
         The merit ``|F|^2`` of the Fischer-Burmeister system has local minima where contacts
         switch; full steps cross them and converge in most cases the damped iteration stalls
         in. Returns (x, eval, converged, iterations). A diverging iterate overflows (it is
-        rejected by the finiteness checks, not reported as a floating-point warning)."""
+        rejected by the finiteness checks, not reported as a floating-point warning).
+        ``pull``: a viscous pull, as :meth:`evaluate` takes it."""
         with np.errstate(over="ignore", invalid="ignore"):
-            return self._newton(x0, act, s, max_iter, quick)
+            return self._newton(x0, act, s, max_iter, quick, pull)
 
-    def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool):
-        x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter)
+    def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool,
+                pull: tuple | None = None):
+        x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter, pull)
         if ok:
             return x, ev, ok, it_full
         # a failed full-step iteration hands back its evaluation at x0 (None if it raised): the
         # same as evaluating there again, which the damped iteration starts with
         ev0 = ev
         if quick:  # full steps only (a candidate among many)
-            return x0, ev0 if ev0 is not None else self.evaluate(x0, act, s), False, it_full
-        x, ev_damped, ok, it = self._newton_damped(x0, act, s, max_iter, ev0=ev0)
+            return (x0, ev0 if ev0 is not None else self.evaluate(x0, act, s, pull=pull),
+                    False, it_full)
+        x, ev_damped, ok, it = self._newton_damped(x0, act, s, max_iter, ev0=ev0, pull=pull)
         if ok:
             return x, ev_damped, ok, it + it_full
         # smoothing continuation: phi_eps(a, b) = a + b - sqrt(a^2 + b^2 + 2 eps^2) is smooth,
@@ -425,7 +431,8 @@ class StationSolver:
         xs = x0.copy()
         n_it = it + it_full
         for eps in SMOOTHING_LEVELS:
-            xs, ev, ok_eps, k = self._newton_damped(xs, act, s, max_iter, eps * self.W)
+            xs, ev, ok_eps, k = self._newton_damped(xs, act, s, max_iter, eps * self.W,
+                                                    pull=pull)
             n_it += k
             if not ok_eps:
                 break
@@ -434,7 +441,8 @@ class StationSolver:
         # the damped iteration's evaluation is the one at its last iterate x
         return x, ev_damped, False, n_it
 
-    def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int):
+    def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int,
+                     pull: tuple | None = None):
         """Full Newton steps (limited in size), at most ``max_iter``; compiled
         (:func:`xxbot.statics.kernels.newton`, full steps), the loop's topology held fixed. Returns
         (x, eval, converged, iterations); when it does not converge, ``x0`` and the evaluation
@@ -450,14 +458,14 @@ class StationSolver:
             x, ok, it, _, F, J = kernels.newton(
                 x0, float(s), int(max_iter), False, 0.0, FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-                *tables)
+                *tables, *_pull_args(pull))
             if ok:
                 # a converged full-step run returns its evaluation at x
-                return x, self.evaluate(x, act, s, residual=(F, J)), True, it
+                return x, self.evaluate(x, act, s, residual=(F, J), pull=pull), True, it
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             pass
         try:
-            ev0 = self.evaluate(x0, act, s)
+            ev0 = self.evaluate(x0, act, s, pull=pull)
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             ev0 = None
         return x0.copy(), ev0, False, max_iter
@@ -503,7 +511,8 @@ class StationSolver:
         return tables
 
     def _newton_damped(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
-                       smoothing: float = 0.0, ev0: _Eval | None = None):
+                       smoothing: float = 0.0, ev0: _Eval | None = None,
+                       pull: tuple | None = None):
         """Newton with backtracking on ``|F / W|^2`` (``smoothing``: of the Fischer-Burmeister
         function, see :meth:`evaluate`); compiled (:func:`xxbot.statics.kernels.newton`, damped),
         the loop's topology held fixed. A step is taken at the first of ``1, 1/2, 1/4, ...``
@@ -519,10 +528,10 @@ class StationSolver:
         x, ok, it, _, _, _ = kernels.newton(
             x0, float(s), int(max_iter), True, float(smoothing), FORCE_TOL, KINK_RES, alpha_min,
             STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-            *self._solve_tables(act))
+            *self._solve_tables(act), *_pull_args(pull))
         if ev0 is not None and np.array_equal(x, x0):
             return x, ev0, ok, it
-        return x, self.evaluate(x, act, s, smoothing=smoothing), ok, it
+        return x, self.evaluate(x, act, s, smoothing=smoothing, pull=pull), ok, it
 
     # ------------------------------------------------------------------ candidates
     def multipliers(self, x: np.ndarray, act: ActiveSet) -> dict:
@@ -602,7 +611,8 @@ class StationSolver:
         return out
 
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
-              max_rounds: int = 8, signature0: tuple | None = None, quick: bool = False):
+              max_rounds: int = 8, signature0: tuple | None = None, quick: bool = False,
+              pull: tuple | None = None):
         """Newton with the track's loop held fixed, then check the loop and add violated
         constraints, until consistent. Returns (x, act, ev, ok, iterations, message).
 
@@ -616,12 +626,14 @@ class StationSolver:
         the lift angle is an unknown, complementary to the wheel's contact force there.
         ``signature0``: the loop (a :attr:`~xxbot.statics.model.Loop.signature`) of the first
         Newton solve instead of the taut path at ``q0``; ``quick``: full Newton steps only, no
-        damped or smoothed iteration (for one candidate among many)."""
-        key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick)
+        damped or smoothed iteration (for one candidate among many); ``pull``: ``(c, q_ref)``,
+        a viscous force ``-c (q - q_ref)`` on the generalised forces of z_A and the angles (a
+        step of the overdamped fall, :func:`xxbot.statics.climb._relaxed`), None for none."""
+        key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick, pull)
         memo = self._solve_memo
         out = memo.get(key)
         if out is None:
-            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick)
+            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick, pull)
             memo[key] = (out[0].copy(), out[1].copy()) + tuple(out[2:])
             if len(memo) > SOLVE_MEMO:
                 memo.popitem(last=False)
@@ -630,7 +642,8 @@ class StationSolver:
         return (out[0].copy(), out[1].copy()) + tuple(out[2:])
 
     def _solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None,
-               max_rounds: int, signature0: tuple | None, quick: bool):
+               max_rounds: int, signature0: tuple | None, quick: bool,
+               pull: tuple | None = None):
         """:meth:`solve` without the memo."""
         total = 0
         m = self.model
@@ -668,7 +681,7 @@ class StationSolver:
             act.topology = free_topology(act, next_signature)
             next_signature = None
             x = self.pack(q, act, lam)
-            x, ev, ok, it = self.newton(x, act, s, quick=quick)
+            x, ev, ok, it = self.newton(x, act, s, quick=quick, pull=pull)
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
@@ -1066,12 +1079,24 @@ _DOUBLE = struct.Struct("=d")
 
 
 def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
-               signature0, quick: bool) -> tuple:
+               signature0, quick: bool, pull: tuple | None = None) -> tuple:
     """The exact inputs of a :meth:`StationSolver.solve` call, hashable."""
     lam = None if lam0 is None else frozenset((k, _bits(v)) for k, v in lam0.items())
+    pulled = None if pull is None else (_bits(pull[0]),
+                                        np.asarray(pull[1], dtype=float).tobytes())
     return (np.asarray(q0, dtype=float).tobytes(), tuple(act.contacts), tuple(act.stops),
             tuple(act.hinges), act.topology, _bits(s), lam, int(max_rounds), signature0,
-            bool(quick))
+            bool(quick), pulled)
+
+
+_NO_PULL = (0.0, np.zeros(N_DOF))
+
+
+def _pull_args(pull: tuple | None) -> tuple[float, np.ndarray]:
+    """The kernel's ``pull, q_pull`` for a viscous pull ``(c, q_ref)`` (None: none)."""
+    if pull is None:
+        return _NO_PULL
+    return float(pull[0]), np.ascontiguousarray(pull[1], dtype=float)
 
 
 def _sane(solver: StationSolver, x: np.ndarray, q0: np.ndarray) -> bool:

@@ -1118,7 +1118,7 @@ def _merit(F: np.ndarray, weight: float) -> float:
 @numba.njit(cache=True)
 def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, stall_step,
            stall_iterations, smooth_stall_iterations, smooth_stall_decrease, frame_tables,
-           model, loop_rows, active):
+           model, loop_rows, active, pull, q_pull):
     """The compiled Newton iterations on :func:`station_residual` from ``x0``, the loop's
     topology held fixed (:meth:`xxbot.statics.equilibrium.StationSolver._newton_full` and
     ``_newton_damped`` document them).
@@ -1138,8 +1138,12 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
     again), always with its Jacobian: the residual does not depend on whether the Jacobian is
     taken, so an accepted trial point's evaluation is the next iterate's. ``max_iter`` 0: the
     evaluation at ``x0`` only (:meth:`xxbot.statics.equilibrium.StationSolver.evaluate`, which
-    so shares this compiled chain). Returns ``(x, converged, iterations, evaluations, F, J)``,
-    ``F`` and ``J`` at the last point evaluated."""
+    so shares this compiled chain). ``pull`` > 0 [N per m or rad]: a viscous force
+    ``-pull (q - q_pull)`` added to the generalised forces of z_A and the seven angles (the
+    rows are the forces on the robot, ``-grad E`` plus the constraints' and the track's), the
+    implicit step of an overdamped motion from ``q_pull`` (:func:`xxbot.statics.climb._relaxed`);
+    0: none. Returns ``(x, converged, iterations, evaluations, F, J)``, ``F`` and ``J`` at the
+    last point evaluated."""
     weight = model[1]
     y0 = N_DOF + active[13] + 1
     n_unknown = x0.shape[0]
@@ -1163,6 +1167,10 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
     while True:
         Fe, Je = station_residual(xe, s, True, smoothing, frame_tables, model, loop_rows,
                                   active)
+        if pull > 0.0:
+            for k in range(1, N_DOF):
+                Fe[k] -= pull * (xe[k] - q_pull[k])
+                Je[k, k] -= pull
         n_eval += 1
         if max_iter == 0:
             return x0.copy(), False, 0, n_eval, Fe, Je
