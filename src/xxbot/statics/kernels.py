@@ -1116,6 +1116,63 @@ def _merit(F: np.ndarray, weight: float) -> float:
 
 
 @numba.njit(cache=True)
+def lu_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``A x = b`` by Gaussian elimination with partial pivoting (row swaps on the largest
+    entry of each column), written out for the Newton steps' systems of 20-40 unknowns:
+    measured 24 Dec, 9.6 against 16.3 us for 32 x 32 through LAPACK's ``dgesv`` (numpy's solve
+    in numba, whose call costs more than the elimination at this size). It rounds otherwise
+    than LAPACK (tests/test_statics_kernels.py compares the two). Raises ValueError on a
+    matrix or right-hand side that is not finite, or on an exactly singular pivot (as numpy's
+    solve raises on a singular matrix)."""
+    n = A.shape[0]
+    for i in range(n):
+        if not math.isfinite(b[i]):
+            raise ValueError("lu_solve: the right-hand side is not finite")
+        for j in range(n):
+            if not math.isfinite(A[i, j]):
+                raise ValueError("lu_solve: the matrix is not finite")
+    M = A.copy()
+    x = b.copy()
+    row = np.empty(n)
+    for k in range(n):
+        p = k
+        v = abs(M[k, k])
+        for i in range(k + 1, n):
+            a = abs(M[i, k])
+            if a > v:
+                v = a
+                p = i
+        if v == 0.0:
+            raise ValueError("lu_solve: the matrix is singular")
+        if p != k:
+            for j in range(k, n):
+                t = M[k, j]
+                M[k, j] = M[p, j]
+                M[p, j] = t
+            t = x[k]
+            x[k] = x[p]
+            x[p] = t
+        inv = 1.0 / M[k, k]
+        m = n - k - 1
+        for j in range(m):
+            row[j] = M[k, k + 1 + j]
+        xk = x[k]
+        for i in range(k + 1, n):
+            f = M[i, k] * inv
+            if f != 0.0:
+                Mi = M[i, k + 1:]
+                for j in range(m):
+                    Mi[j] -= f * row[j]
+                x[i] -= f * xk
+    for i in range(n - 1, -1, -1):
+        acc = x[i]
+        for j in range(i + 1, n):
+            acc -= M[i, j] * x[j]
+        x[i] = acc / M[i, i]
+    return x
+
+
+@numba.njit(cache=True)
 def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, stall_step,
            stall_iterations, smooth_stall_iterations, smooth_stall_decrease, frame_tables,
            model, loop_rows, active, pull, q_pull):
@@ -1185,9 +1242,9 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
             if it == max_iter:
                 return x0.copy(), False, max_iter, n_eval, Fe, Je
             if have_prev and res < kink_res and res > 0.5 * res_prev:
-                dx = np.linalg.solve(0.5 * (J + J_prev), -F)
+                dx = lu_solve(0.5 * (J + J_prev), -F)
             else:
-                dx = np.linalg.solve(J, -F)
+                dx = lu_solve(J, -F)
             J_prev, res_prev, have_prev = J, res, True
             if not np.isfinite(dx).all():
                 return x0.copy(), False, max_iter, n_eval, Fe, Je
@@ -1221,7 +1278,7 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
                 and phi > smooth_stall_decrease * merits[-1 - smooth_stall_iterations]):
             return x, False, it, n_eval, Fe, Je
         try:
-            dx = np.linalg.solve(J, -F)
+            dx = lu_solve(J, -F)
         except Exception:  # singular: numpy's least-squares step (its default rcond)
             dx = np.linalg.lstsq(J, -F, rcond=np.finfo(np.float64).eps * n_unknown)[0]
         if not np.isfinite(dx).all():
