@@ -341,8 +341,9 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     multipliers. ``c`` starts
     at :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
     steps grow as the robot gathers pace) and multiplied by ``RELAX_FACTOR[0]`` after one that
-    did not converge; near rest (:data:`RELAX_REST`) the plain equilibrium is solved for from
-    the step's pose (Newton, no SLSQP) and returned when it is verified.
+    did not converge; near rest (:data:`RELAX_REST`), and from the pose before a step that did
+    not converge, the plain equilibrium is solved for from the step's pose (Newton, no SLSQP)
+    and returned when it is verified.
 
     Unlike SLSQP's energy minimum (:func:`_minimum_from`), which descends the energy of a
     problem whose minima are not the station's equilibria on the stairs and whose path ends
@@ -360,6 +361,15 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     grow, shrink = RELAX_FACTOR
     force_prev = math.inf
     failures = 0
+    rested: set[bytes] = set()  # the poses the plain equilibrium was solved for from
+
+    def at_rest() -> Equilibrium | None:
+        rested.add(q.tobytes())
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = solver_solve(solver, s, WarmStart(q.copy(), act.copy(), dict(lam)),
+                             allow_fallback=False)
+        return e if e.audit.success else None
+
     for _ in range(RELAX_STEPS):
         try:
             with np.errstate(over="ignore", invalid="ignore"):
@@ -367,6 +377,12 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             ok = False
         if not ok or not np.isfinite(x).all():
+            # a step that does not converge may stand at a change of the track's path, which
+            # the plain solve's rounds can make: solved for once from each such pose
+            if q.tobytes() not in rested:
+                e = at_rest()
+                if e is not None:
+                    return e
             c *= grow
             failures += 1
             if c > c_max or failures >= RELAX_FAILURES:
@@ -379,10 +395,8 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
         q = q_new
         force = c * step
         if c <= RELAX_REST or (force < RELAX_REST and force < 0.5 * force_prev):
-            with np.errstate(over="ignore", invalid="ignore"):
-                e = solver_solve(solver, s, WarmStart(q.copy(), act.copy(), dict(lam)),
-                                 allow_fallback=False)
-            if e.audit.success:
+            e = at_rest()
+            if e is not None:
                 return e
         force_prev = force
         c = max(c / shrink, c_min)
