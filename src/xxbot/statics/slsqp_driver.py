@@ -121,8 +121,9 @@ class _RefusedError(Exception):
     """SciPy's routine did not take the call (its interface differs)."""
 
 
-def _direct(evaluate: Evaluation, x: np.ndarray, maxiter: int, ftol: float) -> SlsqpRun:
-    """The loop of SciPy's ``_minimize_slsqp`` (no bounds, inequality constraints only)."""
+def _remembered(evaluate: Evaluation) -> Evaluation:
+    """``evaluate`` remembering its last point (SLSQP asks for the objective and the constraints
+    at the same point in separate calls), called with a copy of it."""
     cache: list = [None, None]
 
     def at(z: np.ndarray):
@@ -132,6 +133,12 @@ def _direct(evaluate: Evaluation, x: np.ndarray, maxiter: int, ftol: float) -> S
             cache[0] = key
         return cache[1]
 
+    return at
+
+
+def _direct(evaluate: Evaluation, x: np.ndarray, maxiter: int, ftol: float) -> SlsqpRun:
+    """The loop of SciPy's ``_minimize_slsqp`` (no bounds, inequality constraints only)."""
+    at = _remembered(evaluate)
     n = len(x)
     fx, g, c, jac = at(x)
     m = len(np.atleast_1d(c))
@@ -181,15 +188,7 @@ def _through_minimize(evaluate: Evaluation, x0: np.ndarray, maxiter: int,
     """The same problem through ``scipy.optimize.minimize(method="SLSQP")``."""
     from scipy.optimize import minimize
 
-    cache: list = [None, None]
-
-    def at(z: np.ndarray):
-        key = z.tobytes()
-        if cache[0] != key:
-            cache[1] = evaluate(z.copy())
-            cache[0] = key
-        return cache[1]
-
+    at = _remembered(evaluate)
     res = minimize(lambda z: (at(z)[0], at(z)[1]), x0, jac=True, method="SLSQP",
                    constraints=[{"type": "ineq", "fun": lambda z: at(z)[2],
                                  "jac": lambda z: at(z)[3]}],
