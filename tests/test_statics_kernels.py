@@ -45,3 +45,40 @@ def test_pivots_on_the_largest_entry():
 def test_refuses_singular_and_non_finite_systems(A, b, words):
     with pytest.raises(ValueError, match=words):
         lu_solve(A, b)
+
+
+def test_the_viscous_pull_is_an_implicit_step_of_the_station_forces():
+    """``StationSolver.solve(..., pull=(c, q_ref))`` (the overdamped fall of a landing) solves
+    the station equations with ``-c (q - q_ref)`` added to the generalised forces of z_A and
+    the angles: at its solution the plain residual's rows of those DOFs equal ``c (q - q_ref)``
+    and every other row vanishes; pulled to an equilibrium itself, it stays there; the stiffer
+    the pull, the shorter the step."""
+    from xxbot.description.io import default_robot
+    from xxbot.description.terrain import Terrain
+    from xxbot.statics.equilibrium import get_solver, solve_station
+
+    robot, stairs, s = default_robot(), Terrain.staircase(0.14, 0.25, 4), 0.8
+    eq = solve_station(robot, stairs, s)
+    assert eq.success
+    solver = get_solver(robot, stairs)
+    W = solver.W
+    warm = eq.extras["warm"]
+    q = warm.q.copy()
+    x, _, _, ok, _, _ = solver.solve(q, solver.start_set(q, warm.active), s, dict(warm.lam),
+                                     pull=(10.0 * W, q))
+    assert ok
+    np.testing.assert_allclose(x[:9], q, atol=1e-9)
+    q_ref = q.copy()
+    q_ref[1] += 0.005  # 5 mm up: the robot settles back, held back by the pull
+    steps = []
+    for c in (0.5, 5.0):
+        x, act, _, ok, _, _ = solver.solve(q_ref, solver.start_set(q_ref, warm.active), s,
+                                           dict(warm.lam), pull=(c * W, q_ref))
+        assert ok
+        F = solver.evaluate(x, act, s).F
+        np.testing.assert_allclose(F[1:9], c * W * (x[1:9] - q_ref[1:9]), rtol=0,
+                                   atol=1e-6 * W)
+        assert np.abs(F[9:]).max() < 1e-6 * W and abs(F[0]) < 1e-6 * W
+        assert x[1] < q_ref[1]  # it moved down, towards the equilibrium
+        steps.append(float(np.abs(x[:9] - q_ref).max()))
+    assert steps[1] < steps[0]
