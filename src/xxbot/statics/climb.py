@@ -337,8 +337,7 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     descent), in implicit steps (pseudo-transient continuation). Each step solves the station
     equations with the viscous force ``-c W (q - q_k)`` on z_A and the angles
     (:meth:`~xxbot.statics.equilibrium.StationSolver.solve` with ``pull``), the active set and
-    the track's path free, from the last step's pose, active set and
-    multipliers. ``c`` starts
+    the track's path free, from the last step's pose, active set and multipliers. ``c`` starts
     at :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
     steps grow as the robot gathers pace) and multiplied by ``RELAX_FACTOR[0]`` after one that
     did not converge; near rest (:data:`RELAX_REST`), and from the pose before a step that did

@@ -147,7 +147,8 @@ def _direct(evaluate: Evaluation, x: np.ndarray, maxiter: int, ftol: float) -> S
              "inconsistent": 0, "reset": 0, "iter": 0, "itermax": int(maxiter), "line": 0,
              "m": m, "meq": 0, "mode": 0, "n": n}
     indices = np.zeros(max(m + 2 * n + 2, 1), dtype=np.int32)
-    size = n * (n + 1) // 2 + 3 * m * n - 0 + 9 * m + 8 * n * n + 35 * n + 28
+    # SciPy's buffer size with no equality constraints (meq = 0)
+    size = n * (n + 1) // 2 + 3 * m * n + 9 * m + 8 * n * n + 35 * n + 28
     buffer = np.zeros(max(size, 1), dtype=np.float64)
     xl = np.full(n, np.nan)
     xu = np.full(n, np.nan)
