@@ -60,8 +60,11 @@ from xxbot.errors import InputError
 from xxbot.statics import kernels
 from xxbot.statics.model import (
     CORNER_RIM_TOL,
+    CROSS_ACCEPT_TOL,
     CROSS_TOL,
+    KEEP_TOL,
     N_DOF,
+    ON_CORNER_TOL,
     PINCH_GAP,
     SPAN_CURVATURE_MIN,
     WHEEL_BODY_INDEX,
@@ -89,6 +92,11 @@ FORCE_TOL = 1e-10
 GEOM_TOL = 1e-12
 #: Feasibility tolerance of inactive constraints [m].
 FEAS_TOL = 1e-10
+#: The compiled test that a solve's round is consistent (:meth:`StationSolver._consistent`)
+#: computes a pinch's corner distance its own way: it takes the pinch as on its corner only
+#: when that holds by this much more [m] (far above the round-off of a distance of 0.1 m);
+#: nearer, the rounds' own test decides.
+ON_CORNER_MARGIN = 1e-12
 #: Smoothing levels (x weight) of the Fischer-Burmeister continuation, the last one exact.
 SMOOTHING_LEVELS = (1e-1, 1e-2, 1e-3, 1e-5, 0.0)
 #: Residual (x weight) below which a stalled full Newton step is taken with the mean of the
@@ -205,6 +213,7 @@ class StationSolver:
         self._pinch_rows: dict = {}
         self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
         self._tables_memo: dict = {}
+        self._candidate_masks: dict = {}
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
@@ -685,6 +694,8 @@ class StationSolver:
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
+            if self._consistent(x, act, ev):
+                return x, act, ev, True, total, "ok"
             lam = self.multipliers(x, act)
             q = x[:N_DOF].copy()
             defects = m.topology_defects(ev.fr, ev.loop)
@@ -718,6 +729,45 @@ class StationSolver:
                 continue
             return x, act, ev, True, total, "ok"
         return x, act, ev, False, total, "no consistent contact set"
+
+    def _consistent(self, x: np.ndarray, act: ActiveSet, ev: _Eval) -> bool:
+        """Whether the converged round at ``x`` ends the solve (:meth:`solve`): the held
+        loop has no defect (:meth:`~xxbot.statics.model.StaticsModel.topology_defects`), no
+        loaded wheel outside it stands on a tread or riser and nothing but candidates is
+        violated (:meth:`violations`); one compiled test
+        (:func:`xxbot.statics.kernels.round_clean`). False also where it cannot tell (a loop
+        without its topology's arrays): the rounds then look for themselves, and say why."""
+        lp, fr = ev.loop, ev.fr
+        if lp.topo is None:
+            return False
+        m = self.model
+        key = (tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
+        masks = self._candidate_masks.get(key)
+        if masks is None:
+            contact = np.zeros(ev.gaps[0].shape, dtype=bool)
+            for w, ch in act.contacts:
+                contact[w, ch] = True
+            stop = np.zeros((4, 2), dtype=bool)
+            for k, side in act.stops:
+                stop[k, 0 if side == "max" else 1] = True
+            hinge = np.zeros((len(m.rot_hi), 2), dtype=bool)
+            for a, side in act.hinges:
+                hinge[a, 0 if side == "max" else 1] = True
+            if len(self._candidate_masks) > 4096:
+                self._candidate_masks.clear()
+            masks = self._candidate_masks[key] = (contact, stop, hinge,
+                                                  np.array(m.hinge_arms, dtype=np.int64))
+        contact, stop, hinge, hinge_arms = masks
+        c_wheel, c_chain = self._contact_arrays(act.contacts)
+        _, el_is_w, el_idx, _ = lp.topo.kernel_rows
+        gap, _, _, interior = ev.gaps
+        return bool(kernels.round_clean(
+            el_is_w, el_idx, lp.wrap, lp.start, lp.d, lp.ell, *lp.topo.pinch_rows,
+            fr.wheel_pos, m.radii, m.corners, m.corner_chains, gap, interior, c_wheel, c_chain,
+            x[N_DOF + 1:N_DOF + 1 + len(act.contacts)], contact, fr.springs[0], m.Lmax,
+            m.Lmin, stop, fr.q, m._arm_dof, m._arm_design, hinge_arms, m.rot_lo, m.rot_hi,
+            hinge, *taut_path_rows(), KEEP_TOL, CROSS_ACCEPT_TOL, FEAS_TOL, CORNER_RIM_TOL,
+            CROSS_TOL, ON_CORNER_TOL, ON_CORNER_MARGIN))
 
     def solve_alternatives(self, q0: np.ndarray, act: ActiveSet, s: float,
                            lam0: dict | None = None, max_tries: int = 24):

@@ -1537,3 +1537,82 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
         has_point[w] = True
     return (ground, normal_mag, moment, tension, traction, traction_moment, cp_sum, carries,
             point, has_point)
+
+
+@numba.njit(cache=True)
+def round_clean(el_is_w, el_idx, wrap, start, d, ell, pin_w, pin_e, wheel_pos, radii, corners,
+                corner_chains, gap, interior, c_wheel, c_chain, lam_c, contact_mask, L, L_max,
+                L_min, stop_mask, q, arm_dof, arm_design, hinge_arms, rot_lo, rot_hi,
+                hinge_mask, lo_row, hi_row, excluded, keep_tol, cross_accept_tol, feas_tol,
+                corner_rim_tol, cross_tol, on_corner_tol, margin):
+    """Whether a converged Newton round of :meth:`xxbot.statics.equilibrium.StationSolver.solve`
+    is consistent, so that the solve ends there: no defect of the held loop
+    (:meth:`xxbot.statics.model.StaticsModel.topology_defects`: no wheel wrapped the wrong way
+    beyond ``keep_tol``, no edge released, no wheel outside the loop crossing a span by more
+    than ``cross_accept_tol``, no pinch off its corner, nothing of the taut path at the pose
+    missing from the loop but a wheel that only touches a span), no loaded contact of a wheel
+    outside the loop on a tread or riser, and no violated constraint that is not a candidate
+    (:meth:`~xxbot.statics.equilibrium.StationSolver.violations`: a wheel-chain gap below
+    ``-feas_tol``, a spring or hinge beyond a stop).
+
+    The same tests on the same numbers, with one exception: a pinch's "on its corner" test,
+    whose corner distance is computed here and not by numpy's norm, must pass by ``margin``
+    more. False is only ever a reason to run those functions (which say why); True means they
+    would find nothing."""
+    n = el_is_w.shape[0]
+    for k in range(n):
+        if el_is_w[k] and el_idx[k] != 0 and wrap[k] < -keep_tol:
+            return False
+        if not el_is_w[k] and wrap[k] > keep_tol:
+            return False
+    n_w = wheel_pos.shape[0]
+    # the deepest crossing of each wheel outside the loop (1.0: none recorded, as the dict's
+    # default in topology_defects)
+    depth = np.ones(n_w)
+    in_loop = np.zeros(n_w, dtype=np.bool_)
+    for k in range(n):
+        if el_is_w[k]:
+            in_loop[el_idx[k]] = True
+    for w in range(n_w):
+        if in_loop[w]:
+            continue
+        _, dw = deepest_crossing(float(wheel_pos[w, 0]), float(wheel_pos[w, 1]),
+                                 float(radii[w]), start, d, ell)
+        if dw > -1.0:
+            depth[w] = dw
+            if dw > cross_accept_tol:
+                return False
+    for p in range(pin_w.shape[0]):
+        w, e = pin_w[p], pin_e[p]
+        dx = corners[e, 0] - wheel_pos[w, 0]
+        dz = corners[e, 1] - wheel_pos[w, 1]
+        corner_gap = math.sqrt(dx * dx + dz * dz) - radii[w]
+        if not gap[w, corner_chains[e]] >= corner_gap - on_corner_tol + margin:
+            return False
+    f_is_w, f_idx = taut_loop(wheel_pos, radii, corners, lo_row, hi_row, excluded,
+                              corner_rim_tol, cross_tol)
+    for k in range(f_is_w.shape[0]):
+        if _in_loop(el_is_w, el_idx, n, f_is_w[k], f_idx[k]):
+            continue
+        if not (f_is_w[k] and depth[f_idx[k]] <= cross_accept_tol):
+            return False
+    for k in range(c_wheel.shape[0]):
+        w = c_wheel[k]
+        if lam_c[k] > 0 and interior[w, c_chain[k]] and not in_loop[w]:
+            return False
+    for w in range(gap.shape[0]):
+        for c in range(gap.shape[1]):
+            if gap[w, c] < -feas_tol and not contact_mask[w, c]:
+                return False
+    for k in range(L.shape[0]):
+        if L[k] > L_max[k] + feas_tol and not stop_mask[k, 0]:
+            return False
+        if L[k] < L_min[k] - feas_tol and not stop_mask[k, 1]:
+            return False
+    for a in hinge_arms:
+        rot = q[arm_dof[a]] - q[2] - arm_design[a]
+        if rot > rot_hi[a] + feas_tol and not hinge_mask[a, 0]:
+            return False
+        if rot < rot_lo[a] - feas_tol and not hinge_mask[a, 1]:
+            return False
+    return True

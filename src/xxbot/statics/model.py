@@ -83,6 +83,9 @@ CROSS_TOL = 1e-9
 #: track (measured: the 1 mm default ascent at x_A = 1.262 m, W6 8.6e-9 m through the span,
 #: was rejected as "no consistent track path" by :data:`CROSS_TOL`).
 CROSS_ACCEPT_TOL = 1e-7
+#: A pinch's wheel is on its corner when its gap to the corner's chain is at least its gap to
+#: the corner less this [m] (:meth:`StaticsModel.on_corner`).
+ON_CORNER_TOL = 1e-9
 #: A wheel and a step edge next to each other in the loop, closer than this, start a solve as a
 #: pinch (:func:`fixed_loop`) [m].
 PINCH_GAP = 2e-3
@@ -222,6 +225,10 @@ class _Topology:
                     self.pin_pairs.append((j, pair))
         self.pinch_spans = {int(j): wheel_edge_pair(signature, int(j))
                             for j in np.nonzero(self.pin)[0]}
+        #: the pinches' wheels and corners, as arrays (the pairs sorted)
+        pairs = sorted(set(self.pinch_spans.values()))
+        self.pinch_rows = (np.array([w for w, _ in pairs], dtype=np.int64),
+                           np.array([e for _, e in pairs], dtype=np.int64))
         #: what the compiled kernels take (int64 / bool): each element's row in
         #: Frame.wheel_jac (a step edge: the zero row 8), whether it is a wheel, its index
         #: and its body (-1: a step edge)
@@ -654,7 +661,8 @@ class StaticsModel:
         """Gap between wheel ``w`` and convex corner ``e`` [m]."""
         return float(np.linalg.norm(self.corners[e] - fr.pos[self.i_wheel[w]]) - self.radii[w])
 
-    def on_corner(self, fr: Frame, gap: np.ndarray, w: int, e: int, tol: float = 1e-9) -> bool:
+    def on_corner(self, fr: Frame, gap: np.ndarray, w: int, e: int,
+                  tol: float = ON_CORNER_TOL) -> bool:
         """Corner ``e`` is wheel ``w``'s nearest point of its chain (``gap``: the chain gaps at
         ``fr``), so the pinch's lift measures the wheel's gap to the terrain."""
         return bool(gap[w, self.corner_chains[e]] >= self.corner_gap(fr, w, e) - tol)
