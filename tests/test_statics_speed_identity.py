@@ -410,3 +410,74 @@ def test_compiled_body_clearance_is_the_plain_one(x_a, z_a, pitch):
     fr = MODEL.frame(q)
     assert body_clearance(MODEL, fr) == pytest.approx(_plain_body_clearance(MODEL, fr),
                                                       abs=1e-12)
+
+
+def _edge_reactions_numpy(is_w, d, centers, tension, traction, moment, cp_sum, thr, c_wheel,
+                          carries, normal_mag):
+    """The step edges' reactions and the traction's point as numpy expressions (what
+    :func:`xxbot.statics.kernels.edge_reactions` replaced in ``build_equilibrium``)."""
+    n = len(is_w)
+    at, forces, normals, carried = [], [], [], []
+    n_edge_sum = 0.0
+    contacts = [int(w) for w, c in zip(c_wheel, carries, strict=True) if c]
+    for j in range(n):
+        if is_w[j]:
+            continue
+        d_in, d_out = d[(j - 1) % n], d[j]
+        R = tension[(j - 1) % n] * d_in - tension[j] * d_out
+        bis = d_in - d_out
+        nb = bis / max(np.linalg.norm(bis), 1e-300)
+        at.append(j)
+        forces.append(R)
+        normals.append(float(R @ nb))
+        ft = R - (R @ nb) * nb
+        carried.append(bool(float(np.linalg.norm(ft)) > thr))
+        if carried[-1]:
+            traction = traction + ft
+            pe = centers[j]
+            moment += float(pe[0] * ft[1] - pe[1] * ft[0])
+            cp_sum = cp_sum + float(R @ nb) * pe
+            n_edge_sum += float(R @ nb)
+    point = None
+    if (contacts or any(carried)) and float(np.linalg.norm(traction)) > 0:
+        wheels_n = sum(normal_mag[w] for w in dict.fromkeys(contacts))
+        c0 = cp_sum / max(wheels_n + n_edge_sum, 1e-300)
+        nh = perp(traction) / np.linalg.norm(traction)
+        beta = ((float(c0[0] * traction[1] - c0[1] * traction[0]) - moment)
+                / np.linalg.norm(traction))
+        point = c0 + beta * nh
+    return (np.array(at, dtype=np.int64), np.array(forces, dtype=float).reshape(-1, 2),
+            np.array(normals, dtype=float), np.array(carried, dtype=bool), traction, moment,
+            point)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(3, 9), st.integers(0, 2**32 - 1), st.floats(0.0, 50.0))
+def test_edge_reactions_are_the_numpy_expressions(n, seed, thr):
+    """The compiled step-edge reactions and traction point are the numpy expressions' to the
+    last bit (random loops: wheels and edges, unit span directions, tensions of either sign,
+    a wheel carrying the traction through two contacts or none)."""
+    from xxbot.statics.kernels import edge_reactions
+
+    rng = np.random.default_rng(seed)
+    is_w = rng.random(n) < 0.6
+    is_w[0] = True
+    ang = rng.uniform(-np.pi, np.pi, n)
+    d = np.stack((np.cos(ang), np.sin(ang)), axis=1)
+    centers = rng.normal(size=(n, 2))
+    tension = rng.normal(500.0, 400.0, n)
+    traction = rng.normal(size=2) * 100.0
+    moment, cp_sum = float(rng.normal() * 10.0), rng.normal(size=2) * 50.0
+    c_wheel = np.sort(rng.integers(0, 8, rng.integers(0, 5)))
+    carries = rng.random(len(c_wheel)) < 0.7
+    normal_mag = rng.uniform(0.0, 800.0, 8)
+    want = _edge_reactions_numpy(is_w, d, centers, tension, traction, moment, cp_sum, thr,
+                                 c_wheel, carries, normal_mag)
+    got = edge_reactions(is_w, d, centers, tension, traction, moment, cp_sum, thr,
+                         c_wheel.astype(np.int64), carries, normal_mag)
+    for a, b in zip(want[:5], got[:5], strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
+    assert want[5] == got[5]
+    assert got[6] == (want[6] is not None)
+    if want[6] is not None:
+        assert np.array_equal(want[6], got[7])

@@ -73,7 +73,6 @@ from xxbot.statics.model import (
     StaticsModel,
     loop_topology,
     near_pinches,
-    perp,
     taut_path_rows,
     taut_topology,
 )
@@ -185,6 +184,19 @@ class _Eval:
     gaps: tuple
 
 
+@dataclass(frozen=True)
+class _LoopNames:
+    """What a result calls the elements of one loop topology: each step edge in loop order
+    (``E<k>``), each span's first and last element, each edge's terrain vertex and which
+    wheels the track wraps (8,) (read-only: results share it)."""
+
+    edge_name: tuple[str, ...]
+    span_start_of: tuple[str, ...]
+    span_end_of: tuple[str, ...]
+    edge_corner: tuple[int, ...]
+    touched: np.ndarray
+
+
 #: Stiffness scale turning a gap [m] into a force in the complementarity function [N/m].
 KAPPA = 1e5
 #: Gap below which a wheel-chain pair becomes a candidate [m].
@@ -214,6 +226,7 @@ class StationSolver:
         self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
         self._tables_memo: dict = {}
         self._candidate_masks: dict = {}
+        self._names_memo: dict = {}
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
@@ -730,6 +743,38 @@ class StationSolver:
             return x, act, ev, True, total, "ok"
         return x, act, ev, False, total, "no consistent contact set"
 
+    def _loop_names(self, lp: Loop) -> _LoopNames:
+        """The names a result gives the elements of ``lp``'s topology (built once per
+        topology, :class:`_LoopNames`)."""
+        topo = lp.topo
+        hit = self._names_memo.get(id(topo)) if topo is not None else None
+        if hit is not None and hit[0] is topo:
+            return hit[1]
+        # the k-th step edge round the loop is "E<k>" (named by its corner: a corner met twice
+        # takes the later name at both places)
+        edge_names: dict[int, str] = {}
+        k_edge = 0
+        for kind, i in zip(lp.kind, lp.index, strict=True):
+            if kind == "E":
+                edge_names[i] = f"E{k_edge}"
+                k_edge += 1
+        elems = [nm if kind == "W" else edge_names[i]
+                 for nm, kind, i in zip(lp.names, lp.kind, lp.index, strict=True)]
+        edges = [i for kind, i in zip(lp.kind, lp.index, strict=True) if kind == "E"]
+        wheels = {i for kind, i in zip(lp.kind, lp.index, strict=True) if kind == "W"}
+        touched = np.array([w in wheels for w in range(8)])
+        touched.flags.writeable = False
+        names = _LoopNames(
+            edge_name=tuple(edge_names[i] for i in edges), span_start_of=tuple(elems),
+            span_end_of=tuple(elems[1:] + elems[:1]),
+            edge_corner=tuple(int(self.model.corner_vertex[i]) for i in edges),
+            touched=touched)
+        if topo is not None:
+            if len(self._names_memo) > 4096:
+                self._names_memo.clear()
+            self._names_memo[id(topo)] = (topo, names)
+        return names
+
     def _consistent(self, x: np.ndarray, act: ActiveSet, ev: _Eval) -> bool:
         """Whether the converged round at ``x`` ends the solve (:meth:`solve`): the held
         loop has no defect (:meth:`~xxbot.statics.model.StaticsModel.topology_defects`), no
@@ -1200,17 +1245,9 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         lp = m.loop(fr, topology=act.topology, lift=lift)
     T_up = float(lam[("track",)])
     mu = float(lam["Ft"])
-    n = len(lp.kind)
-    names = lp.names
-    edge_names = {}
-    k_edge = 0
-    for kind, i in zip(lp.kind, lp.index, strict=True):
-        if kind == "E":
-            edge_names[i] = f"E{k_edge}"
-            k_edge += 1
-    elem_names = [nm if lp.kind[j] == "W" else edge_names[lp.index[j]] for j, nm in
-                  enumerate(names)]
+    names = solver._loop_names(lp)
     p1 = lp.element_position("W", 0)
+    n = len(lp.kind)
     gap, normal, closest, interior = m.chain_gaps(fr)
     # traction mu N_k at every loaded contact of a wrapped wheel other than the sprocket; the
     # tension steps up by it across the wheel, going round the loop from W1 (eq. 18)
@@ -1222,49 +1259,22 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
      cpoint, has_cpoint) = kernels.contact_forces(
         c_wheel, c_chain, N_c, mu, T_up, normal, closest, m.radii, el_is_w, el_idx, lp.wrap,
         int(p1), m.corner_chains, m.corners, fr.wheel_pos, CAPSTAN_DEN_MIN)
-    n_edge_sum = 0.0
+    # the step edges' reactions (their friction joins the traction) and the traction's point;
+    # on an iterate that did not converge the normal forces weighting that point may sum to
+    # zero or less (a step edge pulling the track: measured on the front-first descent of one
+    # 140 x 250 mm step at 50 mm, -3074 N and -291183 N), the sum is clamped to 1e-300 and the
+    # point overflows to infinity: reported as such (the station has no equilibrium)
+    (edge_at, edge_force, edge_normal, edge_carries, traction_vec, traction_moment, has_point,
+     traction_pt) = kernels.edge_reactions(el_is_w, lp.d, lp.centers, tension, traction_vec,
+                                           float(traction_moment), cp_sum, thr, c_wheel,
+                                           carries, normal_mag)
     traction_contacts = [WHEEL_NAMES[w] for (w, _), c in zip(act.contacts, carries.tolist(),
                                                             strict=True) if c]
+    traction_contacts += [name for name, c in zip(names.edge_name, edge_carries.tolist(),
+                                                  strict=True) if c]
     T_down = float(tension[(p1 - 1) % n])
     T_upspan = float(tension[p1])
-    touched = {lp.index[j] for j in range(n) if lp.kind[j] == "W"}
-    edge_pts, edge_forces, edge_normals, edge_corners = [], [], [], []
-    for j in range(n):
-        if lp.kind[j] != "E":
-            continue
-        d_in, d_out = lp.d[(j - 1) % n], lp.d[j]
-        T_in, T_out = tension[(j - 1) % n], tension[j]
-        R = T_in * d_in - T_out * d_out
-        bis = d_in - d_out
-        nb = bis / max(np.linalg.norm(bis), 1e-300)
-        edge_pts.append(lp.centers[j])
-        edge_forces.append(R)
-        edge_normals.append(float(R @ nb))
-        edge_corners.append(int(m.corner_vertex[lp.index[j]]))
-        # the edge's friction (its tangential reaction) is part of the traction
-        ft = R - (R @ nb) * nb
-        if float(np.linalg.norm(ft)) > thr:
-            traction_vec = traction_vec + ft
-            pe = lp.centers[j]
-            traction_moment += float(pe[0] * ft[1] - pe[1] * ft[0])
-            cp_sum = cp_sum + float(R @ nb) * pe
-            n_edge_sum += float(R @ nb)
-            traction_contacts.append(edge_names[lp.index[j]])
-    if traction_contacts and float(np.linalg.norm(traction_vec)) > 0:
-        Fh = traction_vec
-        # the normal forces of the traction's contacts weight its point; on an iterate that did
-        # not converge they may sum to zero or less (a step edge pulling the track: measured on
-        # the front-first descent of one 140 x 250 mm step at 50 mm, -3074 N and -291183 N),
-        # the sum is clamped to 1e-300 and the point overflows to infinity: reported as such
-        # (the station has no equilibrium), not as a floating-point warning
-        with np.errstate(over="ignore", invalid="ignore"):
-            wheels_n = sum(normal_mag[WHEEL_NAMES.index(u)]
-                           for u in dict.fromkeys(traction_contacts) if u in WHEEL_NAMES)
-            c0 = cp_sum / max(wheels_n + n_edge_sum, 1e-300)
-            nh = perp(Fh) / np.linalg.norm(Fh)
-            beta = ((float(c0[0] * Fh[1] - c0[1] * Fh[0]) - traction_moment)
-                    / np.linalg.norm(Fh))
-            traction_pt = c0 + beta * nh
+    if has_point:
         contact_name = "+".join(dict.fromkeys(traction_contacts))
     else:
         traction_pt = fr.A.copy()
@@ -1282,13 +1292,11 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     reported = ReportedArrays(
         wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=fr.pos[m.i_wheel],
         wheel_radius=m.radii, wheel_ground=ground, wheel_normal=normal_mag,
-        wheel_contact=cpoint, wheel_has_contact=has_cpoint, wheel_touched=np.array(
-            [w in touched for w in range(8)]), wheel_clearance=gap.min(axis=1),
-        span_start_of=tuple(elem_names), span_end_of=tuple(elem_names[1:] + elem_names[:1]),
-        span_start=lp.start, span_end=lp.end, span_tension=tension,
-        edge_point=np.array(edge_pts, dtype=float).reshape(-1, 2),
-        edge_force=np.array(edge_forces, dtype=float).reshape(-1, 2),
-        edge_normal=np.array(edge_normals, dtype=float), edge_corner=tuple(edge_corners),
+        wheel_contact=cpoint, wheel_has_contact=has_cpoint, wheel_touched=names.touched,
+        wheel_clearance=gap.min(axis=1), span_start_of=names.span_start_of,
+        span_end_of=names.span_end_of, span_start=lp.start, span_end=lp.end,
+        span_tension=tension, edge_point=lp.centers[edge_at], edge_force=edge_force,
+        edge_normal=edge_normal, edge_corner=names.edge_corner,
         spring_name=SPRING_NAMES, spring_body_a=solver.spring_bodies[0],
         spring_body_b=solver.spring_bodies[1], spring_state=tuple(state),
         spring_length=L, spring_force=(m.Fpre + m.kspring * (m.Lmax - L)) + stop_force,
@@ -1309,7 +1317,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     clearance = body_clearance(m, fr)
     E, _, _ = m.energy(fr, hessian=False)
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
-    residual_norm = float(np.max(np.abs(ev.F / ev.scale)))
+    residual_norm = float(kernels.scaled_max(ev.F, solver.W))  # max |F / W|, as numpy's
     stab = stability_of(reported, cog)
     au = run_audit(robot, solver.terrain, q, pivots, reported) if audit else None
     outcome, message, success = _outcome(solver, reported, clearance, residual_norm, au, stab,

@@ -1071,7 +1071,7 @@ def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, a
 
 
 @numba.njit(cache=True)
-def _scaled_max(F: np.ndarray, weight: float) -> float:
+def scaled_max(F: np.ndarray, weight: float) -> float:
     """``max |F / weight|`` as numpy computes it (not a number when one entry is not)."""
     res = 0.0
     for i in range(F.shape[0]):
@@ -1236,7 +1236,7 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
                 return x0.copy(), False, max_iter, n_eval, Fe, Je
             x, F, J = xe, Fe, Je
             it += 1
-            res = _scaled_max(F, weight)
+            res = scaled_max(F, weight)
             if res < force_tol:
                 return x, True, it - 1, n_eval, Fe, Je
             if it == max_iter:
@@ -1268,9 +1268,9 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
             merits.append(phi)
             it += 1
             if it > max_iter:
-                return x, _scaled_max(F, weight) < force_tol, max_iter, n_eval, Fe, Je
+                return x, scaled_max(F, weight) < force_tol, max_iter, n_eval, Fe, Je
         # damped iteration `it` from x
-        if _scaled_max(F, weight) < force_tol:
+        if scaled_max(F, weight) < force_tol:
             return x, True, it - 1, n_eval, Fe, Je
         if short >= stall_iterations:
             return x, False, it, n_eval, Fe, Je
@@ -1616,3 +1616,84 @@ def round_clean(el_is_w, el_idx, wrap, start, d, ell, pin_w, pin_e, wheel_pos, r
         if rot < rot_lo[a] - feas_tol and not hinge_mask[a, 1]:
             return False
     return True
+
+
+@numba.njit(cache=True)
+def edge_reactions(el_is_w, d, centers, tension, traction, traction_moment, cp_sum, thr,
+                   c_wheel, carries, normal_mag):
+    """The step edges' reactions and the traction's point of application, after
+    :func:`contact_forces` (:func:`xxbot.statics.equilibrium.build_equilibrium`).
+
+    At each step edge the track wraps (element ``j``, spans ``j - 1`` in and ``j`` out, eqs.
+    19-22) the reaction is ``R = T_in d_in - T_out d_out``; its normal part is along the
+    bisector ``d_in - d_out``, and its tangential part (the edge's friction, above ``thr``)
+    joins the ``traction`` with its moment about the origin and, weighted by the normal force,
+    its point. The traction acts on the line through the normal-force-weighted centre of its
+    contacts (the loaded wheels that carry it, ``carries``, each once, and those edges) that
+    gives its moment. Every product and sum is written out in the order of the numpy
+    expressions it replaced (2-vector dot products and norms included), so the numbers are
+    the same to the last bit.
+
+    Returns ``(edge_at, edge_force (k, 2), edge_normal (k,), edge_carries (k,), traction (2,),
+    traction_moment, has_point, point (2,))``: ``edge_at`` the edges' loop positions,
+    ``has_point`` False when nothing carries the traction or it vanishes (the caller then
+    puts it at A)."""
+    n = el_is_w.shape[0]
+    k_edge = 0
+    for j in range(n):
+        if not el_is_w[j]:
+            k_edge += 1
+    edge_at = np.empty(k_edge, dtype=np.int64)
+    force = np.empty((k_edge, 2))
+    normal = np.empty(k_edge)
+    edge_carries = np.zeros(k_edge, dtype=np.bool_)
+    tx, tz = traction[0], traction[1]
+    cx, cz = cp_sum[0], cp_sum[1]
+    n_edge_sum = 0.0
+    k = 0
+    for j in range(n):
+        if el_is_w[j]:
+            continue
+        jm = (j - 1) % n
+        t_in, t_out = tension[jm], tension[j]
+        rx = t_in * d[jm, 0] - t_out * d[j, 0]
+        rz = t_in * d[jm, 1] - t_out * d[j, 1]
+        bx, bz = d[jm, 0] - d[j, 0], d[jm, 1] - d[j, 1]
+        nrm = max(math.sqrt(bx * bx + bz * bz), 1e-300)
+        nbx, nbz = bx / nrm, bz / nrm
+        rn = rx * nbx + rz * nbz
+        edge_at[k] = j
+        force[k, 0], force[k, 1] = rx, rz
+        normal[k] = rn
+        fx, fz = rx - rn * nbx, rz - rn * nbz
+        if math.sqrt(fx * fx + fz * fz) > thr:
+            edge_carries[k] = True
+            tx, tz = tx + fx, tz + fz
+            px, pz = centers[j, 0], centers[j, 1]
+            traction_moment += px * fz - pz * fx
+            cx, cz = cx + rn * px, cz + rn * pz
+            n_edge_sum += rn
+        k += 1
+    any_wheel = False
+    for i in range(carries.shape[0]):
+        if carries[i]:
+            any_wheel = True
+    has_point = False
+    point = np.zeros(2)
+    t_norm = math.sqrt(tx * tx + tz * tz)
+    if (any_wheel or edge_carries.any()) and t_norm > 0:
+        has_point = True
+        seen = np.zeros(normal_mag.shape[0], dtype=np.bool_)
+        wheels_n = 0.0
+        for i in range(carries.shape[0]):
+            w = c_wheel[i]
+            if carries[i] and not seen[w]:
+                seen[w] = True
+                wheels_n += normal_mag[w]
+        den = max(wheels_n + n_edge_sum, 1e-300)
+        c0x, c0z = cx / den, cz / den
+        nhx, nhz = -tz / t_norm, tx / t_norm
+        beta = ((c0x * tz - c0z * tx) - traction_moment) / t_norm
+        point[0], point[1] = c0x + beta * nhx, c0z + beta * nhz
+    return (edge_at, force, normal, edge_carries, np.array([tx, tz]), traction_moment,
+            has_point, point)
