@@ -189,6 +189,15 @@ def _station(s, energy, pitch=0.0, verified=True):
     return st
 
 
+def _quick(fake_solve):
+    """A sub-step's first, full-step try (:func:`xxbot.statics.equilibrium.quick_solve`) by
+    ``fake_solve``: its solution, or None where that is not verified."""
+    def quick(solver, t, warm):
+        e = fake_solve(solver, t, warm, allow_fallback=False)
+        return e if e.audit.success else None
+    return quick
+
+
 # an old branch E = E0 + K s that ends at S_END; the next station is S_NEXT
 E0, K, S_END, S_NEXT = 100.0, 500.0, 0.50, 0.51
 
@@ -198,6 +207,7 @@ def _advance_past_the_end(monkeypatch, fake_solve, minimum):
     ``fake_solve`` for every Newton solve, ``minimum`` for every energy minimisation, no
     other track path and no overdamped fall (``_relaxed``)."""
     monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    monkeypatch.setattr(climb_module, "quick_solve", _quick(fake_solve))
     monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: minimum)
     monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
     monkeypatch.setattr(climb_module, "_relaxed", lambda *a: None)
@@ -323,6 +333,7 @@ def test_a_branch_is_followed_down_to_the_smallest_sub_step(monkeypatch):
         return _station(t, E0 + K * t, verified=t <= last + 1e-12)
 
     monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
+    monkeypatch.setattr(climb_module, "quick_solve", _quick(fake_solve))
     at, reached, _ = climb_module._follow(None, _station(s0, E0 + K * s0), None, s1,
                                           climb_module._min_substep(step), 100)
     assert at is None

@@ -390,3 +390,32 @@ def test_a_1_mm_sweep_verifies_where_a_wheel_meets_the_track(s_range):
     for st in res.stations[1:]:
         assert st.success, (st.s, st.outcome, st.message)
         assert st.audit.success and st.audit.max_relative_residual < 1e-6
+
+
+def test_the_quick_solve_is_the_whole_solve_where_full_steps_converge():
+    """quick_solve (a sweep's first try of a sub-step: full Newton steps only) gives the whole
+    solve's equilibrium, bit for bit, where full steps converge, and None (nothing built)
+    where they do not (the whole solve then went on past their 50 iterations): warm starts
+    2.5 and 5 mm on along the default ascent over the first nosing, where the branch ends at
+    0.6641 m (from 0.6600 m to 0.6650 m neither converges)."""
+    from xxbot.statics.climb import climb
+    from xxbot.statics.equilibrium import quick_solve, solver_solve
+
+    robot, terrain = default_robot(), Terrain.staircase(0.14, 0.25, 4)
+    res = climb(robot, terrain, "ascend", 0.005, s_range=(0.60, 0.70))
+    solver = get_solver(robot, terrain)
+    n_quick = n_none = 0
+    for e in res.stations:
+        for ds in (0.0025, 0.005):
+            t = e.s + ds
+            solver.forget_solves()
+            quick = quick_solve(solver, t, e.extras["warm"])
+            whole = solver_solve(solver, t, e.extras["warm"], allow_fallback=False)
+            if quick is None:
+                n_none += 1
+                assert whole.iterations >= 50
+                continue
+            n_quick += 1
+            assert np.array_equal(quick.q, whole.q) and quick.success == whole.success
+            assert quick.audit.message == whole.audit.message
+    assert n_quick > 20 and n_none >= 1

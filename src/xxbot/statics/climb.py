@@ -47,6 +47,7 @@ from xxbot.statics.equilibrium import (
     _safe_solve,
     build_equilibrium,
     get_solver,
+    quick_solve,
     solve_other_paths,
     solver_solve,
 )
@@ -200,6 +201,14 @@ def _predicted(a_eq: Equilibrium, b_eq: Equilibrium | None, t: float) -> WarmSta
     return WarmStart(q, w.active, dict(w.lam))
 
 
+def _on_branch(a_eq: Equilibrium, b_eq: Equilibrium | None, e: Equilibrium | None,
+               t: float) -> bool:
+    """Whether ``e`` (at ``t``; None: no solution) is verified and on the branch of ``a_eq``
+    (continuous with it, or on its secant through ``b_eq``)."""
+    return e is not None and e.audit.success and (
+        _continuous(a_eq, e, t - a_eq.s) or _on_secant(a_eq, b_eq, e))
+
+
 def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, s: float,
             min_substep: float, budget: int, seen: list[Equilibrium] | None = None):
     """Follow the branch of ``a_eq`` towards ``s`` with sub-steps, doubled after each
@@ -208,10 +217,21 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     of it after a verified solution off the branch there: the 5 mm sweep's smallest sub-step
     is then 0.16 mm, near the 1 mm sweep's 0.125 mm; measured 24 Dec, that makes the 5 mm
     rear-first descent agree with the 1 mm one at 0.765 m, 403 of 403 stations); each
-    sub-step warm-started from the last station reached, then (if that fails) from the secant
-    predictor through the one before (:func:`_predicted`); at most ``budget`` solves. Verified
+    sub-step tried first with full Newton steps from the last station reached
+    (:func:`~xxbot.statics.equilibrium.quick_solve`), then, if that fails, with the whole
+    solve (damped and smoothed iterations too) from the secant predictor through the one before
+    (:func:`_predicted`; the last station without one); at most ``budget`` solves. Verified
     solutions that are not continuous with the branch (another branch, seen on the way: a
     landing where this one ends) are appended to ``seen``.
+
+    Where a branch ends, its sub-steps fail from both starts: the full-step try costs about a
+    third of the whole solve's failure. Measured 24 Dec (against the whole solve from both
+    starts): the same stations (within 1e-6) on the paper's staircase, both ways, 5 and 1 mm,
+    with 4 % (ascent) and 13 % (rear-first descent) fewer residual evaluations; on the 5 mm
+    descent one branch is followed a sub-step further (to 0.7481 m, from 0.7480 m). On 120 x
+    300 and 170 x 260 mm (ascents, 5 and 1 mm) the same stations, on 170 x 260 and 190 x
+    240 mm (descents) other landings at 7 and 10 stations, with the same agreement between the
+    5 and 1 mm sweeps as before (397 of 409 and 375 of 397).
 
     Returns
     -------
@@ -224,17 +244,15 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
         t = a_eq.s + h
         if (h > 0 and t >= s) or (h < 0 and t <= s):
             t = s
-        e = solver_solve(solver, t, a_eq.extras["warm"], allow_fallback=False)
-        good = e.audit.success and (_continuous(a_eq, e, t - a_eq.s)
-                                    or _on_secant(a_eq, b_eq, e))
-        verified = e.audit.success
-        if not good and b_eq is not None and b_eq.audit.success and budget > 0:
+        e = quick_solve(solver, t, a_eq.extras["warm"])
+        good = _on_branch(a_eq, b_eq, e, t)
+        verified = e is not None and e.audit.success
+        if not good and budget > 0:
             budget -= 1
             e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
-            good = e.audit.success and (_continuous(a_eq, e, t - a_eq.s)
-                                        or _on_secant(a_eq, b_eq, e))
+            good = _on_branch(a_eq, b_eq, e, t)
             verified = verified or e.audit.success
-        if not good and seen is not None and e.audit.success:
+        if not good and seen is not None and e is not None and e.audit.success:
             seen.append(e)
         if good:
             if t == s:

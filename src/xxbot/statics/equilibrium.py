@@ -1078,6 +1078,33 @@ def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback:
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
 
+def quick_solve(solver: StationSolver, s: float, warm: WarmStart) -> Equilibrium | None:
+    """Full Newton steps only at ``s`` (:meth:`StationSolver.solve` with ``quick``: no damped
+    or smoothed iteration, no fallback) from the warm start moved to ``x_A = s``, then from its
+    own pose (:func:`_from_warm_pose`): the cheap first try of a sweep's sub-step
+    (:func:`xxbot.statics.climb._follow`), whose failure costs a fraction of a
+    :func:`solver_solve` that fails. Returns the equilibrium, built and audited as every
+    other, when one of the two converged to a sane pose, else None (nothing is built)."""
+    q0 = warm.q.copy()
+    q0[0] = s
+    act = solver.start_set(q0, warm.active)
+    ok, iters = False, 0
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            x, act2, ev, ok, iters, msg = solver.solve(q0, act, s, dict(warm.lam), quick=True)
+        ok = ok and _sane(solver, x, q0)
+    except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
+        ok = False
+    if not ok and warm.q[0] != s:
+        out = _from_warm_pose(solver, warm, s)
+        if out is not None:
+            x, act2, ev, ok, it2, msg = out
+            iters += it2
+    if not ok:
+        return None
+    return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, "newton")
+
+
 def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
     """Full Newton steps (:meth:`StationSolver.solve` with ``quick``) at ``s`` from the warm
     start's own pose, not moved to ``x_A = s``: there every residual but the station's
