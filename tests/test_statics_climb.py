@@ -494,3 +494,17 @@ def test_a_landing_does_not_depend_on_round_off(monkeypatch):
         assert again[0].success, again[0].message
         np.testing.assert_allclose(again[0].q, out[0].q, atol=1e-9, err_msg=f"seed {seed}")
         assert again[2] == pytest.approx(out[2], abs=1e-9)
+
+
+def test_the_summary_reads_the_records_as_the_objects_say():
+    """summarize takes the peak spring force from each station's reported record where it has
+    one: the same summary as from the spring objects (copies made with dataclasses.replace
+    carry the objects and no record)."""
+    from xxbot.statics.climb import climb, summarize
+
+    res = climb(default_robot(), Terrain.staircase(0.14, 0.25, 4), "ascend", 0.005,
+                s_range=(0.75, 0.86))
+    assert sum(e.reported is not None for e in res.stations) > len(res.stations) // 2
+    copies = [dataclasses.replace(e) for e in res.stations]
+    assert all(e.reported is None for e in copies)
+    assert summarize(res.stations) == summarize(copies)

@@ -1430,6 +1430,18 @@ def settle(robot: Robot, terrain, s: float, *, mu_static: float = 0.9,
     return dataclasses.replace(eq, solver=how, jump=None)
 
 
+def _peak_spring(e: Equilibrium) -> tuple[float, str]:
+    """The largest spring force of ``e`` and its spring (the first of equal ones), from its
+    reported record when it has one (without building the spring objects)."""
+    r = e.reported
+    if r is not None:
+        forces = r.spring_force.tolist()
+        k = max(range(len(forces)), key=forces.__getitem__)
+        return forces[k], r.spring_name[k]
+    peak = max(e.springs, key=lambda sp: sp.force)
+    return peak.force, peak.name
+
+
 def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
               direction: str = "ascend") -> ClimbSummary:
     """Verdict and extremes of a sweep (extremes over the audited equilibria only; the margin
@@ -1439,8 +1451,7 @@ def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
     st = [e for e in allst if e.audit.success] or allst
     margins = np.array([e.stability.margin for e in st])
     k = int(np.argmin(margins))
-    spring = [(max(s.force for s in e.springs), max(e.springs, key=lambda s: s.force).name, e.s)
-              for e in st]
+    spring = [(*_peak_spring(e), e.s) for e in st]
     ks = int(np.argmax([x[0] for x in spring]))
     torque = np.array([abs(e.drive_torque) for e in st])
     kt = int(np.argmax(torque))
