@@ -220,7 +220,8 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     sub-step tried first with full Newton steps from the last station reached
     (:func:`~xxbot.statics.equilibrium.quick_solve`), then, if that fails, with the whole
     solve (damped and smoothed iterations too) from the secant predictor through the one before
-    (:func:`_predicted`; the last station without one); at most ``budget`` solves. Verified
+    (:func:`_predicted`); without a station before it (no secant), with the whole solve from the
+    last station once; at most ``budget`` solves. Verified
     solutions that are not continuous with the branch (another branch, seen on the way: a
     landing where this one ends) are appended to ``seen``.
 
@@ -231,7 +232,11 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     descent one branch is followed a sub-step further (to 0.7481 m, from 0.7480 m). On 120 x
     300 and 170 x 260 mm (ascents, 5 and 1 mm) the same stations, on 170 x 260 and 190 x
     240 mm (descents) other landings at 7 and 10 stations, with the same agreement between the
-    5 and 1 mm sweeps as before (397 of 409 and 375 of 397).
+    5 and 1 mm sweeps as before (397 of 409 and 375 of 397). Where there is no secant (a
+    landing's branch followed back or on, from one station), the full-step try would only
+    repeat the whole solve's first part: the whole solve alone is run there (the ascent's
+    evaluations 32249 -> 31504; the 170 x 260 mm descent's 5 and 1 mm sweeps then agree at 401
+    of 409 stations).
 
     Returns
     -------
@@ -244,14 +249,20 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
         t = a_eq.s + h
         if (h > 0 and t >= s) or (h < 0 and t <= s):
             t = s
-        e = quick_solve(solver, t, a_eq.extras["warm"])
-        good = _on_branch(a_eq, b_eq, e, t)
-        verified = e is not None and e.audit.success
-        if not good and budget > 0:
-            budget -= 1
-            e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
+        if b_eq is None or not b_eq.audit.success or b_eq.s == a_eq.s:
+            # no secant: the whole solve from the last station, once
+            e = solver_solve(solver, t, a_eq.extras["warm"], allow_fallback=False)
             good = _on_branch(a_eq, b_eq, e, t)
-            verified = verified or e.audit.success
+            verified = e.audit.success
+        else:
+            e = quick_solve(solver, t, a_eq.extras["warm"])
+            good = _on_branch(a_eq, b_eq, e, t)
+            verified = e is not None and e.audit.success
+            if not good and budget > 0:
+                budget -= 1
+                e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
+                good = _on_branch(a_eq, b_eq, e, t)
+                verified = verified or e.audit.success
         if not good and seen is not None and e is not None and e.audit.success:
             seen.append(e)
         if good:
