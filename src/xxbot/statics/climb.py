@@ -370,8 +370,8 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     at :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
     steps grow as the robot gathers pace) and multiplied by ``RELAX_FACTOR[0]`` after one that
     did not converge; near rest (:data:`RELAX_REST`), and from the pose before a step that did
-    not converge, the plain equilibrium is solved for from the step's pose (Newton, no SLSQP)
-    and returned when it is verified.
+    not converge, the plain equilibrium is solved for from the step's pose (full Newton steps,
+    :func:`~xxbot.statics.equilibrium.quick_solve`) and returned when it is verified.
 
     Unlike SLSQP's energy minimum (:func:`_minimum_from`), which descends the energy of a
     problem whose minima are not the station's equilibria on the stairs and whose path ends
@@ -392,11 +392,13 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     rested: set[bytes] = set()  # the poses the plain equilibrium was solved for from
 
     def at_rest() -> Equilibrium | None:
+        # full Newton steps (quick_solve): measured 24 Dec on the default staircase (both
+        # ways, 5 and 1 mm), every rest that verified converged with them in every round;
+        # the damped and smoothed iterations only made the failures dearer
         rested.add(q.tobytes())
         with np.errstate(over="ignore", invalid="ignore"):
-            e = solver_solve(solver, s, WarmStart(q.copy(), act.copy(), dict(lam)),
-                             allow_fallback=False)
-        return e if e.audit.success else None
+            e = quick_solve(solver, s, WarmStart(q.copy(), act.copy(), dict(lam)))
+        return e if e is not None and e.audit.success else None
 
     for _ in range(RELAX_STEPS):
         try:
