@@ -1045,12 +1045,8 @@ def solve_station(robot: Robot, terrain, s: float, guess: np.ndarray | WarmStart
 def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback: bool = True,
                  audit: bool = True) -> Equilibrium:
     """:func:`solve_station` with an explicit solver (used by the sweep)."""
-    lam0 = None
     if isinstance(guess, WarmStart):
-        q0 = guess.q.copy()
-        q0[0] = s
-        act = solver.start_set(q0, guess.active)
-        lam0 = dict(guess.lam)
+        q0, (x, act2, ev, ok, iters, msg) = _warm_solve(solver, s, guess)
     elif guess is None:
         return _cold_solve(solver, s, allow_fallback, audit)
     else:
@@ -1058,14 +1054,8 @@ def solver_solve(solver: StationSolver, s: float, guess=None, *, allow_fallback:
         if q0.shape != (N_DOF,) or not np.isfinite(q0).all():
             raise InputError("guess", "must be 9 finite DOFs (x_A, z_A, theta1..theta7)")
         q0[0] = s
-        act = solver.start_set(q0)
-    x, act2, ev, ok, iters, msg = _safe_solve(solver, q0, act, s, lam0)
+        x, act2, ev, ok, iters, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None)
     used = "newton"
-    if not ok and isinstance(guess, WarmStart) and guess.q[0] != s:
-        out = _from_warm_pose(solver, guess, s)
-        if out is not None:
-            x, act2, ev, ok, it2, msg = out
-            iters += it2
     if not ok and allow_fallback:
         qf = solver.fallback(q0, s)
         if qf is not None:
@@ -1085,24 +1075,28 @@ def quick_solve(solver: StationSolver, s: float, warm: WarmStart) -> Equilibrium
     (:func:`xxbot.statics.climb._follow`), whose failure costs a fraction of a
     :func:`solver_solve` that fails. Returns the equilibrium, built and audited as every
     other, when one of the two converged to a sane pose, else None (nothing is built)."""
+    _, (x, act2, ev, ok, iters, msg) = _warm_solve(solver, s, warm, quick=True)
+    if not ok:
+        return None
+    return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, "newton")
+
+
+def _warm_solve(solver: StationSolver, s: float, warm: WarmStart, quick: bool = False):
+    """Newton at ``s`` from the warm start moved to ``x_A = s`` (:func:`_safe_solve`), then,
+    where that fails and the warm start is not at ``s``, from its own pose
+    (:func:`_from_warm_pose`). ``quick``: full steps only, and a failure is not evaluated.
+    Returns the moved start and :meth:`StationSolver.solve`'s tuple (its evaluation None for
+    a quick failure)."""
     q0 = warm.q.copy()
     q0[0] = s
     act = solver.start_set(q0, warm.active)
-    ok, iters = False, 0
-    try:
-        with np.errstate(over="ignore", invalid="ignore"):
-            x, act2, ev, ok, iters, msg = solver.solve(q0, act, s, dict(warm.lam), quick=True)
-        ok = ok and _sane(solver, x, q0)
-    except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
-        ok = False
+    x, act2, ev, ok, iters, msg = _safe_solve(solver, q0, act, s, dict(warm.lam), quick=quick)
     if not ok and warm.q[0] != s:
         out = _from_warm_pose(solver, warm, s)
         if out is not None:
             x, act2, ev, ok, it2, msg = out
             iters += it2
-    if not ok:
-        return None
-    return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, "newton")
+    return q0, (x, act2, ev, ok, iters, msg)
 
 
 def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
@@ -1228,16 +1222,20 @@ def _sane(solver: StationSolver, x: np.ndarray, q0: np.ndarray) -> bool:
                 and np.abs(x[N_DOF:]).max() < 1e3 * solver.W)
 
 
-def _safe_solve(solver: StationSolver, q0: np.ndarray, act: ActiveSet, s: float, lam0):
-    """:meth:`StationSolver.solve` that never raises and never returns a diverged iterate
-    (a failed solve is reported at its start pose)."""
+def _safe_solve(solver: StationSolver, q0: np.ndarray, act: ActiveSet, s: float, lam0,
+                quick: bool = False):
+    """:meth:`StationSolver.solve` (``quick``: full steps only) that never raises and never
+    returns a diverged iterate (a failed solve is reported at its start pose; a quick one
+    that failed with no evaluation, None)."""
     try:
-        x, act2, ev, ok, iters, msg = solver.solve(q0, act, s, lam0)
+        x, act2, ev, ok, iters, msg = solver.solve(q0, act, s, lam0, quick=quick)
         if _sane(solver, x, q0):
             return x, act2, ev, ok, iters, msg
         msg = "Newton diverged"
     except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError) as exc:
         msg, iters = f"solver error: {exc}", 0
+    if quick:
+        return q0, act, None, False, iters, msg
     x = solver.pack(q0, act)
     ev = solver.evaluate(x, act, s)
     return x, act, ev, False, iters, msg
