@@ -1109,15 +1109,10 @@ def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
     ascent never needs it). Returns :meth:`~StationSolver.solve`'s tuple when it converged
     to a sane pose, else None."""
     q = warm.q.copy()
-    try:
-        with np.errstate(over="ignore", invalid="ignore"):
-            out = solver.solve(q, solver.start_set(q, warm.active), s, dict(warm.lam),
-                               quick=True)
-    except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
-        return None
-    if not out[3] or not _sane(solver, out[0], q):
-        return None
-    return out
+    act = solver.start_set(q, warm.active)
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = _safe_solve(solver, q, act, s, dict(warm.lam), quick=True)
+    return out if out[3] else None
 
 
 def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
