@@ -65,7 +65,7 @@ def test_the_compiled_test_agrees_with_the_rounds_on_a_climb(rounds):
     assert any(ev.loop.topo.pin.any() for _, _, _, ev in rounds)  # pinches among them
 
 
-def _variants(solver, x, act, ev):
+def _variants(x, act):
     """The round made inconsistent (or not) in ways the rounds' tests look for."""
     lowered = x.copy()
     lowered[1] -= 2e-3  # into the terrain: gaps below -FEAS_TOL
@@ -102,7 +102,7 @@ def test_the_compiled_test_never_passes_what_the_rounds_reject(rounds):
     n = rejected = 0
     for solver, x, act, _ in rounds[::10]:
         s = float(x[0])
-        for x2, act2 in _variants(solver, x, act, None):
+        for x2, act2 in _variants(x, act):
             try:
                 ev2 = solver.evaluate(x2, act2, s)
             except (RuntimeError, ValueError):  # the loop no longer wraps the sprocket, or a
