@@ -236,6 +236,30 @@ def test_matches_a_brute_force_distance(data):
 
 @settings(max_examples=150, deadline=None)
 @given(data=st.data())
+def test_skipping_far_pieces_gives_the_full_search_bit_for_bit(data):
+    """The pieces skipped by their bounding boxes change nothing: the same distances, closest
+    points, normals, segments and vertices as a search that measures every piece (boxes
+    covering the plane skip none), for points in a chain (each bounded by the nearest piece of
+    the one before), near the profile, on its vertices and far from it."""
+    g = data.draw(geometries())
+    pts = [points_near(bounds(g), data.draw) for _ in range(6)]
+    p0, p1 = np.array(pts[0]), np.array(pts[1])
+    chain = p0 + np.linspace(0.0, 1.0, 25)[:, None] * (p1 - p0)
+    # the vertices themselves: two pieces equally near, the first of them named
+    far = np.array([[1e3, -1e3], [-40.0, 25.0], [1e200, 0.0]])
+    P = np.concatenate([np.array(pts), chain, g.vertices, far])
+    P = np.ascontiguousarray(P).view(np.complex128)[:, 0]
+    everywhere = np.tile([-np.inf, np.inf, -np.inf, np.inf], (len(g.seg_box), 1))
+    args = (g.z_a, g.z_u, g.z_uconj, g.seg_len, g.z_pn, g.seg_index, g.z_vertex, g.z_c,
+            g.z_bisconj, g.arc_cos_half, g.arc_r, g.arc_vertex, pl.NORMAL_EPS)
+    pruned = pl._signed_distance(P, *args, g.seg_box)
+    full = pl._signed_distance(P, *args, everywhere)
+    for a, b in zip(pruned, full, strict=True):
+        assert a.tobytes() == b.tobytes()
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
 def test_invariants_lipschitz_closest_normal(data):
     g = data.draw(geometries())
     pts = np.array([points_near(bounds(g), data.draw) for _ in range(6)])

@@ -182,6 +182,11 @@ class PolylineGeometry:
         unit bisector of each arc's normals.
     arc_cos_half
         Cosine of half of each arc's angle.
+    seg_box
+        ``(k, 4)`` the bounding box ``x_lo, x_hi, z_lo, z_hi`` of each straight piece (the rays
+        unbounded along their direction), padded by ``1e-9 (1 + max |vertex coordinate|)``:
+        :func:`signed_distance` skips a piece whose box is farther than a piece already
+        measured.
     """
 
     vertices: np.ndarray
@@ -211,6 +216,7 @@ class PolylineGeometry:
     z_c: np.ndarray
     z_bisconj: np.ndarray
     arc_cos_half: np.ndarray
+    seg_box: np.ndarray
 
     @property
     def convex(self) -> np.ndarray:
@@ -306,6 +312,15 @@ def prepare(points: Any, corner_radius: float = 0.0, *, field: str = "polyline",
     t1 = p[ai] - tlen[ai, None] * d[ai]
     t2 = p[ai] + tlen[ai, None] * d[ai + 1]
     arc_c = t1 - radius[ai, None] * nrm[ai]
+    finite = np.isfinite(ln)
+    b = np.where(finite[:, None], a + np.where(finite, ln, 0.0)[:, None] * u,
+                 np.where(u > 0, np.inf, np.where(u < 0, -np.inf, a)))
+    # padded far beyond the round-off of the pieces' ends (the distance of a point on a
+    # vertex to the piece ending there may be exactly 0 where its box says 1e-17)
+    pad = 1e-9 * (1.0 + float(np.abs(p).max()))
+    seg_box = np.stack([np.minimum(a[:, 0], b[:, 0]) - pad, np.maximum(a[:, 0], b[:, 0]) + pad,
+                        np.minimum(a[:, 1], b[:, 1]) - pad, np.maximum(a[:, 1], b[:, 1]) + pad],
+                       axis=1)
     geom = PolylineGeometry(
         vertices=p, turn=turn, radius=radius, seg_a=a, seg_u=u, seg_len=ln, seg_n=seg_n,
         seg_pn0=pn0, seg_pn1=pn1, seg_index=seg_index, seg_v0=v0, seg_v1=v1,
@@ -314,6 +329,7 @@ def prepare(points: Any, corner_radius: float = 0.0, *, field: str = "polyline",
         z_pn=np.stack([_c(pn0), _c(seg_n), _c(pn1)], axis=1),
         z_vertex=np.stack([v0, np.full(k, -1), v1], axis=1),
         z_c=_c(arc_c), z_bisconj=_c(pn[ai]).conj(), arc_cos_half=np.cos(0.5 * np.abs(turn[ai])),
+        seg_box=np.ascontiguousarray(seg_box),
     )
     for f in geom.__dataclass_fields__:
         getattr(geom, f).flags.writeable = False
@@ -398,7 +414,9 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
     end of the arc, which is also an end of the adjacent straight piece). The smallest over all
     features wins; the sign is that of ``(p - q) . m`` with ``m`` the feature's pseudonormal at
     ``q`` (``|p - c| - r`` for an arc). Cost: O(points x features), compiled
-    (:func:`_signed_distance`; points as complex numbers ``x + i z``).
+    (:func:`_signed_distance`; points as complex numbers ``x + i z``); a piece whose bounding
+    box lies farther than the piece nearest to the point before is not measured (the same
+    answer, bit for bit: such a piece can be neither the nearest nor tie with it).
     """
     q = as_points(points)
     shape = q.shape[:-1]
@@ -406,7 +424,7 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
     dist, closest, normal, segment, vertex = _signed_distance(
         P, geom.z_a, geom.z_u, geom.z_uconj, geom.seg_len, geom.z_pn, geom.seg_index,
         geom.z_vertex, geom.z_c, geom.z_bisconj, geom.arc_cos_half, geom.arc_r,
-        geom.arc_vertex, NORMAL_EPS)
+        geom.arc_vertex, NORMAL_EPS, geom.seg_box)
     return PolylineDistance(
         distance=dist.reshape(shape),
         closest=closest.view(np.float64).reshape(*shape, 2),
@@ -418,24 +436,42 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
 
 @numba.njit(cache=True)
 def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c, z_bisconj,
-                     arc_cos_half, arc_r, arc_vertex, normal_eps):
+                     arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box):
     """:func:`signed_distance` of the points ``P`` (complex ``x + i z``, (m,)): per point the
     nearest straight piece (the first of equals; at a vertex, where two pieces are equally
     near, either may be named), signed by its pseudonormal, then the nearest rounding arc
     whose angular range holds the point, when nearer. Returns the distances, the closest
-    points and normals (complex), the segment and vertex indices."""
+    points and normals (complex), the segment and vertex indices.
+
+    The piece nearest to the point before (``hint``; points along a track span are near each
+    other) bounds the squared distance first: a piece whose bounding box ``seg_box`` lies
+    farther than that (by a margin far above round-off) is skipped. It could only have been
+    farther than the nearest, so the nearest and the first of equal ones are those of the
+    full search. A NaN bound or box skips nothing, and neither does a far point."""
     m, k, n_arc = P.shape[0], z_a.shape[0], z_c.shape[0]
     dist = np.empty(m)
     closest = np.empty(m, dtype=np.complex128)
     normal = np.empty(m, dtype=np.complex128)
     segment = np.empty(m, dtype=np.int64)
     vertex = np.empty(m, dtype=np.int64)
+    hint = 0
     for i in range(m):
         p = P[i]
         # compared squared, unless squares could overflow (a far point: a diverged iterate)
         far = max(abs(p.real), abs(p.imag)) > FAR_POINT
+        bound = math.inf
+        if not far:
+            Dx, Dz = p.real - z_a[hint].real, p.imag - z_a[hint].imag
+            ux, uz = z_u[hint].real, z_u[hint].imag
+            t = min(max(Dx * ux + Dz * uz, 0.0), seg_len[hint])
+            Ex, Ez = Dx - t * ux, Dz - t * uz
+            bound = (Ex * Ex + Ez * Ez) * (1.0 + 1e-9) + 1e-300
         best, t_best, j = math.inf, 0.0, 0
         for s in range(k):
+            gx = max(seg_box[s, 0] - p.real, p.real - seg_box[s, 1], 0.0)
+            gz = max(seg_box[s, 2] - p.imag, p.imag - seg_box[s, 3], 0.0)
+            if gx * gx + gz * gz > bound:
+                continue
             Dx, Dz = p.real - z_a[s].real, p.imag - z_a[s].imag
             ux, uz = z_u[s].real, z_u[s].imag
             t = min(max(Dx * ux + Dz * uz, 0.0), seg_len[s])
@@ -443,6 +479,7 @@ def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z
             d = math.hypot(Ex, Ez) if far else Ex * Ex + Ez * Ez
             if d < best:
                 best, t_best, j = d, t, s
+        hint = j
         e_best = (p - z_a[j]) - t_best * z_u[j]
         if not far:
             best = math.sqrt(best)
