@@ -197,9 +197,7 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     if abs(length - rep.track_length) > LENGTH_TOL:
         failures.append("reported track length differs from its spans")
     # penetration: wheels, sampled spans, terrain corners inside the track loop
-    pen = max(0.0, float(np.max(radii - center_dist)))
-    pen = max(pen, float(np.max(-dist[len(centers):])))
-    pen = max(pen, float(deepest))
+    pen = float(ak.penetration(radii, dist, float(deepest)))
     if pen > PENETRATION_TOL:
         failures.append(f"penetration {pen:.3g} m")
     # wheels through the track (a wheel the track does not wrap lies inside the loop), loaded

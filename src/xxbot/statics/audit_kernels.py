@@ -270,6 +270,36 @@ def span_samples(starts: np.ndarray, ends: np.ndarray, n_samples: int) -> np.nda
 
 
 @numba.njit(cache=True)
+def penetration(radii: np.ndarray, dist: np.ndarray, deepest: float) -> float:
+    """The deepest penetration into the terrain [m], 0 for none: of a wheel (its radius
+    minus its centre's distance, the first ``len(radii)`` of ``dist``), of a span sample
+    (minus its distance, the rest of ``dist``) and ``deepest`` (a terrain corner inside the
+    loop). As ``max(0, max(radii - d_wheels), max(-d_samples), deepest)`` taken with numpy's
+    maxima and then Python's ``max``: a NaN maximum leaves the value before it."""
+    n_w = radii.shape[0]
+    top = -math.inf
+    for w in range(n_w):
+        v = radii[w] - dist[w]
+        if math.isnan(v) or v > top:
+            top = v
+            if math.isnan(v):
+                break
+    pen = top if top > 0.0 else 0.0
+    top = -math.inf
+    for k in range(n_w, dist.shape[0]):
+        v = -dist[k]
+        if math.isnan(v) or v > top:
+            top = v
+            if math.isnan(v):
+                break
+    if top > pen:
+        pen = top
+    if deepest > pen:
+        pen = deepest
+    return pen
+
+
+@numba.njit(cache=True)
 def wheel_cuts(centers: np.ndarray, radii: np.ndarray, starts: np.ndarray,
                ends: np.ndarray) -> np.ndarray:
     """How far each wheel's rim crosses the nearest span: its radius minus the distance of

@@ -58,6 +58,7 @@ from xxbot.description.robot import (
 )
 from xxbot.errors import InputError
 from xxbot.statics import kernels
+from xxbot.statics.audit import audit_reported
 from xxbot.statics.model import (
     CORNER_RIM_TOL,
     CROSS_ACCEPT_TOL,
@@ -82,6 +83,7 @@ from xxbot.statics.result import (
     Traction,
     reported_arrays,
 )
+from xxbot.statics.stability import stability_of
 
 _WHEEL_BODIES = tuple(WHEEL_BODY[name] for name in WHEEL_NAMES)
 
@@ -226,6 +228,10 @@ class StationSolver:
         self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
         self._tables_memo: dict = {}
         self._candidate_masks: dict = {}
+        self._multiplier_keys: dict = {}
+        self._all_stops = (tuple((k, side) for k in range(4) for side in ("max", "min")),
+                           tuple((a, side) for a in self.model.hinge_arms
+                                 for side in ("max", "min")))
         self._names_memo: dict = {}
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
@@ -556,55 +562,64 @@ class StationSolver:
         return x, self.evaluate(x, act, s, smoothing=smoothing, pull=pull), ok, it
 
     # ------------------------------------------------------------------ candidates
-    def multipliers(self, x: np.ndarray, act: ActiveSet) -> dict:
+    def multipliers(self, x: np.ndarray, act: ActiveSet, zero_below: float | None = None
+                    ) -> dict:
         """Multipliers by key: ("track",), ("contact", (w, chain)), ("stop", (k, side)),
-        ("hinge", (arm, side)) and "Ft"."""
-        lam = x[N_DOF:N_DOF + act.n]
-        out: dict = {("track",): lam[0]}
-        k = 1
-        for ws in act.contacts:
-            out[("contact", ws)] = lam[k]
-            k += 1
-        for st in act.stops:
-            out[("stop", st)] = lam[k]
-            k += 1
-        for hs in act.hinges:
-            out[("hinge", hs)] = lam[k]
-            k += 1
-        out["Ft"] = x[N_DOF + act.n]
-        for i, pair in enumerate(act.pinches):
-            out[("lift", pair)] = x[N_DOF + act.n + 1 + i]
+        ("hinge", (arm, side)), "Ft" and ("lift", (w, corner)). ``zero_below``: the track's,
+        contacts', stops' and hinges' multipliers below it are given as 0.0 (a result's
+        round-off of an inactive constraint)."""
+        n = act.n
+        keys = self._keys(act)
+        lam = x[N_DOF:N_DOF + n]
+        if zero_below is None:
+            out = dict(zip(keys, lam, strict=True))
+        else:
+            out = {key: 0.0 if v < zero_below else v for key, v in zip(keys, lam, strict=True)}
+        out["Ft"] = x[N_DOF + n]
+        if act.topology is not None:
+            for i, pair in enumerate(act.pinches):
+                out[("lift", pair)] = x[N_DOF + n + 1 + i]
         return out
+
+    def _keys(self, act: ActiveSet) -> tuple:
+        """The keys of :meth:`multipliers`' first ``act.n`` entries, in the order of the
+        unknowns (the track's, the contacts', the stops', the hinges'; built once per set)."""
+        set_key = (tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
+        keys = self._multiplier_keys.get(set_key)
+        if keys is None:
+            keys = ((("track",),) + tuple(("contact", ws) for ws in act.contacts)
+                    + tuple(("stop", st) for st in act.stops)
+                    + tuple(("hinge", hs) for hs in act.hinges))
+            if len(self._multiplier_keys) > 4096:
+                self._multiplier_keys.clear()
+            self._multiplier_keys[set_key] = keys
+        return keys
 
     def pack(self, q: np.ndarray, act: ActiveSet, lam: dict | None = None) -> np.ndarray:
         """Unknown vector from a pose, candidates and (partial) multipliers."""
-        lam = lam or {}
-        vals = [lam.get(("track",), 0.4 * self.W)]
+        get = (lam or {}).get
+        keys = self._keys(act)
+        nc = len(act.contacts)
+        vals = [get(keys[0], 0.4 * self.W)]
         # a contact without a multiplier starts carrying a share of the weight: with all of them
         # at zero the traction's column of the Jacobian (sum of N_k G_k) would vanish
-        share = self.W / max(1, len(act.contacts))
-        vals += [lam.get(("contact", ws), share) for ws in act.contacts]
-        vals += [lam.get(("stop", st), 0.0) for st in act.stops]
-        vals += [lam.get(("hinge", hs), 0.0) for hs in act.hinges]
-        vals.append(lam.get("Ft", 0.0))
-        vals += [lam.get(("lift", p), 0.0) for p in act.pinches]
+        share = self.W / max(1, nc)
+        vals += [get(key, share) for key in keys[1:1 + nc]]
+        vals += [get(key, 0.0) for key in keys[1 + nc:]]  # the stops', then the hinges'
+        vals.append(get("Ft", 0.0))
+        vals += [get(("lift", p), 0.0) for p in act.pinches]
         return np.concatenate([q, vals])
 
     def candidates(self, fr: Frame, act: ActiveSet | None, window: float = WINDOW) -> ActiveSet:
         """Candidates near ``fr`` (plus those of ``act`` still within 3 windows)."""
-        m = self.model
-        gap = m.chain_gaps(fr)[0]
-        keep = set()
+        gap = self.model.chain_gaps(fr)[0].tolist()
+        near = {(w, c) for w, row in enumerate(gap) for c, v in enumerate(row) if v < window}
         if act is not None:
-            keep = {ws for ws in act.contacts if gap[ws] < 3 * window}
-        ws, cs = np.nonzero(gap < window)
-        near = set(zip(ws.tolist(), cs.tolist(), strict=True))
-        contacts = sorted(keep | near)
-        # every spring stop is a candidate: a spring may travel to its stop during the solve
-        stops = [(k, side) for k in range(4) for side in ("max", "min")]
-        # likewise every hinge stop of an arm with a rotation range
-        hinges = [(a, side) for a in m.hinge_arms for side in ("max", "min")]
-        return ActiveSet(contacts, stops, hinges)
+            near.update(ws for ws in act.contacts if gap[ws[0]][ws[1]] < 3 * window)
+        # every spring stop is a candidate (a spring may travel to its stop during the solve),
+        # and likewise every hinge stop of an arm with a rotation range
+        stops, hinges = self._all_stops
+        return ActiveSet(sorted(near), list(stops), list(hinges))
 
     def violations(self, ev: _Eval, act: ActiveSet) -> list:
         """Constraints violated at the solution that are not candidates."""
@@ -1240,23 +1255,17 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
                       ev: _Eval, converged: bool, iters: int, msg: str, used: str,
                       audit: bool = True) -> Equilibrium:
     """Assemble the result object (forces on the robot, spans, tensions) and audit it."""
-    from xxbot.statics.audit import audit_reported as run_audit
-    from xxbot.statics.stability import stability_of
-
     m = solver.model
     robot = solver.robot
     q = x[:N_DOF].copy()
     fr = m.frame(q)  # the model's memo: the evaluation at x asked for it
     # an evaluation at x (its frame) has, for a held topology, the loop (its lifts are x's)
     at_x = ev is not None and ev.fr is fr
-    lam = solver.multipliers(x, act)
     thr = 1e-9 * solver.W
-    for key in list(lam):
-        if key != "Ft" and key[0] != "lift" and lam[key] < thr:
-            lam[key] = 0.0
-    loaded = frozenset(w for i, (w, _) in enumerate(act.contacts) if x[N_DOF + 1 + i] > 0)
+    lam = solver.multipliers(x, act, zero_below=thr)
     lift = {p: lam[("lift", p)] for p in act.pinches}
     if act.topology is None:
+        loaded = frozenset(w for i, (w, _) in enumerate(act.contacts) if x[N_DOF + 1 + i] > 0)
         lp = m.loop(fr, keep=loaded)
     elif (at_x and ev.loop is not None and ev.loop.topology == act.topology
           and _same_lifts(ev.loop, lift)):
@@ -1339,7 +1348,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
     residual_norm = float(kernels.scaled_max(ev.F, solver.W))  # max |F / W|, as numpy's
     stab = stability_of(reported, cog)
-    au = run_audit(robot, solver.terrain, q, pivots, reported) if audit else None
+    au = audit_reported(robot, solver.terrain, q, pivots, reported) if audit else None
     outcome, message, success = _outcome(solver, reported, clearance, residual_norm, au, stab,
                                          converged, msg)
     return Equilibrium.from_reported(
