@@ -481,3 +481,19 @@ def test_edge_reactions_are_the_numpy_expressions(n, seed, thr):
     assert got[6] == (want[6] is not None)
     if want[6] is not None:
         assert np.array_equal(want[6], got[7])
+
+
+@settings(max_examples=150, deadline=None)
+@given(arrays(float, 8, elements=st.floats(0.0, 0.1) | st.just(np.nan)),
+       arrays(float, st.integers(9, 40), elements=st.floats(-0.2, 0.5) | st.just(np.nan)
+              | st.just(-0.0)),
+       st.floats(-0.01, 0.01))
+def test_the_compiled_penetration_is_numpys_maxima_then_pythons(radii, dist, deepest):
+    from xxbot.statics.audit_kernels import penetration
+
+    # numpy's maxima propagate a NaN; Python's max then keeps the value before it
+    expected = max(0.0, float(np.max(radii - dist[:8])))
+    expected = max(expected, float(np.max(-dist[8:])))
+    expected = max(expected, deepest)
+    got = penetration(radii, dist, deepest)
+    assert np.float64(got).tobytes() == np.float64(expected).tobytes()
