@@ -1207,7 +1207,8 @@ _DOUBLE = struct.Struct("=d")
 def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
                signature0, quick: bool, pull: tuple | None = None) -> tuple:
     """The exact inputs of a :meth:`StationSolver.solve` call, hashable."""
-    lam = None if lam0 is None else frozenset((k, _bits(v)) for k, v in lam0.items())
+    # the keys in order and the values' bits (-0.0 and 0.0 differ), as one string
+    lam = None if lam0 is None else (tuple(lam0), struct.pack(f"={len(lam0)}d", *lam0.values()))
     pulled = None if pull is None else (_bits(pull[0]),
                                         np.asarray(pull[1], dtype=float).tobytes())
     return (np.asarray(q0, dtype=float).tobytes(), tuple(act.contacts), tuple(act.stops),
@@ -1226,10 +1227,10 @@ def _pull_args(pull: tuple | None) -> tuple[float, np.ndarray]:
 
 
 def _sane(solver: StationSolver, x: np.ndarray, q0: np.ndarray) -> bool:
-    q = x[:N_DOF]
-    return bool(np.isfinite(x).all() and np.abs(q[:2] - q0[:2]).max() < 2.0
-                and np.abs(q[2:] - q0[2:]).max() < 2.0
-                and np.abs(x[N_DOF:]).max() < 1e3 * solver.W)
+    """Whether a solve's ``x`` is finite, within 2 m and 2 rad of its start ``q0`` and its
+    forces below 1000 weights (compiled: :func:`xxbot.statics.kernels.sane_iterate`)."""
+    return bool(kernels.sane_iterate(np.ascontiguousarray(x, dtype=float),
+                                     np.ascontiguousarray(q0, dtype=float), 1e3 * solver.W))
 
 
 def _safe_solve(solver: StationSolver, q0: np.ndarray, act: ActiveSet, s: float, lam0,

@@ -1071,6 +1071,25 @@ def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, a
 
 
 @numba.njit(cache=True)
+def sane_iterate(x: np.ndarray, q0: np.ndarray, force_limit: float) -> bool:
+    """Whether a solve's unknowns ``x`` are finite, its DOFs within 2 (m or rad) of the start
+    pose ``q0`` each and its multipliers below ``force_limit`` [N] in size
+    (:func:`xxbot.statics.equilibrium._sane`; a NaN in ``q0`` fails, as numpy's maxima do)."""
+    for k in range(x.shape[0]):
+        if not math.isfinite(x[k]):
+            return False
+    for k in range(N_DOF):
+        if not abs(x[k] - q0[k]) < 2.0:
+            return False
+    bounded = True
+    for k in range(N_DOF, x.shape[0]):
+        if not abs(x[k]) < force_limit:
+            bounded = False
+            break
+    return bounded
+
+
+@numba.njit(cache=True)
 def scaled_max(F: np.ndarray, weight: float) -> float:
     """``max |F / weight|`` as numpy computes it (not a number when one entry is not)."""
     res = 0.0
