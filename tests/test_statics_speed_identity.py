@@ -497,3 +497,16 @@ def test_the_compiled_penetration_is_numpys_maxima_then_pythons(radii, dist, dee
     expected = max(expected, deepest)
     got = penetration(radii, dist, deepest)
     assert np.float64(got).tobytes() == np.float64(expected).tobytes()
+
+
+@settings(max_examples=200, deadline=None)
+@given(arrays(float, st.integers(10, 36), elements=st.floats(-3.0, 3.0) | st.just(np.nan)
+              | st.just(np.inf) | st.floats(-5e3, 5e3)),
+       arrays(float, 9, elements=st.floats(-3.0, 3.0) | st.just(np.nan)))
+def test_the_compiled_sanity_test_is_the_numpy_one(x, q0):
+    from xxbot.statics.kernels import sane_iterate
+
+    q = x[:9]
+    expected = bool(np.isfinite(x).all() and np.abs(q[:2] - q0[:2]).max() < 2.0
+                    and np.abs(q[2:] - q0[2:]).max() < 2.0 and np.abs(x[9:]).max() < 1e3)
+    assert sane_iterate(x, q0, 1e3) == expected
