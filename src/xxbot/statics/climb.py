@@ -692,9 +692,7 @@ def _translated(solver: StationSolver, eq: Equilibrium, k: int,
     d, dchain = period
     m = solver.model
     w = eq.extras["warm"]
-    q = w.q.copy()
-    q[0] += k * d[0]
-    q[1] += k * d[1]
+    q = _translated_pose(w.q, k, period)
     n_ch, n_e = int(m.n_chains), len(m.corners)
     lam: dict = {}
     for key, v in w.lam.items():
@@ -713,6 +711,15 @@ def _translated(solver: StationSolver, eq: Equilibrium, k: int,
                 if 0 <= c[1] < n_ch]
     act = ActiveSet(contacts, list(w.active.stops), list(w.active.hinges))
     return WarmStart(q, act, lam)
+
+
+def _translated_pose(q: np.ndarray, k: int, period: tuple[np.ndarray, int]) -> np.ndarray:
+    """The pose ``q`` moved ``k`` steps along a regular flight (the same angles)."""
+    d = period[0]
+    out = q.copy()
+    out[0] += k * d[0]
+    out[1] += k * d[1]
+    return out
 
 
 TIPS = ("tips_forward", "tips_backward")
@@ -854,6 +861,10 @@ def _periodic_copy(solver: StationSolver, out: list[Equilibrium], s: float,
     if abs(out[i - 1].s - (prev.s - k * float(period[0][0]))) > 1e-9:
         return None  # the previous station's counterpart one step back is not before src
     W = solver.W
+    # the poses first (what _same_warm compares first), before the multipliers are moved
+    q_back = _translated_pose(out[i - 1].extras["warm"].q, k, period)
+    if float(np.abs(prev.extras["warm"].q - q_back).max()) > COPY_DOF_TOL:
+        return None
     if not _same_warm(prev.extras["warm"], _translated(solver, out[i - 1], k, period), W):
         return None
     warm = _translated(solver, src, k, period)
