@@ -179,7 +179,6 @@ class ActiveSet:
 class _Eval:
     F: np.ndarray
     J: np.ndarray
-    scale: np.ndarray
     fr: Frame
     loop: Loop
     energy: float
@@ -336,9 +335,7 @@ class StationSolver:
                 x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
                 *tables, *_pull_args(pull))
-        scale = np.empty(len(F))
-        scale.fill(self.W)
-        return _Eval(F, J, scale, fr, lp, fr.energy[0], fr.chain_gaps)
+        return _Eval(F, J, fr, lp, fr.energy[0], fr.chain_gaps)
 
     @staticmethod
     def _sprocket_position(lp: Loop) -> int:
