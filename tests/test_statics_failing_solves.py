@@ -221,11 +221,11 @@ def test_failed_newton_hands_back_the_evaluation_at_its_iterate(stretch):
             fresh = solver.evaluate(x, act, s)
             np.testing.assert_array_equal(ev.F, fresh.F)
             np.testing.assert_array_equal(ev.J, fresh.J)
-            # quick (full steps only): x0 and the evaluation there
+            # quick (full steps only): x0 and no evaluation (a quick failure's is never read)
             xq, evq, okq, _ = solver.newton(x0, act, s, max_iter, quick=True)
         assert not okq
         np.testing.assert_array_equal(xq, x0)
-        np.testing.assert_array_equal(evq.F, solver.evaluate(x0, act, s).F)
+        assert evq is None
         checked += 1
         if checked >= 2:
             break

@@ -439,15 +439,14 @@ class StationSolver:
 
     def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool,
                 pull: tuple | None = None):
-        x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter, pull)
+        x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter, pull, quick=quick)
         if ok:
             return x, ev, ok, it_full
         # a failed full-step iteration hands back its evaluation at x0 (None if it raised): the
         # same as evaluating there again, which the damped iteration starts with
         ev0 = ev
-        if quick:  # full steps only (a candidate among many)
-            return (x0, ev0 if ev0 is not None else self.evaluate(x0, act, s, pull=pull),
-                    False, it_full)
+        if quick:  # full steps only (a candidate among many); no evaluation, see _newton_full
+            return x0, ev0, False, it_full
         x, ev_damped, ok, it = self._newton_damped(x0, act, s, max_iter, ev0=ev0, pull=pull)
         if ok:
             return x, ev_damped, ok, it + it_full
@@ -467,17 +466,21 @@ class StationSolver:
         return x, ev_damped, False, n_it
 
     def _newton_full(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int,
-                     pull: tuple | None = None):
+                     pull: tuple | None = None, quick: bool = False):
         """Full Newton steps (limited in size), at most ``max_iter``; compiled
         (:func:`xxbot.statics.kernels.newton`, full steps), the loop's topology held fixed. Returns
         (x, eval, converged, iterations); when it does not converge, ``x0`` and the evaluation
-        at ``x0`` (None if that raised). No bound on the residual: a convergent run of the
+        at ``x0`` (None if that raised). ``quick`` (a quick solve's try, whose failure nobody
+        evaluates: :meth:`solve`): a run that failed without raising gives None for the
+        evaluation, none is made; where the compiled iteration raised, ``x0`` is evaluated and
+        an error there raised, as before. No bound on the residual: a convergent run of the
         front-first 10 mm descent (1.52 m) passes 1e18 x weight and converges a few steps later
         (its multipliers enter linearly: one step puts them back). Close to a solution on a
         kink of the problem (a wheel on the edge of a nosing, where the gap's curvature jumps)
         Newton alternates between the two sides: the mean of their Jacobians then points at
         the kink (below :data:`KINK_RES`, where the residual fell by less than half)."""
         x0 = np.ascontiguousarray(x0, dtype=float)
+        raised = False
         try:
             tables = self._solve_tables(act)
             x, ok, it, _, F, J = kernels.newton(
@@ -488,7 +491,10 @@ class StationSolver:
                 # a converged full-step run returns its evaluation at x
                 return x, self.evaluate(x, act, s, residual=(F, J), pull=pull), True, it
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
-            pass
+            raised = True
+        if quick:
+            return (x0.copy(), self.evaluate(x0, act, s, pull=pull) if raised else None, False,
+                    max_iter)
         try:
             ev0 = self.evaluate(x0, act, s, pull=pull)
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
@@ -648,7 +654,8 @@ class StationSolver:
               max_rounds: int = 8, signature0: tuple | None = None, quick: bool = False,
               pull: tuple | None = None):
         """Newton with the track's loop held fixed, then check the loop and add violated
-        constraints, until consistent. Returns (x, act, ev, ok, iterations, message).
+        constraints, until consistent. Returns (x, act, ev, ok, iterations, message); ``ev``
+        is None where a ``quick`` solve's Newton run failed (nothing is evaluated for it).
 
         The solve depends on its arguments only; the last :data:`SOLVE_MEMO` ones are
         remembered by their exact values (bits) and a repeated call gets the same answer (``x``
