@@ -435,6 +435,17 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
 
 
 @numba.njit(cache=True)
+def _piece_offset(p: complex, a: complex, u: complex, length: float
+                  ) -> tuple[float, float, float]:
+    """From the point of the straight piece ``a + t u`` (``0 <= t <= length``) nearest to
+    ``p`` to ``p``: its components and that point's ``t``."""
+    Dx, Dz = p.real - a.real, p.imag - a.imag
+    ux, uz = u.real, u.imag
+    t = min(max(Dx * ux + Dz * uz, 0.0), length)
+    return Dx - t * ux, Dz - t * uz, t
+
+
+@numba.njit(cache=True)
 def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c, z_bisconj,
                      arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box):
     """:func:`signed_distance` of the points ``P`` (complex ``x + i z``, (m,)): per point the
@@ -461,10 +472,7 @@ def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z
         far = max(abs(p.real), abs(p.imag)) > FAR_POINT
         bound = math.inf
         if not far:
-            Dx, Dz = p.real - z_a[hint].real, p.imag - z_a[hint].imag
-            ux, uz = z_u[hint].real, z_u[hint].imag
-            t = min(max(Dx * ux + Dz * uz, 0.0), seg_len[hint])
-            Ex, Ez = Dx - t * ux, Dz - t * uz
+            Ex, Ez, _ = _piece_offset(p, z_a[hint], z_u[hint], seg_len[hint])
             bound = (Ex * Ex + Ez * Ez) * (1.0 + 1e-9) + 1e-300
         best, t_best, j = math.inf, 0.0, 0
         for s in range(k):
@@ -472,10 +480,7 @@ def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z
             gz = max(seg_box[s, 2] - p.imag, p.imag - seg_box[s, 3], 0.0)
             if gx * gx + gz * gz > bound:
                 continue
-            Dx, Dz = p.real - z_a[s].real, p.imag - z_a[s].imag
-            ux, uz = z_u[s].real, z_u[s].imag
-            t = min(max(Dx * ux + Dz * uz, 0.0), seg_len[s])
-            Ex, Ez = Dx - t * ux, Dz - t * uz
+            Ex, Ez, t = _piece_offset(p, z_a[s], z_u[s], seg_len[s])
             d = math.hypot(Ex, Ez) if far else Ex * Ex + Ez * Ez
             if d < best:
                 best, t_best, j = d, t, s
