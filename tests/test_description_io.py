@@ -222,6 +222,14 @@ junk = st.one_of(
 )
 
 
+def _numeric(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.sampled_from(LEAVES), junk)
 def test_any_junk_in_any_field_is_an_input_error(path, value):
@@ -232,7 +240,10 @@ def test_any_junk_in_any_field_is_an_input_error(path, value):
     try:
         r = robot_from_dict(data)
     except InputError as exc:
-        if value is None or isinstance(value, str | dict) or isinstance(value, list) and (
+        # a numeric string is a number (robot_from_dict): the robot it makes may be wrong
+        # elsewhere (two arms on one pivot names the other arm), not at this field
+        if value is None or isinstance(value, dict) or (
+                isinstance(value, str) and not _numeric(value)) or isinstance(value, list) and (
                 not isinstance(path[-1], int)):
             # a type error is reported at the field itself (or a parent, for a point's item)
             assert _field(path).startswith(exc.field) or exc.field.startswith(
