@@ -812,9 +812,15 @@ def _track_distance(m, fr, points: np.ndarray) -> float:
     return float(min(d_span, d_wheel))
 
 
+def _same_pose(qa: np.ndarray, qb: np.ndarray) -> bool:
+    """Whether two poses agree to :data:`COPY_DOF_TOL` in every DOF (a NaN difference does not
+    tell them apart)."""
+    return not float(np.abs(qa - qb).max()) > COPY_DOF_TOL
+
+
 def _same_warm(a: WarmStart, b: WarmStart, weight: float) -> bool:
     """Whether two warm starts (pose, active set, multipliers) are the same state."""
-    if float(np.abs(a.q - b.q).max()) > COPY_DOF_TOL:
+    if not _same_pose(a.q, b.q):
         return False
     if (sorted(a.active.contacts) != sorted(b.active.contacts)
             or sorted(a.active.stops) != sorted(b.active.stops)
@@ -863,7 +869,7 @@ def _periodic_copy(solver: StationSolver, out: list[Equilibrium], s: float,
     W = solver.W
     # the poses first (what _same_warm compares first), before the multipliers are moved
     q_back = _translated_pose(out[i - 1].extras["warm"].q, k, period)
-    if float(np.abs(prev.extras["warm"].q - q_back).max()) > COPY_DOF_TOL:
+    if not _same_pose(prev.extras["warm"].q, q_back):
         return None
     if not _same_warm(prev.extras["warm"], _translated(solver, out[i - 1], k, period), W):
         return None
