@@ -27,6 +27,8 @@ SCHEMA = REPO.parent / "shared" / "contracts" / "climb.schema.json"
     ["nan", "250", "4"],
     ["abc", "250", "4"],
     ["140", "250", "2.5"],
+    ["1e9", "250", "4"],  # beyond the reach of a terrain (1e6 m)
+    ["140", "1e9", "4"],
 ])
 def test_bad_stairs_exit_2_naming_the_option(stairs: list[str], tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:

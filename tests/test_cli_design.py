@@ -26,6 +26,13 @@ def _run(capsys, *argv):
         (["envelope", "--steps", "0"], "steps"),
         (["envelope", "--step-mm", "-5"], "--step-mm"),
         (["envelope", "--jobs", "0", "--rise-mm", "140", "--run-mm", "250"], "jobs"),
+        # a grid corner beyond a terrain's reach is named before any climb starts
+        (["envelope", "--rise-mm", "140,1e9", "--run-mm", "250"], "rise_mm"),
+        (["envelope", "--rise-mm", "140", "--run-mm", "250,1e9"], "run_mm"),
+        (["study", "--param", "springs.S2.preload_N=100:200:50", "--stairs", "1e9", "250"],
+         "stairs"),
+        (["optimize", "--param", "springs.S2.stiffness_N_per_mm=10:20", "--stairs", "140",
+          "1e9"], "stairs"),
         (["study", "--param", "springs.S9.preload_N=1:2:1"], "springs.S9"),
         (["study", "--param", "springs.S2.preload_N"], "NAME=LO:HI"),
         (["study", "--param", "springs.S2.preload_N=100:200:50", "--metric", "beauty"],

@@ -310,6 +310,43 @@ def test_specific_bad_parameters():
         assert e.value.field == "angle"
 
 
+@settings(max_examples=150, deadline=None)
+@given(
+    case=st.sampled_from([
+        ("staircase", "rise"), ("staircase", "run"), ("staircase", "x_start"),
+        ("staircase", "landing_before"), ("staircase", "landing_after"),
+        ("ramp", "rise"), ("ramp", "x_start"), ("ramp", "landing_before"),
+        ("ramp", "landing_after"), ("ramp", "angle"),
+    ]),
+    value=st.floats(1e6, 1e300) | st.floats(-1e300, -1e6),
+)
+def test_a_terrain_beyond_reach_is_an_input_error_naming_its_parameter(case, value):
+    # every coordinate of a terrain lies within 1e6 m: a generated staircase or ramp that
+    # would reach beyond names the parameter that sends it there, not a vertex of its own
+    ctor, name = case
+    base = {"staircase": dict(rise=RISE, run=RUN, count=4), "ramp": dict(angle=0.3, rise=0.2)}
+    kwargs = {**base[ctor], name: value}
+    if name == "angle":  # a slope this flat runs beyond reach before it climbs its rise
+        kwargs = {**kwargs, "angle": 1e-9, "rise": 0.01 * min(abs(value), 1e7)}
+    # a slope's length in X is its rise over the tangent of its angle: either is named
+    names = {"rise", "angle"} if ctor == "ramp" and name in ("rise", "angle") else {name}
+    try:
+        t = getattr(Terrain, ctor)(**kwargs)
+    except InputError as e:
+        assert e.field in names, (kwargs, e)
+        assert "beyond" in e.reason or "must be" in e.reason
+    else:  # within reach after all (a negative value a landing or a start takes back)
+        assert np.abs(t.polyline).max() <= 1e6
+
+
+def test_the_staircase_just_within_reach_is_a_terrain():
+    t = Terrain.staircase(1e6 / 4, RUN, 4)
+    assert np.abs(t.polyline).max() == pytest.approx(1e6)
+    with pytest.raises(InputError) as e:
+        Terrain.staircase(1e6 / 4 * (1 + 1e-9), RUN, 4)
+    assert e.value.field == "rise"
+
+
 @settings(max_examples=100, deadline=None)
 @given(
     pts=st.lists(st.tuples(st.floats(allow_nan=True, allow_infinity=True),

@@ -12,6 +12,7 @@ import click
 
 from xxbot.description.io import load_robot
 from xxbot.description.robot import Robot
+from xxbot.description.terrain import Terrain
 from xxbot.errors import InputError
 
 robot_option = click.option(
@@ -87,9 +88,10 @@ def check_stairs_mm(stairs: tuple[float, float, int], *, allow_flat: bool = Fals
     ------
     InputError
         Naming ``--stairs``: a rise or run that is not a finite positive number of mm, or a
-        count outside ``1..max_count`` (``0..max_count`` with ``allow_flat``: 0 = flat ground).
-        A staircase that is merely too steep or too high is no input error: the analyses give
-        their verdict on it.
+        count outside ``1..max_count`` (``0..max_count`` with ``allow_flat``: 0 = flat ground),
+        or a staircase that reaches beyond the coordinates a terrain may have (1e6 m). A
+        staircase that is merely too steep or too high for the robot is no input error: the
+        analyses give their verdict on it.
     """
     rise_mm, run_mm, count = stairs
     for name, v in (("RISE_MM", rise_mm), ("RUN_MM", run_mm)):
@@ -99,4 +101,9 @@ def check_stairs_mm(stairs: tuple[float, float, int], *, allow_flat: bool = Fals
     if not (float(count).is_integer() and lowest <= count <= max_count):
         raise InputError("--stairs", f"COUNT must be a whole number of steps in "
                          f"{lowest}..{max_count}, got {count:g}")
+    try:  # a staircase beyond the terrain's reach, named by the option's value
+        Terrain.staircase(rise_mm * 1e-3, run_mm * 1e-3, max(int(count), 1))
+    except InputError as exc:
+        name = {"rise": "RISE_MM", "run": "RUN_MM"}.get(exc.field, exc.field)
+        raise InputError("--stairs", f"{name} {rise_mm:g} x {run_mm:g} mm: {exc.reason}") from None
     return rise_mm * 1e-3, run_mm * 1e-3, int(count)

@@ -78,6 +78,17 @@ def _count(value: Any, where: str) -> int:
     return int(value)
 
 
+def _within_reach(value: float, parts: dict[str, float], what: str) -> None:
+    """An :class:`InputError` when a coordinate ``value`` [m] of a generated profile lies
+    beyond :data:`xxbot.geometry.polyline.COORD_LIMIT` (the profile's own check would name a
+    vertex index that the caller never gave), naming the parameter of ``parts`` (parameter:
+    how far it carries the coordinate [m]) that carries it farthest."""
+    if not abs(value) <= pl.COORD_LIMIT:
+        where = max(parts, key=lambda k: parts[k])
+        raise InputError(where, f"{what} {value:g} m, beyond the {pl.COORD_LIMIT:g} m a "
+                         "terrain may reach")
+
+
 def _dedupe(pts: list[Point]) -> tuple[Point, ...]:
     """Drop points equal to their predecessor (a landing shorter than the float resolution)."""
     out = [pts[0]]
@@ -254,6 +265,13 @@ class Terrain:
         after = _positive(landing_after, "landing_after", allow_zero=True)
         xs = before if x_start is None else _number(x_start, "x_start")
         direction = _direction(direction)
+        start = "landing_before" if x_start is None else "x_start"
+        flight = (count - 1) * run
+        _within_reach(count * rise, {"rise": 1.0}, f"{count} risers of {rise:g} m climb")
+        _within_reach(xs - before, {start: abs(xs), "landing_before": before},
+                      "the flat ground before starts at X =")
+        _within_reach(xs + flight + after, {start: abs(xs), "run": flight, "landing_after": after},
+                      "the top landing ends at X =")
         levels = [k * rise for k in range(count + 1)]
         if direction == "down":
             levels.reverse()
@@ -336,6 +354,12 @@ class Terrain:
         direction = _direction(direction)
         z0, z1 = (0.0, rise) if direction == "up" else (rise, 0.0)
         x1 = xs + rise / math.tan(angle)
+        start = "landing_before" if x_start is None else "x_start"
+        _within_reach(rise, {"rise": 1.0}, "the slope climbs to Z =")
+        _within_reach(xs - before, {start: abs(xs), "landing_before": before},
+                      "the flat ground before starts at X =")
+        _within_reach(x1 + after, {start: abs(xs), "angle": x1 - xs, "landing_after": after},
+                      "the top landing ends at X =")
         pts: list[Point] = []
         if before > 0:
             pts.append((xs - before, z0))

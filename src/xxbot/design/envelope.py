@@ -26,7 +26,7 @@ from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 
 from .codes import codes_met
-from .evaluate import MM, _robot, robot_context, staircase_geometry
+from .evaluate import MM, _robot, check_reach, robot_context, staircase_geometry
 from .sweep import SweepResult, run_sweep
 
 EVALUATION = "xxbot.design.envelope:evaluate_staircase"
@@ -338,6 +338,8 @@ def envelope(
         if bad:
             raise InputError(name, f"must be positive, got {bad[0]:g}")
     st = check_settings(settings or {})
+    # the extent grows with the rise and the run: the grid's largest corner is the farthest
+    check_reach([(max(rises), max(runs))], st["count"], ("rise_mm", "run_mm"))
     tasks = [{"rise_mm": r, "run_mm": g} for r in rises for g in runs]
     ctx = robot_context(robot, st)
     out_dir = Path(out) if out is not None else None

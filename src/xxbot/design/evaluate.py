@@ -11,11 +11,12 @@ invalid) is a row, never an exception.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from xxbot.description.io import robot_from_dict, robot_to_dict
 from xxbot.description.robot import GROUND_WHEEL_NAMES, Robot
+from xxbot.description.terrain import Terrain
 from xxbot.errors import InputError
 
 from .params import set_values
@@ -44,6 +45,21 @@ def _robot(data: Mapping[str, Any], params: Mapping[str, float] | None = None) -
             _ROBOTS.clear()
         _ROBOTS[key] = robot
     return robot
+
+
+def check_reach(stairs_mm: Sequence[tuple[float, float]], count: int,
+                fields: tuple[str, str] = ("stairs", "stairs")) -> None:
+    """Raise an :class:`InputError` naming ``fields[0]`` (a rise) or ``fields[1]`` (a run)
+    when a staircase of ``stairs_mm`` (rise and run [mm]) with ``count`` steps cannot be a
+    terrain (:meth:`~xxbot.description.terrain.Terrain.staircase`: not a finite positive
+    number, or reaching beyond its coordinate limit), before any climb is started."""
+    for rise_mm, run_mm in stairs_mm:
+        try:
+            Terrain.staircase(float(rise_mm) * MM, float(run_mm) * MM, count)
+        except InputError as exc:
+            field = {"rise": fields[0], "run": fields[1]}.get(exc.field, exc.field)
+            raise InputError(field, f"{rise_mm:g} x {run_mm:g} mm, {count} steps: "
+                             f"{exc.field} {exc.reason}") from None
 
 
 def staircase_geometry(robot: Robot, rise: float, run: float) -> dict[str, Any]:

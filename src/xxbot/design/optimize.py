@@ -37,7 +37,7 @@ from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 
 from .envelope import COLUMNS, EVALUATION, check_settings
-from .evaluate import robot_context
+from .evaluate import check_reach, robot_context
 from .params import get_value, set_values
 from .study import aggregate, metric_info
 from .sweep import run_sweep
@@ -328,6 +328,7 @@ def optimize(
     if maxiter < 1 or popsize < 1:
         raise InputError("maxiter", "maxiter and popsize must be >= 1")
     st = check_settings(settings or {})
+    check_reach(stairs, st["count"])
     store = None if out is None else Path(out) / ".sweep" / "optimize.jsonl"
     if require_climb is None:
         require_climb = evaluation == EVALUATION and col != "climbed_fraction"

@@ -33,7 +33,7 @@ from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 
 from .envelope import COLUMNS, EVALUATION, METRICS, check_settings
-from .evaluate import robot_context
+from .evaluate import check_reach, robot_context
 from .params import get_value
 from .sweep import SweepResult, run_sweep, write_csv
 
@@ -179,6 +179,7 @@ def study(
         if not (r > 0 and g > 0):
             raise InputError("stairs", f"rise and run must be positive, got {r:g} x {g:g}")
     st = check_settings(settings or {})
+    check_reach(stairs, st["count"])
     data = robot_to_dict(robot)
     base = {name: get_value(data, name) for name in params}
     values = {name: sorted({float(v) for v in vals}) for name, vals in params.items()}
