@@ -218,10 +218,10 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     is then 0.16 mm, near the 1 mm sweep's 0.125 mm; measured 24 Dec, that makes the 5 mm
     rear-first descent agree with the 1 mm one at 0.765 m, 403 of 403 stations); each
     sub-step tried first with full Newton steps from the last station reached
-    (:func:`~xxbot.statics.equilibrium.quick_solve`), then, if that fails, with the whole
-    solve (damped and smoothed iterations too) from the secant predictor through the one before
-    (:func:`_predicted`); without a station before it (no secant), with the whole solve from the
-    last station once; at most ``budget`` solves. Verified
+    (:func:`~xxbot.statics.equilibrium.quick_solve`), then, if that fails, with full Newton
+    steps from the secant predictor through the one before (:func:`_predicted`, a quick solve
+    again); without a station before it (no secant), with the whole solve (damped and smoothed
+    iterations too) from the last station once; at most ``budget`` solves. Verified
     solutions that are not continuous with the branch (another branch, seen on the way: a
     landing where this one ends) are appended to ``seen``.
 
@@ -237,6 +237,15 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     repeat the whole solve's first part: the whole solve alone is run there (the ascent's
     evaluations 32249 -> 31504; the 170 x 260 mm descent's 5 and 1 mm sweeps then agree at 401
     of 409 stations).
+
+    The try from the secant predictor was the whole solve until 24 Dec (session 19). Where a
+    branch ends its damped and smoothed iterations fail too, and the follows that end at a
+    branch end took 41 % of the 5 mm ascent's residual evaluations (54 % of the descent's).
+    With full steps only: ``xxbot climb`` and ``--descend`` write the same files, byte for
+    byte, the 1 mm sweeps give the same stations (within 1e-6), the evaluations fall from
+    29128 to 26047 (ascent) and from 39555 to 32171 (descent); on other flights the 5 and 1 mm
+    sweeps agree as well as before or better (170 x 260 mm ascent 351 -> 397 of 409 stations,
+    180 x 200 mm x 3 ascent 273 -> 297 of 333; docs/climb.md).
 
     Returns
     -------
@@ -260,9 +269,9 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
             verified = e is not None and e.audit.success
             if not good and budget > 0:
                 budget -= 1
-                e = solver_solve(solver, t, _predicted(a_eq, b_eq, t), allow_fallback=False)
+                e = quick_solve(solver, t, _predicted(a_eq, b_eq, t))
                 good = _on_branch(a_eq, b_eq, e, t)
-                verified = verified or e.audit.success
+                verified = verified or (e is not None and e.audit.success)
         if not good and seen is not None and e is not None and e.audit.success:
             seen.append(e)
         if good:
