@@ -572,8 +572,12 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     outcome is found:
 
     1. Newton from the last pose ``end`` with its multipliers (the nearest equilibrium), and
-       from the branch's secant predictor (:func:`_predicted`): a verified one continuous with
-       ``end`` means the branch goes on (taken at once, no snap-through);
+       full Newton steps from the branch's secant predictor (:func:`_predicted`,
+       :func:`~xxbot.statics.equilibrium.quick_solve`; until 24 Dec, session 19, the whole
+       solve: the same landings on the paper's staircase both ways at 5 and 1 mm, 4-5 % fewer
+       residual evaluations, and the 190 x 220 mm x 3 ascent's 5 and 1 mm sweeps agreeing at
+       338 of 341 stations instead of 289): a verified one continuous with ``end`` means the
+       branch goes on (taken at once, no snap-through);
     2. the verified solutions off the branch that following it met (``seen``, nearest to
        ``end.s`` first, at most two), followed on to ``s``;
     2a. where the robot tips (``fall``) or was about to (the old branch's stability margin
@@ -595,9 +599,10 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     energy is below the old branch's at the same station (:func:`_compared`) the first one with
     an ``ok`` outcome (stable, clear, springs free) is taken, else the nearest to the last pose.
     Without one, the nearest verified candidate is taken and the note says that none was lower
-    (:data:`NOT_LOWER`); without any verified candidate, Newton's attempt from the last pose is
-    returned and the note says so (:data:`NOT_VERIFIED`): the sweep then reports a failed
-    station, not a snap-through.
+    (:data:`NOT_LOWER`; the candidates counted there are the solutions examined, verified or
+    not: a quick try that did not converge gives none); without any verified candidate,
+    Newton's attempt from the last pose is returned and the note says so
+    (:data:`NOT_VERIFIED`): the sweep then reports a failed station, not a snap-through.
 
     ``fall=True``: ``end`` is a verified equilibrium at ``s`` in which the robot tips (a
     stability margin below zero: the stable branch ended before ``s``); candidates 1 and those
@@ -633,7 +638,7 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
         if not fall:
             yield near
             if before is not None and before.audit.success and before.s != end.s:
-                yield solver_solve(solver, s, _predicted(end, before, s), allow_fallback=False)
+                yield quick_solve(solver, s, _predicted(end, before, s))
         for e in sorted(seen, key=lambda e: abs(e.s - end.s))[:2]:
             if e.s == s:
                 yield e
