@@ -12,7 +12,7 @@ import click
 
 from xxbot.description.io import load_robot
 from xxbot.description.robot import Robot
-from xxbot.description.terrain import Terrain
+from xxbot.design.evaluate import check_reach
 from xxbot.errors import InputError
 
 robot_option = click.option(
@@ -101,9 +101,6 @@ def check_stairs_mm(stairs: tuple[float, float, int], *, allow_flat: bool = Fals
     if not (float(count).is_integer() and lowest <= count <= max_count):
         raise InputError("--stairs", f"COUNT must be a whole number of steps in "
                          f"{lowest}..{max_count}, got {count:g}")
-    try:  # a staircase beyond the terrain's reach, named by the option's value
-        Terrain.staircase(rise_mm * 1e-3, run_mm * 1e-3, max(int(count), 1))
-    except InputError as exc:
-        name = {"rise": "RISE_MM", "run": "RUN_MM"}.get(exc.field, exc.field)
-        raise InputError("--stairs", f"{name} {rise_mm:g} x {run_mm:g} mm: {exc.reason}") from None
+    # a staircase beyond a terrain's reach (flat ground, COUNT 0, reaches less than one step)
+    check_reach([(rise_mm, run_mm)], max(int(count), 1), ("--stairs", "--stairs"))
     return rise_mm * 1e-3, run_mm * 1e-3, int(count)
