@@ -252,10 +252,25 @@ def test_skipping_far_pieces_gives_the_full_search_bit_for_bit(data):
     everywhere = np.tile([-np.inf, np.inf, -np.inf, np.inf], (len(g.seg_box), 1))
     args = (g.z_a, g.z_u, g.z_uconj, g.seg_len, g.z_pn, g.seg_index, g.z_vertex, g.z_c,
             g.z_bisconj, g.arc_cos_half, g.arc_r, g.arc_vertex, pl.NORMAL_EPS)
-    pruned = pl._signed_distance(P, *args, g.seg_box)
-    full = pl._signed_distance(P, *args, everywhere)
+    pruned = pl._signed_distance(P, *args, g.seg_box, True)
+    full = pl._signed_distance(P, *args, everywhere, True)
     for a, b in zip(pruned, full, strict=True):
         assert a.tobytes() == b.tobytes()
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
+def test_distance_values_are_the_full_query_s_distances_bit_for_bit(data):
+    """``signed_distance_values`` (the distances alone, what the statics audit samples) gives
+    the distances of the full query bit for bit, rounded nosings included, for points near the
+    profile, on its vertices and far from it, in the points' own shape."""
+    g = data.draw(geometries())
+    pts = [points_near(bounds(g), data.draw) for _ in range(6)]
+    far = np.array([[1e3, -1e3], [-40.0, 25.0], [1e200, 0.0]])
+    P = np.concatenate([np.array(pts), g.vertices, far]).reshape(-1, 1, 2)
+    values = pl.signed_distance_values(g, P)
+    assert values.shape == P.shape[:-1]
+    assert values.tobytes() == pl.signed_distance(g, P).distance.tobytes()
 
 
 @settings(max_examples=150, deadline=None)

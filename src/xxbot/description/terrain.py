@@ -564,6 +564,11 @@ class Terrain:
         """
         return pl.signed_distance(self._geom, points)
 
+    def distance_values(self, points: Any) -> np.ndarray:
+        """The signed distances of :meth:`distance` alone, ``(...)`` [m], the same values (for
+        checks that need nothing else: :func:`xxbot.geometry.polyline.signed_distance_values`)."""
+        return pl.signed_distance_values(self._geom, points)
+
     def height(self, x: Any) -> np.ndarray:
         """Surface height Z at X [m] (the top of a vertical riser at its X; constant beyond the
         ends); see :func:`xxbot.geometry.polyline.height`."""

@@ -424,7 +424,7 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
     dist, closest, normal, segment, vertex = _signed_distance(
         P, geom.z_a, geom.z_u, geom.z_uconj, geom.seg_len, geom.z_pn, geom.seg_index,
         geom.z_vertex, geom.z_c, geom.z_bisconj, geom.arc_cos_half, geom.arc_r,
-        geom.arc_vertex, NORMAL_EPS, geom.seg_box)
+        geom.arc_vertex, NORMAL_EPS, geom.seg_box, True)
     return PolylineDistance(
         distance=dist.reshape(shape),
         closest=closest.view(np.float64).reshape(*shape, 2),
@@ -432,6 +432,19 @@ def signed_distance(geom: PolylineGeometry, points: Any) -> PolylineDistance:
         segment=segment.reshape(shape),
         vertex=vertex.reshape(shape),
     )
+
+
+def signed_distance_values(geom: PolylineGeometry, points: Any) -> np.ndarray:
+    """The signed distances of :func:`signed_distance` alone, ``(...)`` [m] (the same values,
+    bit for bit; the closest points, normals and features are not computed: a sampled check
+    such as the statics audit's penetration needs only the distances)."""
+    q = as_points(points)
+    P = np.ascontiguousarray(q.reshape(-1, 2)).view(np.complex128)[:, 0]
+    dist = _signed_distance(
+        P, geom.z_a, geom.z_u, geom.z_uconj, geom.seg_len, geom.z_pn, geom.seg_index,
+        geom.z_vertex, geom.z_c, geom.z_bisconj, geom.arc_cos_half, geom.arc_r,
+        geom.arc_vertex, NORMAL_EPS, geom.seg_box, False)[0]
+    return dist.reshape(q.shape[:-1])
 
 
 @numba.njit(cache=True)
@@ -447,12 +460,13 @@ def _piece_offset(p: complex, a: complex, u: complex, length: float
 
 @numba.njit(cache=True)
 def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c, z_bisconj,
-                     arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box):
+                     arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box, full):
     """:func:`signed_distance` of the points ``P`` (complex ``x + i z``, (m,)): per point the
     nearest straight piece (the first of equals; at a vertex, where two pieces are equally
     near, either may be named), signed by its pseudonormal, then the nearest rounding arc
     whose angular range holds the point, when nearer. Returns the distances, the closest
-    points and normals (complex), the segment and vertex indices.
+    points and normals (complex), the segment and vertex indices; ``full`` False: the
+    distances only (the other arrays empty), the same values.
 
     The piece nearest to the point before (``hint``; points along a track span are near each
     other) bounds the squared distance first: a piece whose bounding box ``seg_box`` lies
@@ -461,10 +475,11 @@ def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z
     full search. A NaN bound or box skips nothing, and neither does a far point."""
     m, k, n_arc = P.shape[0], z_a.shape[0], z_c.shape[0]
     dist = np.empty(m)
-    closest = np.empty(m, dtype=np.complex128)
-    normal = np.empty(m, dtype=np.complex128)
-    segment = np.empty(m, dtype=np.int64)
-    vertex = np.empty(m, dtype=np.int64)
+    m_out = m if full else 0
+    closest = np.empty(m_out, dtype=np.complex128)
+    normal = np.empty(m_out, dtype=np.complex128)
+    segment = np.empty(m_out, dtype=np.int64)
+    vertex = np.empty(m_out, dtype=np.int64)
     hint = 0
     for i in range(m):
         p = P[i]
@@ -491,10 +506,11 @@ def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z
         code = 1 + (1 if t_best >= seg_len[j] else 0) - (1 if t_best <= 0.0 else 0)
         pn = z_pn[j, code]
         di = -best if (e_best * pn.conjugate()).real < 0.0 else best
-        normal[i] = e_best / di if abs(di) > normal_eps else pn
-        closest[i] = p - e_best
-        segment[i] = seg_index[j]
-        vertex[i] = z_vertex[j, code]
+        if full:
+            normal[i] = e_best / di if abs(di) > normal_eps else pn
+            closest[i] = p - e_best
+            segment[i] = seg_index[j]
+            vertex[i] = z_vertex[j, code]
         if n_arc:
             da_best, ja = math.inf, 0
             for a in range(n_arc):
@@ -507,12 +523,13 @@ def _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z
             if da_best < abs(di):
                 V = p - z_c[ja]
                 rv = abs(V)
-                nw = V / rv
                 di = rv - arc_r[ja]
-                normal[i] = nw
-                closest[i] = z_c[ja] + arc_r[ja] * nw
-                vertex[i] = arc_vertex[ja]
-                segment[i] = arc_vertex[ja] - 1
+                if full:
+                    nw = V / rv
+                    normal[i] = nw
+                    closest[i] = z_c[ja] + arc_r[ja] * nw
+                    vertex[i] = arc_vertex[ja]
+                    segment[i] = arc_vertex[ja] - 1
         dist[i] = di
     return dist, closest, normal, segment, vertex
 

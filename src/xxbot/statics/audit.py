@@ -51,6 +51,8 @@ SPAN_SAMPLES = 65
 
 
 def _terrain_distance(terrain, pts: np.ndarray) -> np.ndarray:
+    if hasattr(terrain, "distance_values"):
+        return np.asarray(terrain.distance_values(pts), dtype=float)
     if hasattr(terrain, "distance"):
         return np.asarray(terrain.distance(pts).distance, dtype=float)
     raise TypeError("the audit needs a Terrain with a distance() method")
