@@ -217,6 +217,44 @@ def test_result_objects_are_views_of_the_reported_record():
     assert back.wheels == eq.wheels and back.springs == eq.springs and back.hinges == eq.hinges
 
 
+def test_the_solver_s_records_are_what_the_constructors_make(flat_eq):
+    """``ReportedArrays.of`` and ``Equilibrium.from_reported`` (the solver's constructors,
+    without the frozen dataclasses' per-field sets) give what the dataclass constructors
+    give: the same fields, equal results, the defaults and a fresh ``extras``; a missing or
+    unknown field is a TypeError, as it is for the constructor."""
+    from xxbot.statics.result import Equilibrium, ReportedArrays
+
+    rec = flat_eq.reported
+    values = {f.name: getattr(rec, f.name) for f in dataclasses.fields(rec)}
+    made = ReportedArrays(**values)
+    fast = ReportedArrays.of(**values)
+    assert type(fast) is ReportedArrays and vars(fast).keys() == vars(made).keys()
+    assert all(vars(fast)[k] is vars(made)[k] for k in values)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.taut = False
+    with pytest.raises(TypeError, match="missing"):
+        ReportedArrays.of(**{k: v for k, v in values.items() if k != "taut"})
+    with pytest.raises(TypeError, match="unknown"):
+        ReportedArrays.of(**values, colour="red")
+    plain = [f.name for f in dataclasses.fields(Equilibrium)
+             if f.init and f.name not in ("bodies", "wheels", "edges", "springs", "track",
+                                          "hinges", "iterations", "jump", "extras")]
+    given = {name: getattr(flat_eq, name) for name in plain}
+    eq = Equilibrium.from_reported(rec, **given)
+    assert eq.reported is rec and "_wheels" not in eq.__dict__  # built when asked for
+    assert eq == flat_eq.__class__(**given, bodies=flat_eq.bodies, wheels=flat_eq.wheels,
+                                   edges=flat_eq.edges, springs=flat_eq.springs,
+                                   track=flat_eq.track, hinges=flat_eq.hinges)
+    assert eq.iterations == 0 and eq.jump is None and eq.extras == {}
+    assert eq.extras is not Equilibrium.from_reported(rec, **given).extras
+    kept = Equilibrium.from_reported(rec, **given, wheels=())  # an object given is kept
+    assert kept.wheels == () and kept.springs == flat_eq.springs
+    with pytest.raises(TypeError, match="missing"):
+        Equilibrium.from_reported(rec, **{k: v for k, v in given.items() if k != "s"})
+    with pytest.raises(TypeError, match="unknown"):
+        Equilibrium.from_reported(rec, **given, colour="red")
+
+
 def test_result_exports(flat_eq):
     d = flat_eq.to_dict()
     assert d["s_m"] == pytest.approx(1.0)

@@ -1323,7 +1323,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     ranges, i_pivots = solver.hinge_rows
     pivot_pos = fr.pos[i_pivots]
     cogs = fr.pos[m.i_cog]
-    reported = ReportedArrays(
+    reported = ReportedArrays.of(
         wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=fr.pos[m.i_wheel],
         wheel_radius=m.radii, wheel_ground=ground, wheel_normal=normal_mag,
         wheel_contact=cpoint, wheel_has_contact=has_cpoint, wheel_touched=names.touched,

@@ -27,6 +27,7 @@ Conventions (see also ``shared/contracts/climb.schema.json`` and docs/architectu
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -391,6 +392,39 @@ class ReportedArrays:
     tension_down: float
     taut: bool
 
+    @classmethod
+    def of(cls, **fields: Any) -> ReportedArrays:
+        """The record with these fields, every one given, as the constructor makes it but
+        without the frozen dataclass's set of each of its 43 fields in turn (measured 24 Dec:
+        34 us a record on the shared machine, this 2 us; the solver makes one per solve). A
+        missing or unknown field raises TypeError, as the constructor does."""
+        names = _record_fields(cls)
+        if fields.keys() != names:
+            missing, unknown = sorted(names - fields.keys()), sorted(fields.keys() - names)
+            raise TypeError(f"{cls.__name__}: missing fields {missing}, unknown {unknown}")
+        obj = object.__new__(cls)
+        obj.__dict__.update(fields)
+        return obj
+
+
+@functools.cache
+def _record_fields(cls) -> frozenset[str]:
+    return frozenset(f.name for f in dataclasses.fields(cls))
+
+
+@functools.cache
+def _init_fields(cls):
+    """The constructor's fields of :class:`Equilibrium` ``cls``: their names, those without a
+    default (the component fields apart), the plain defaults and the default factories."""
+    init = [f for f in dataclasses.fields(cls) if f.init]
+    plain = [f for f in init if f.name not in _REPORTED_FIELDS]
+    required = frozenset(f.name for f in plain if f.default is dataclasses.MISSING
+                         and f.default_factory is dataclasses.MISSING)
+    defaults = {f.name: f.default for f in plain if f.default is not dataclasses.MISSING}
+    factories = tuple((f.name, f.default_factory) for f in plain
+                      if f.default_factory is not dataclasses.MISSING)
+    return frozenset(f.name for f in init), required, defaults, factories
+
 
 def _points(a: np.ndarray) -> np.ndarray:
     return np.array(a, dtype=float).reshape(-1, 2)
@@ -616,11 +650,29 @@ class Equilibrium:
     @classmethod
     def from_reported(cls, reported: ReportedArrays, **fields: Any) -> Equilibrium:
         """An equilibrium whose component fields (bodies, wheels, edges, springs, track,
-        hinges) are built from ``reported`` when first asked for."""
-        for name in _REPORTED_FIELDS:
-            fields.setdefault(name, FROM_REPORTED)
-        eq = cls(**fields)
-        object.__setattr__(eq, "reported", reported)
+        hinges) are built from ``reported`` when first asked for.
+
+        Made as the constructor makes it (every field given or its default, a component field
+        given as an object kept as that object), without the frozen dataclass's set of each of
+        its fields in turn (measured 24 Dec: 25 us an equilibrium on the shared machine, this
+        about 8 us; the solver makes one per solve). A missing or unknown field raises
+        TypeError, as the constructor does."""
+        names, required, defaults, factories = _init_fields(cls)
+        if not fields.keys() <= names or not required <= fields.keys():
+            raise TypeError(f"{cls.__name__}: unknown fields {sorted(fields.keys() - names)}, "
+                            f"missing {sorted(required - fields.keys())}")
+        eq = object.__new__(cls)
+        d = eq.__dict__
+        d.update(defaults)
+        for name, factory in factories:
+            if name not in fields:
+                d[name] = factory()
+        for name in _REPORTED_FIELDS:  # as the fields' descriptors store them
+            value = fields.pop(name, FROM_REPORTED)
+            if value is not FROM_REPORTED:
+                d["_" + name] = value
+        d.update(fields)
+        d["reported"] = reported
         return eq
 
     # -- convenience ----------------------------------------------------------------------
