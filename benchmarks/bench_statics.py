@@ -20,7 +20,10 @@ it). Measures, in this one run:
    from its memo), audited: solves per second and *verified* solves
    per second (the audit passed: a verified equilibrium, whatever its outcome -- a spring on
    its bump stop or a body touching a nosing is a verified result that is not a ``success``);
-   goal >= 1000 verified solves/s;
+   goal >= 1000 verified solves/s, over every station. Printed apart too: the first station
+   after each snap-through, started from the last station of the branch that ended (a quarter
+   of the re-solves' time on 24 Dec, two of the ten not verified: the climb itself lands
+   there by its landing search), and the rate of the others;
 3. **baseline**: :class:`xxbot.statics.slsqp_reference.SlsqpReference` -- plain
    ``scipy.optimize.minimize(method="SLSQP")`` on the same energy and constraints -- on an evenly
    spread subset of the same stations, each warm-started from the core's pose at the station
@@ -127,6 +130,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"core warm solves   : {len(times)} in {t_core:.3f} s -> {rate:8.1f} solves/s, "
           f"{rate_ok:8.1f} verified/s ({verified.sum()} verified); per solve median "
           f"{np.median(times) * 1e3:.2f} ms, max {times.max() * 1e3:.1f} ms")
+    # where the time goes: the first station after a snap-through is started from the last
+    # one of the branch that ended (the climb itself lands there by its landing search, timed
+    # in the whole climb); counted in the rate above, shown apart here
+    after = np.array([st[k].jump is not None for k in range(1, len(st))])
+    if after.any():
+        rest = ~after
+        print(f"  of which the {after.sum()} first stations after a snap-through (started from "
+              f"the other branch): {times[after].sum():.3f} s, {verified[after].sum()} verified; "
+              f"the other {rest.sum()}: {rest.sum() / times[rest].sum():.1f} solves/s, "
+              f"{verified[rest].sum() / times[rest].sum():.1f} verified/s")
 
     # 3. the SLSQP baseline on a subset of the same stations
     ref = SlsqpReference(robot, terrain, station_point="A")
