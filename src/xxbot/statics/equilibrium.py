@@ -335,7 +335,7 @@ class StationSolver:
                 x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
                 *tables, *_pull_args(pull))
-        return _Eval(F, J, fr, lp, fr.energy[0], fr.chain_gaps)
+        return _Eval(F, J, fr, lp, fr.energy_value, fr.chain_gaps)
 
     @staticmethod
     def _sprocket_position(lp: Loop) -> int:
@@ -634,7 +634,7 @@ class StationSolver:
         for wc in zip(ws.tolist(), cs.tolist(), strict=True):
             if wc not in have:
                 out.append(("contact", wc))
-        L, _, _ = m.springs(ev.fr, hessian=False)
+        L = ev.fr.spring_lengths
         st = set(act.stops)
         for k in range(4):
             if L[k] > m.Lmax[k] + FEAS_TOL and (k, "max") not in st:
@@ -828,7 +828,7 @@ class StationSolver:
         return bool(kernels.round_clean(
             el_is_w, el_idx, lp.wrap, lp.start, lp.d, lp.ell, *lp.topo.pinch_rows,
             fr.wheel_pos, m.radii, m.corners, m.corner_chains, gap, interior, c_wheel, c_chain,
-            x[N_DOF + 1:N_DOF + 1 + len(act.contacts)], contact, fr.springs[0], m.Lmax,
+            x[N_DOF + 1:N_DOF + 1 + len(act.contacts)], contact, fr.spring_lengths, m.Lmax,
             m.Lmin, stop, fr.q, m._arm_dof, m._arm_design, hinge_arms, m.rot_lo, m.rot_hi,
             hinge, *taut_path_rows(), KEEP_TOL, CROSS_ACCEPT_TOL, FEAS_TOL, CORNER_RIM_TOL,
             CROSS_TOL, ON_CORNER_TOL, ON_CORNER_MARGIN))
@@ -1313,7 +1313,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     else:
         traction_pt = fr.A.copy()
         contact_name = "none"
-    L, _, _ = m.springs(fr, hessian=False)
+    L = fr.spring_lengths
     stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
                                         ("preload stop", "bump stop"))
     anchors = fr.pos[m.i_spring]
@@ -1349,7 +1349,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     # every loaded wheel contact supplies the same fraction |mu| of its normal force
     fric = abs(mu) if traction_contacts else 0.0
     clearance = body_clearance(m, fr)
-    E, _, _ = m.energy(fr, hessian=False)
+    E = fr.energy_value
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
     residual_norm = float(kernels.scaled_max(ev.F, solver.W))  # max |F / W|, as numpy's
     stab = stability_of(reported, cog)

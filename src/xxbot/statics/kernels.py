@@ -239,6 +239,23 @@ def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, 
 
 
 @numba.njit(cache=True)
+def frame_values(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
+                 i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
+                 kspring, radii, seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments):
+    """What Python reads of :func:`frame_terms` at every frame: the points, the wheel centres,
+    the energy, the spring lengths and the chain gaps (normals, closest points, interior
+    flags), the same values; without the derivatives, which the compiled solve computes for
+    itself (each array handed back to Python costs its boxing, about 2 us on the shared 2-core
+    machine, 24 Dec: eight arrays fewer)."""
+    (pos, _, _, _, wheel_pos, _, E, _, _, L, _, _, cgap, cnormal, cclosest,
+     cinterior) = frame_terms(
+        q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel, i_cog,
+        weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre, kspring, radii,
+        seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments)
+    return pos, wheel_pos, E, L, cgap, cnormal, cclosest, cinterior
+
+
+@numba.njit(cache=True)
 def _geometric(H: np.ndarray, fx: float, fz: float, px: float, pz: float, bd: int,
                body_ref: np.ndarray, lever: np.ndarray, body_dof: np.ndarray) -> None:
     """Add the geometric stiffness of a force ``(fx, fz)`` held fixed at ``(px, pz)`` on body

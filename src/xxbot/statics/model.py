@@ -105,29 +105,70 @@ def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-@dataclass
 class Frame:
-    """Everything that depends on ``q`` alone, computed at once by the compiled
-    :func:`xxbot.statics.kernels.frame_terms`: named points, their Jacobians, body reference
-    points, the energy, the springs and the wheel-terrain gaps."""
+    """Everything that depends on ``q`` alone, computed by the compiled
+    :func:`xxbot.statics.kernels.frame_terms`: named points, the wheel centres, the energy,
+    the spring lengths and the wheel-terrain gaps, and (when first asked for: the compiled
+    solve takes them itself, every one of them boxed for Python at about 2 us, 24 Dec) the
+    points' Jacobians, the bodies' reference points and levers and the energy's and springs'
+    derivatives, from a second call of the same kernel at the same ``q`` (the same values)."""
 
-    q: np.ndarray
-    pos: np.ndarray  # (P, 2)
-    jac: np.ndarray  # (P, 2, 9)
-    A: np.ndarray  # (2,)
-    body_ref: np.ndarray  # (7, 2): A for SF, the pivot for an arm
-    #: (8, 2) the wheel centres (rows ``i_wheel`` of ``pos``)
-    wheel_pos: np.ndarray
-    #: (9, 2, 9) their Jacobians (rows ``i_wheel`` of ``jac``) and a zero row (a step edge)
-    wheel_jac: np.ndarray
-    #: (7, 2) ``body_ref - A``: each body's reference point from A
-    lever: np.ndarray
-    #: the potential energy (eq. 10), its gradient (9,) and Hessian (9, 9)
-    energy: tuple = field(repr=False, compare=False)
-    #: the spring lengths (4,), gradients (4, 9) and Hessians (4, 9, 9)
-    springs: tuple = field(repr=False, compare=False)
-    #: gap, normal, closest point, interior of every wheel to every chain (8, C)
-    chain_gaps: tuple = field(repr=False, compare=False)
+    __slots__ = ("q", "pos", "A", "wheel_pos", "energy_value", "spring_lengths", "chain_gaps",
+                 "_tables", "_terms")
+
+    def __init__(self, q: np.ndarray, pos: np.ndarray, A: np.ndarray, wheel_pos: np.ndarray,
+                 energy_value: float, spring_lengths: np.ndarray, chain_gaps: tuple,
+                 tables: tuple) -> None:
+        self.q = q
+        self.pos = pos  # (P, 2)
+        self.A = A  # (2,)
+        #: (8, 2) the wheel centres (rows ``i_wheel`` of ``pos``)
+        self.wheel_pos = wheel_pos
+        #: the potential energy (eq. 10) [J]
+        self.energy_value = energy_value
+        #: the spring lengths (4,) [m]
+        self.spring_lengths = spring_lengths
+        #: gap, normal, closest point, interior of every wheel to every chain (8, C)
+        self.chain_gaps = chain_gaps
+        self._tables = tables
+        self._terms = None
+
+    def _all(self) -> tuple:
+        if self._terms is None:
+            self._terms = kernels.frame_terms(self.q, *self._tables)
+        return self._terms
+
+    @property
+    def jac(self) -> np.ndarray:
+        """(P, 2, 9) the points' Jacobians."""
+        return self._all()[1]
+
+    @property
+    def body_ref(self) -> np.ndarray:
+        """(7, 2): A for SF, the pivot for an arm."""
+        return self._all()[2]
+
+    @property
+    def lever(self) -> np.ndarray:
+        """(7, 2) ``body_ref - A``: each body's reference point from A."""
+        return self._all()[3]
+
+    @property
+    def wheel_jac(self) -> np.ndarray:
+        """(9, 2, 9) the wheel centres' Jacobians and a zero row (a step edge)."""
+        return self._all()[5]
+
+    @property
+    def energy(self) -> tuple:
+        """The potential energy (eq. 10), its gradient (9,) and Hessian (9, 9)."""
+        t = self._all()
+        return t[6], t[7], t[8]
+
+    @property
+    def springs(self) -> tuple:
+        """The spring lengths (4,), gradients (4, 9) and Hessians (4, 9, 9)."""
+        t = self._all()
+        return t[9], t[10], t[11]
 
 
 @dataclass
@@ -569,11 +610,10 @@ class StaticsModel:
 
     def _frame(self, q: np.ndarray) -> Frame:
         """:meth:`frame` without the memo (``q``: a C-contiguous float array of its own)."""
-        (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap, cnormal,
-         cclosest, cinterior) = kernels.frame_terms(q, *self._frame_tables)
-        return Frame(q, pos, jac, pos[self.i_ref[0]], body_ref, wheel_pos, wheel_jac, lever,
-                     energy=(E, gE, HE), springs=(L, gL, HL),
-                     chain_gaps=(cgap, cnormal, cclosest, cinterior))
+        pos, wheel_pos, E, L, cgap, cnormal, cclosest, cinterior = kernels.frame_values(
+            q, *self._frame_tables)
+        return Frame(q, pos, pos[self.i_ref[0]], wheel_pos, E, L,
+                     (cgap, cnormal, cclosest, cinterior), self._frame_tables)
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
@@ -587,8 +627,9 @@ class StaticsModel:
     # ------------------------------------------------------------------ energy
     def energy(self, fr: Frame, hessian: bool = True):
         """Gravity plus spring energy (eq. 10), gradient (9,), Hessian (9, 9)
-        (:func:`xxbot.statics.kernels.energy`, computed with the frame; ``hessian`` is kept for
-        the callers that do not need it).
+        (:func:`xxbot.statics.kernels.energy`, computed with the frame's derivatives; ``hessian``
+        is kept for the callers that do not need it; the energy alone is
+        :attr:`Frame.energy_value`).
 
         The spring energy is the elastic branch extended beyond ``Lmax`` (the stop is a
         constraint)."""
