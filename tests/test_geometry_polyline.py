@@ -258,6 +258,26 @@ def test_skipping_far_pieces_gives_the_full_search_bit_for_bit(data):
         assert a.tobytes() == b.tobytes()
 
 
+@settings(max_examples=100, deadline=None)
+@given(data=st.data())
+def test_the_audit_s_sample_distances_are_the_terrain_s_bit_for_bit(data):
+    """The statics audit's one compiled call for the wheel centres and the spans' samples
+    (``audit_kernels.sample_distances``) gives the profile's own distances of those points bit
+    for bit, rounded nosings included; a point that is not finite is left to the terrain's own
+    query (which names it)."""
+    from xxbot.statics import audit_kernels as ak
+
+    g = data.draw(geometries())
+    pts = np.array([points_near(bounds(g), data.draw) for _ in range(9)])
+    centers, starts, ends = pts[:3], pts[3:6], pts[6:]
+    dist, finite = ak.sample_distances(centers, starts, ends, 65, *g.distance_tables)
+    samples = ak.span_samples(starts, ends, 65)
+    expected = pl.signed_distance_values(g, np.concatenate((centers, samples)))
+    assert finite and dist.tobytes() == expected.tobytes()
+    ends[1, 0] = np.nan
+    assert not ak.sample_distances(centers, starts, ends, 65, *g.distance_tables)[1]
+
+
 @settings(max_examples=150, deadline=None)
 @given(data=st.data())
 def test_distance_values_are_the_full_query_s_distances_bit_for_bit(data):

@@ -33,6 +33,7 @@ force on the wheel is along ``n(c)`` (frictionless contact, thin track, paper Se
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -217,6 +218,14 @@ class PolylineGeometry:
     z_bisconj: np.ndarray
     arc_cos_half: np.ndarray
     seg_box: np.ndarray
+
+    @functools.cached_property
+    def distance_tables(self) -> tuple:
+        """What the compiled distance query takes besides the points (:func:`distances_xy`,
+        ``distances_xy(points, *geom.distance_tables)`` in compiled code)."""
+        return (self.z_a, self.z_u, self.z_uconj, self.seg_len, self.z_pn, self.seg_index,
+                self.z_vertex, self.z_c, self.z_bisconj, self.arc_cos_half, self.arc_r,
+                self.arc_vertex, NORMAL_EPS, self.seg_box)
 
     @property
     def convex(self) -> np.ndarray:
@@ -445,6 +454,19 @@ def signed_distance_values(geom: PolylineGeometry, points: Any) -> np.ndarray:
         geom.z_vertex, geom.z_c, geom.z_bisconj, geom.arc_cos_half, geom.arc_r,
         geom.arc_vertex, NORMAL_EPS, geom.seg_box, False)[0]
     return dist.reshape(q.shape[:-1])
+
+
+@numba.njit(cache=True)
+def distances_xy(points, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c, z_bisconj,
+                 arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box):
+    """:func:`signed_distance_values` of finite ``(m, 2)`` float points, for compiled callers
+    (the tables: :attr:`PolylineGeometry.distance_tables`); the same values bit for bit."""
+    P = np.empty(points.shape[0], dtype=np.complex128)
+    for i in range(points.shape[0]):
+        P[i] = complex(points[i, 0], points[i, 1])
+    return _signed_distance(P, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c,
+                            z_bisconj, arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box,
+                            False)[0]
 
 
 @numba.njit(cache=True)

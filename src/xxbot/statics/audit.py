@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from xxbot.description.robot import ARM_PIVOT_NAME, BODY_DOF, BODY_NAMES, WHEEL_BODY, Robot
+from xxbot.geometry.polyline import PolylineGeometry
 from xxbot.statics import audit_kernels as ak
 from xxbot.statics.result import Audit, Equilibrium, ReportedArrays, reported_arrays
 
@@ -56,6 +57,22 @@ def _terrain_distance(terrain, pts: np.ndarray) -> np.ndarray:
     if hasattr(terrain, "distance"):
         return np.asarray(terrain.distance(pts).distance, dtype=float)
     raise TypeError("the audit needs a Terrain with a distance() method")
+
+
+def _sample_distances(terrain, centers: np.ndarray, starts: np.ndarray,
+                      ends: np.ndarray) -> np.ndarray:
+    """The terrain's signed distances of the wheel centres, then of the spans' samples: for a
+    profile terrain in one compiled call (:func:`xxbot.statics.audit_kernels.sample_distances`,
+    the same values as its :meth:`~xxbot.description.terrain.Terrain.distance_values`), else
+    (or where a point is not finite) from the terrain's own query."""
+    geom = getattr(terrain, "geometry", None)
+    if isinstance(geom, PolylineGeometry):
+        dist, finite = ak.sample_distances(centers, starts, ends, SPAN_SAMPLES,
+                                           *geom.distance_tables)
+        if finite:
+            return dist
+    pts = ak.span_samples(starts, ends, SPAN_SAMPLES)
+    return _terrain_distance(terrain, np.concatenate((centers, pts)))
 
 
 def _element_id(name: str, wheel_index: dict[str, int]) -> int:
@@ -148,8 +165,7 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     if spring is None:
         spring = rows["spring", rep.spring_name] = _spring_rows(rep.spring_name, springs)
     # one distance query for the wheel centres and the span samples
-    pts = ak.span_samples(starts, ends, SPAN_SAMPLES)
-    dist = _terrain_distance(terrain, np.concatenate((centers, pts)))
+    dist = _sample_distances(terrain, centers, starts, ends)
     center_dist = np.ascontiguousarray(dist[:len(centers)])
     edge_pts = np.ascontiguousarray(rep.edge_point, dtype=float).reshape(-1, 2)
     pivot_arr = np.array([pivots["A"]] + [pivots[ARM_PIVOT_NAME[arm]]

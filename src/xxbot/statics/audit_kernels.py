@@ -24,6 +24,8 @@ import math
 import numba
 import numpy as np
 
+from xxbot.geometry.polyline import distances_xy
+
 #: First element id of a step edge (``8 + k`` is ``E<k>``).
 EDGE_ID = 8
 
@@ -267,6 +269,27 @@ def span_samples(starts: np.ndarray, ends: np.ndarray, n_samples: int) -> np.nda
             for c in range(2):
                 out[j * n_samples + i, c] = starts[j, c] + t * (ends[j, c] - starts[j, c])
     return out
+
+
+@numba.njit(cache=True)
+def sample_distances(centers, starts, ends, n_samples, z_a, z_u, z_uconj, seg_len, z_pn,
+                     seg_index, z_vertex, z_c, z_bisconj, arc_cos_half, arc_r, arc_vertex,
+                     normal_eps, seg_box):
+    """The terrain's signed distances of the wheel centres and of :func:`span_samples` (in that
+    order), in one compiled call (:func:`xxbot.geometry.polyline.distances_xy`, the profile's
+    tables after ``n_samples``: :attr:`~xxbot.geometry.polyline.PolylineGeometry.
+    distance_tables`); False and no distances where a point is not finite (the terrain's own
+    query then says so)."""
+    samples = span_samples(starts, ends, n_samples)
+    n_w = centers.shape[0]
+    pts = np.empty((n_w + samples.shape[0], 2))
+    pts[:n_w] = centers
+    pts[n_w:] = samples
+    for i in range(pts.shape[0]):
+        if not (math.isfinite(pts[i, 0]) and math.isfinite(pts[i, 1])):
+            return np.empty(0), False
+    return distances_xy(pts, z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c,
+                        z_bisconj, arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box), True
 
 
 @numba.njit(cache=True)
