@@ -1288,20 +1288,18 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     c_wheel, c_chain = solver._contact_arrays(act.contacts)
     N_c = np.array([lam[("contact", ws)] for ws in act.contacts], dtype=float)
     _, el_is_w, el_idx, _ = lp.topo.kernel_rows
-    # with each wheel's force point (the rim point where its terrain force acts)
-    (ground, normal_mag, moment, tension, traction_vec, traction_moment, cp_sum, carries,
-     cpoint, has_cpoint) = kernels.contact_forces(
+    # with each wheel's force point (the rim point where its terrain force acts), then the
+    # step edges' reactions (their friction joins the traction) and the traction's point
+    # (kernels.station_forces: contact_forces, edge_reactions); on an iterate that did not
+    # converge the normal forces weighting that point may sum to zero or less (a step edge
+    # pulling the track: measured on the front-first descent of one 140 x 250 mm step at
+    # 50 mm, -3074 N and -291183 N), the sum is clamped to 1e-300 and the point overflows to
+    # infinity: reported as such (the station has no equilibrium)
+    (ground, normal_mag, tension, carries, cpoint, has_cpoint, edge_at, edge_force, edge_normal,
+     edge_carries, traction_vec, has_point, traction_pt) = kernels.station_forces(
         c_wheel, c_chain, N_c, mu, T_up, normal, closest, m.radii, el_is_w, el_idx, lp.wrap,
-        int(p1), m.corner_chains, m.corners, fr.wheel_pos, CAPSTAN_DEN_MIN)
-    # the step edges' reactions (their friction joins the traction) and the traction's point;
-    # on an iterate that did not converge the normal forces weighting that point may sum to
-    # zero or less (a step edge pulling the track: measured on the front-first descent of one
-    # 140 x 250 mm step at 50 mm, -3074 N and -291183 N), the sum is clamped to 1e-300 and the
-    # point overflows to infinity: reported as such (the station has no equilibrium)
-    (edge_at, edge_force, edge_normal, edge_carries, traction_vec, traction_moment, has_point,
-     traction_pt) = kernels.edge_reactions(el_is_w, lp.d, lp.centers, tension, traction_vec,
-                                           float(traction_moment), cp_sum, thr, c_wheel,
-                                           carries, normal_mag)
+        int(p1), m.corner_chains, m.corners, fr.wheel_pos, CAPSTAN_DEN_MIN, lp.d, lp.centers,
+        thr)
     traction_contacts = [WHEEL_NAMES[w] for (w, _), c in zip(act.contacts, carries.tolist(),
                                                             strict=True) if c]
     traction_contacts += [name for name, c in zip(names.edge_name, edge_carries.tolist(),

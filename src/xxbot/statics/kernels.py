@@ -1733,3 +1733,23 @@ def edge_reactions(el_is_w, d, centers, tension, traction, traction_moment, cp_s
         point[0], point[1] = c0x + beta * nhx, c0z + beta * nhz
     return (edge_at, force, normal, edge_carries, np.array([tx, tz]), traction_moment,
             has_point, point)
+
+
+@numba.njit(cache=True)
+def station_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx, wrap,
+                   p1, corner_chains, corners, wheel_pos, den_min, d, centers, thr):
+    """:func:`contact_forces` then :func:`edge_reactions`, in one call, returning what the
+    result reports (:func:`xxbot.statics.equilibrium.build_equilibrium`): the wheels' ground
+    forces, normal forces, the span tensions, which contacts carry traction, the wheels' force
+    points (and whether each has one), the step edges' loop positions, forces, normal forces
+    and which carry traction, the traction, whether it has a point, and that point. The
+    intermediate arrays stay compiled (each array handed back to Python costs its boxing)."""
+    (ground, normal_mag, _, tension, traction, traction_moment, cp_sum, carries, cpoint,
+     has_cpoint) = contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii,
+                                  el_is_w, el_idx, wrap, p1, corner_chains, corners, wheel_pos,
+                                  den_min)
+    (edge_at, edge_force, edge_normal, edge_carries, traction, _, has_point,
+     traction_pt) = edge_reactions(el_is_w, d, centers, tension, traction, traction_moment,
+                                   cp_sum, thr, c_wheel, carries, normal_mag)
+    return (ground, normal_mag, tension, carries, cpoint, has_cpoint, edge_at, edge_force,
+            edge_normal, edge_carries, traction, has_point, traction_pt)
