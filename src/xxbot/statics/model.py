@@ -358,8 +358,8 @@ def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
     radii = np.ascontiguousarray(wheel_radii, dtype=float)
     corners = np.ascontiguousarray(corners, dtype=float).reshape(-1, 2)
     lo_row, hi_row, excluded = taut_path_rows(keep, force, exclude)
-    is_w, idx = kernels.taut_loop(centers, radii, corners, lo_row, hi_row, excluded,
-                                  CORNER_RIM_TOL, CROSS_TOL)
+    is_w, idx, pinched = kernels.taut_path(centers, radii, corners, lo_row, hi_row, excluded,
+                                           CORNER_RIM_TOL, CROSS_TOL, PINCH_GAP, pinches)
     key = is_w.tobytes() + idx.tobytes()
     sig = _SIGNATURES.get(key)
     if sig is None:
@@ -369,8 +369,9 @@ def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
             ("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(), strict=True))
     if not pinches:
         return sig, None
-    return sig, _pinch_pairs(sig, kernels.near_pinch_spans(is_w, idx, centers, radii, corners,
-                                                           PINCH_GAP))
+    if len(pinched) == 0:
+        return sig, frozenset()
+    return sig, frozenset(wheel_edge_pair(sig, j) for j in pinched.tolist())
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
