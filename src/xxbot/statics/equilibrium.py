@@ -1472,6 +1472,6 @@ def body_clearance(m: StaticsModel, fr: Frame) -> float:
     terrain."""
     if len(m.kin.outlines["SF"][1]) < 2:
         return math.inf
-    poly = m.kin.outline(fr.q, "SF")
-    return float(kernels.outline_clearance(poly, m.seg_a, m.seg_b, m.seg_u, m.seg_n,
-                                           m.seg_len, np.ascontiguousarray(m.vertices)))
+    # the outline's world points (Kinematics.outline) and their clearance, in one call
+    return float(kernels.clearance_at(np.ascontiguousarray(fr.q, dtype=float),
+                                      *m.kin._outline_tables["SF"], *m.clearance_tables))

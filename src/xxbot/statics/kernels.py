@@ -1777,3 +1777,14 @@ def taut_path(wheel_centers, wheel_radii, corners, lo_row, hi_row, excluded, rim
             spans_at[k] = j
             k += 1
     return is_w, idx, spans_at
+
+
+@numba.njit(cache=True)
+def clearance_at(q, dof_of_body, design_angle, point_body, point_loc, point_piv, seg_a, seg_b,
+                 seg_u, seg_n, seg_len, verts):
+    """:func:`outline_clearance` of the outline polygon whose points' tables follow ``q``
+    (:func:`~xxbot.kinematics.kernels.points_and_jacobian`, the positions only), in one call
+    (:func:`xxbot.statics.equilibrium.body_clearance`)."""
+    poly, _ = points_and_jacobian(q, dof_of_body, design_angle, point_body, point_loc,
+                                  point_piv)
+    return outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts)

@@ -582,6 +582,10 @@ class StaticsModel:
         self._gap_tables = (c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n),
                             c(self.seg_len), float(BAND_DEPTH))
         self._frame_memo: dict[bytes, Frame] = {}
+        #: the terrain's segments and vertices as the subframe's clearance takes them
+        #: (:func:`xxbot.statics.kernels.clearance_at`)
+        self.clearance_tables = (c(self.seg_a), c(self.seg_b), c(self.seg_u), c(self.seg_n),
+                                 c(self.seg_len), c(self.vertices))
         self._frame_tables = (
             *self.kin._all_tables, c(self.i_ref, ints), c(self.i_wheel, ints),
             c(self.i_cog, ints), c(self._w_grav), c(self.body_dof, ints),
