@@ -448,11 +448,7 @@ def signed_distance_values(geom: PolylineGeometry, points: Any) -> np.ndarray:
     bit for bit; the closest points, normals and features are not computed: a sampled check
     such as the statics audit's penetration needs only the distances)."""
     q = as_points(points)
-    P = np.ascontiguousarray(q.reshape(-1, 2)).view(np.complex128)[:, 0]
-    dist = _signed_distance(
-        P, geom.z_a, geom.z_u, geom.z_uconj, geom.seg_len, geom.z_pn, geom.seg_index,
-        geom.z_vertex, geom.z_c, geom.z_bisconj, geom.arc_cos_half, geom.arc_r,
-        geom.arc_vertex, NORMAL_EPS, geom.seg_box, False)[0]
+    dist = distances_xy(np.ascontiguousarray(q.reshape(-1, 2)), *geom.distance_tables)
     return dist.reshape(q.shape[:-1])
 
 

@@ -1759,24 +1759,14 @@ def station_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
 def taut_path(wheel_centers, wheel_radii, corners, lo_row, hi_row, excluded, rim_tol, cross_tol,
               pinch_gap, pinches):
     """:func:`taut_loop`'s elements and, with ``pinches``, the spans that
-    :func:`near_pinch_spans` marks (their indices, in loop order; none without), in one call
+    :func:`near_pinch_spans` marks (their indices in loop order; none without), in one call
     (:func:`xxbot.statics.model.taut_topology`)."""
     is_w, idx = taut_loop(wheel_centers, wheel_radii, corners, lo_row, hi_row, excluded,
                           rim_tol, cross_tol)
     if not pinches:
         return is_w, idx, np.empty(0, dtype=np.int64)
-    pin = near_pinch_spans(is_w, idx, wheel_centers, wheel_radii, corners, pinch_gap)
-    k = 0
-    for j in range(pin.shape[0]):
-        if pin[j]:
-            k += 1
-    spans_at = np.empty(k, dtype=np.int64)
-    k = 0
-    for j in range(pin.shape[0]):
-        if pin[j]:
-            spans_at[k] = j
-            k += 1
-    return is_w, idx, spans_at
+    return is_w, idx, np.flatnonzero(near_pinch_spans(is_w, idx, wheel_centers, wheel_radii,
+                                                      corners, pinch_gap))
 
 
 @numba.njit(cache=True)

@@ -369,9 +369,7 @@ def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
             ("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(), strict=True))
     if not pinches:
         return sig, None
-    if len(pinched) == 0:
-        return sig, frozenset()
-    return sig, frozenset(wheel_edge_pair(sig, j) for j in pinched.tolist())
+    return sig, _pinch_pairs(sig, pinched)
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
@@ -407,15 +405,15 @@ def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarr
                                    np.ascontiguousarray(wheel_radii, dtype=float),
                                    np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
                                    float(gap))
-    return _pinch_pairs(signature, pin)
+    return _pinch_pairs(signature, np.flatnonzero(pin))
 
 
 def _pinch_pairs(signature: tuple[tuple[str, int], ...],
-                 pin: np.ndarray) -> frozenset[tuple[int, int]]:
-    """The (wheel, corner) pairs of the spans ``pin`` marks."""
-    if not pin.any():
+                 spans: np.ndarray) -> frozenset[tuple[int, int]]:
+    """The (wheel, corner) pairs of the spans ``spans`` (their indices in the loop)."""
+    if len(spans) == 0:
         return frozenset()
-    return frozenset(wheel_edge_pair(signature, int(j)) for j in np.flatnonzero(pin))
+    return frozenset(wheel_edge_pair(signature, j) for j in spans.tolist())
 
 
 def wheel_crossings(lp: Loop, wheel_centers: np.ndarray, wheel_radii: np.ndarray,
