@@ -9,6 +9,8 @@ mutably between two loops or frames.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -110,7 +112,11 @@ def test_contact_gaps_are_the_distances_to_the_segments():
 def _plain_spans(c, rho, pinch, lift):
     """The belt's spans (module docstring, A13-A19 generalised) written component by component:
     ``l = sqrt(|D|^2 - drho^2)``, ``d = (l D + drho R D) / |D|^2``, tangent points ``c + rho R d``,
-    a pinch's ``d = cos y t + sin y u`` and ``l = |drho| tan y``; the turn at each element."""
+    a pinch's ``d = cos y t + sin y u`` and ``l = |drho| tan y``; the turn at each element.
+
+    The trigonometry is the scalar C library's (``math``), as in the compiled kernel: numpy's
+    own loops for ``sin``, ``cos``, ``tan`` and ``arctan2`` are vectorised on machines with
+    AVX-512 and may differ from it in the last bit (seen on an AMD EPYC, 24 Dec 2026)."""
     n = len(c)
     d, ell, start, end = np.empty((n, 2)), np.empty(n), np.empty((n, 2)), np.empty((n, 2))
     dist, h = np.empty(n), np.empty(n)
@@ -126,12 +132,13 @@ def _plain_spans(c, rho, pinch, lift):
             ux, uz = Dx / dist[j], Dz / dist[j]
             sg = np.sign(dr)
             y = lift[j]
-            d[j] = (np.cos(y) * (sg * -uz) + np.sin(y) * ux, np.cos(y) * (sg * ux) + np.sin(y) * uz)
-            ell[j] = np.abs(dr) * np.tan(y)
+            d[j] = (math.cos(y) * (sg * -uz) + math.sin(y) * ux,
+                    math.cos(y) * (sg * ux) + math.sin(y) * uz)
+            ell[j] = np.abs(dr) * math.tan(y)
         mx, mz = -d[j, 1], d[j, 0]
         start[j] = (c[j, 0] + rho[j] * mx, c[j, 1] + rho[j] * mz)
         end[j] = (c[k, 0] + rho[k] * mx, c[k, 1] + rho[k] * mz)
-        h[j] = np.arctan2(d[j, 1], d[j, 0])
+        h[j] = math.atan2(d[j, 1], d[j, 0])
     wrap = np.array([np.pi - np.mod(np.pi - (h[j - 1] - h[j]), 2 * np.pi) for j in range(n)])
     return d, ell, start, end, wrap, dist
 
