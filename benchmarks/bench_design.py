@@ -21,6 +21,7 @@ import argparse
 import sys
 import time
 
+from _pinning import machine_line
 from xxbot.description.io import default_robot
 from xxbot.design.envelope import envelope
 
@@ -48,6 +49,7 @@ def main() -> int:
     n = len(rises) * len(runs)
     print(f"envelope of {len(rises)} x {len(runs)} = {n} staircases, {args.steps} steps, "
           f"step {args.step_mm:g} mm, robot {robot.name}")
+    print(machine_line())
 
     t_par, par_rows, done = 0.0, [], []
     for rise in rises:

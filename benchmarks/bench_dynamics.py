@@ -45,7 +45,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from _pinning import pin_one_core  # noqa: E402
+from _pinning import machine_line, pin_one_core  # noqa: E402
 
 GOAL_RTF = 10.0
 GOAL_NOT_MET = 3
@@ -188,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
           f"drive {args.drive_s:g} s at 15 deg/s; mujoco {mujoco.__version__}, python "
           f"{platform.python_version()}, {platform.machine()}, {pin}, "
           f"{os.cpu_count()} CPUs, load average {load:.1f} at start")
+    print(machine_line())
     print(f"default settings: {base_cfg.n_links} links in {base_cfg.chain_segments} nested "
           f"sub-chains, dt {base_cfg.timestep * 1e3:g} ms, {base_cfg.solver}/"
           f"{base_cfg.integrator}, cone {base_cfg.cone}, impratio {base_cfg.impratio:g}, "

@@ -55,7 +55,7 @@ import time  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from _pinning import pin_one_core  # noqa: E402
+from _pinning import machine_line, pin_one_core  # noqa: E402
 
 GOAL_RATE = 1000.0  # verified solves per second, one core
 GOAL_CLIMB_S = 2.0  # whole default climb at 5 mm
@@ -89,6 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     step = args.step_mm * 1e-3
     print(f"bench_statics: {robot.name}, staircase 140 x 250 mm x 4, step {args.step_mm:g} mm; "
           f"python {platform.python_version()}, numpy {np.__version__}, {pin}")
+    print(machine_line())
 
     # 0. the one-time load of a process: the compiled kernels read from numba's on-disk cache
     # (compiled there first when it is empty), scipy.optimize imported; a cold start on a
