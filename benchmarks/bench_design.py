@@ -8,11 +8,15 @@ this process, the speed-up, and whether both runs gave the same rows. Goal: the 
 under 60 s on a 2-core machine. No result store is used, so nothing is resumed: every climb is
 computed in both runs.
 
-The grid is run a rise (a row of runs) at a time; once the parallel run has taken
-``--budget-s`` (0: no limit) it stops after the row it is on, the serial run times the same
-rows, and the whole grid's time is projected from them (printed as a projection: the goal is
-then not met in any case, as the parallel run alone has passed 60 s). A whole 20 x 15 grid
-takes about 20 minutes on 2 cores while a climb takes 6-7 s (docs/design.md, "Benchmark").
+The serial run goes a rise (a row of runs) at a time, in this process; once it has taken
+``--budget-s`` (0: no limit) it stops after the row it is on. The parallel run then computes
+the same rows in one envelope call (one pool of workers for all of them, as ``xxbot envelope``
+runs a grid; until 24 Dec it was a pool a row, about 10 % slower: each new pool's workers load
+the compiled kernels again and wait for the row's last climb). Where the budget stopped the
+serial run, the whole grid's time is projected from the rows done (printed as a projection:
+the goal is then not met in any case). ``--skip-serial``: the parallel run over the whole
+grid. The whole 20 x 15 grid takes about 3 minutes on 2 cores and 6 serially at about 1.1 s a
+climb (24 Dec late, docs/design.md, "Benchmark").
 """
 
 from __future__ import annotations
@@ -39,8 +43,8 @@ def main() -> int:
     ap.add_argument("--skip-serial", action="store_true", help="time the parallel run only")
     ap.add_argument("--grid", default="20x15", help="RISESxRUNS taken from the axes (20x15)")
     ap.add_argument("--budget-s", type=float, default=300.0,
-                    help="stop the parallel run after the row on which it passes this many "
-                         "seconds (0: run the whole grid)")
+                    help="stop the serial run after the row on which it passes this many "
+                         "seconds; the parallel run does the same rows (0: the whole grid)")
     args = ap.parse_args()
     nr, ng = (int(v) for v in args.grid.lower().split("x"))
     rises, runs = RISES_MM[:nr], RUNS_MM[:ng]
@@ -51,29 +55,31 @@ def main() -> int:
           f"step {args.step_mm:g} mm, robot {robot.name}")
     print(machine_line())
 
-    t_par, par_rows, done = 0.0, [], []
-    for rise in rises:
-        t0 = time.perf_counter()
-        par = envelope(robot, [rise], runs, settings=settings, jobs=args.jobs, progress=False)
-        t_par += time.perf_counter() - t0
-        par_rows += par.rows
-        done.append(rise)
-        if args.budget_s > 0 and t_par > args.budget_s:
-            break
+    done, ser_rows, t_ser = list(rises), None, None
+    if not args.skip_serial:
+        done, ser_rows, t_ser = [], [], 0.0
+        for rise in rises:
+            t0 = time.perf_counter()
+            ser = envelope(robot, [rise], runs, settings=settings, jobs=1, progress=False)
+            t_ser += time.perf_counter() - t0
+            ser_rows += ser.rows
+            done.append(rise)
+            if args.budget_s > 0 and t_ser > args.budget_s:
+                break
     m = len(done) * len(runs)
     whole = len(done) == len(rises)
+    t0 = time.perf_counter()
+    par = envelope(robot, done, runs, settings=settings, jobs=args.jobs, progress=False)
+    t_par = time.perf_counter() - t0
     print(f"parallel ({par.sweep.backend}): {t_par:7.2f} s for {m} of {n} staircases "
-          f"({m / t_par:.3f} staircases/s)" + ("" if whole else
-          f"; stopped after {len(done)} of {len(rises)} rises (--budget-s {args.budget_s:g}), "
-          f"the whole grid projected at {t_par * n / m:.0f} s"))
-    if not args.skip_serial:
-        t0 = time.perf_counter()
-        ser = envelope(robot, done, runs, settings=settings, jobs=1, progress=False)
-        t_ser = time.perf_counter() - t0
+          f"({m / t_par:.3f} staircases/s) in one envelope call" + ("" if whole else
+          f"; the rows the serial run did in its budget ({len(done)} of {len(rises)} rises, "
+          f"--budget-s {args.budget_s:g}), the whole grid projected at {t_par * n / m:.0f} s"))
+    if t_ser is not None:
         print(f"serial             : {t_ser:7.2f} s for the same {m} staircases "
-              f"({m / t_ser:.3f} staircases/s)")
+              f"({m / t_ser:.3f} staircases/s, {t_ser / m:.2f} s a climb)")
         print(f"speed-up {t_ser / t_par:.2f} x on {args.jobs} processes; "
-              f"same rows: {ser.rows == par_rows}")
+              f"same rows: {ser_rows == par.rows}")
     if (nr, ng) == (20, 15):
         met = whole and t_par < GOAL_S
         print(f"goal: parallel under {GOAL_S:.0f} s -> {'met' if met else 'NOT met'}"
