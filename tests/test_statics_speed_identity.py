@@ -87,6 +87,40 @@ def test_loops_of_one_topology_share_no_mutable_state():
     assert b.element_position("E", 10 ** 6) == -1
 
 
+@settings(max_examples=80, deadline=None)
+@given(arrays(float, (8, 2), elements=st.floats(-0.5, 1.5)),
+       st.lists(st.tuples(st.integers(0, 7), st.integers(0, 10 ** 6)), max_size=12),
+       st.booleans())
+def test_candidate_gaps_are_the_chain_gaps(offsets, pairs, with_nan):
+    """The Newton iterations' gaps of the candidate contacts only
+    (``kernels.contact_chain_gaps``) are the frame's chain gaps at those pairs, bit for bit
+    (wheels anywhere from inside the steps to well above them, a centre not a number too;
+    the chain of a pair taken modulo the terrain's chains)."""
+    from xxbot.statics import kernels
+
+    tables = MODEL._frame_tables
+    radii, seg_a, seg_u, seg_n, seg_len, band, chain_segments = tables[16:]
+    wheel_pos = np.column_stack((0.2 + offsets[:, 0], -0.1 + 0.5 * offsets[:, 1]))
+    if with_nan:
+        wheel_pos[3, 1] = np.nan
+    c_wheel = np.array([w for w, _ in pairs], dtype=np.int64)
+    c_chain = np.array([c % len(chain_segments) for _, c in pairs], dtype=np.int64)
+    gap, normal, closest, interior = kernels.contact_gaps(wheel_pos, radii, seg_a, seg_u, seg_n,
+                                                          seg_len, band)
+    cgap, cnormal, _, cinterior = kernels.chain_gaps(gap, normal, closest, interior,
+                                                     chain_segments)
+    got_gap, got_normal, got_interior = kernels.contact_chain_gaps(
+        wheel_pos, radii, seg_a, seg_u, seg_n, seg_len, band, chain_segments, c_wheel, c_chain)
+    for w, c in zip(c_wheel.tolist(), c_chain.tolist(), strict=True):
+        assert np.array_equal(got_gap[w, c], cgap[w, c], equal_nan=True)
+        assert np.array_equal(got_normal[w, c], cnormal[w, c], equal_nan=True)
+        assert got_interior[w, c] == cinterior[w, c]
+    # every other pair is not a number: nothing there may be read by mistake
+    rest = np.ones(cgap.shape, dtype=bool)
+    rest[c_wheel, c_chain] = False
+    assert np.isnan(got_gap[rest]).all() and np.isnan(got_normal[rest]).all()
+
+
 def test_contact_gaps_are_the_distances_to_the_segments():
     """Gap = distance from the centre to the segment minus the radius: signed, to the segment's
     line, where the closest point is inside the segment; to the closest end otherwise (a pair

@@ -120,6 +120,33 @@ def energy(pos: np.ndarray, jac: np.ndarray, i_cog: np.ndarray, weights: np.ndar
 
 
 @numba.njit(cache=True)
+def _segment_gap(cx: float, cz: float, radius: float, seg_a: np.ndarray, seg_u: np.ndarray,
+                 seg_n: np.ndarray, seg_len: np.ndarray, j: int, band_depth: float):
+    """:func:`contact_gaps` of one wheel (centre ``cx, cz``) and one segment ``j``: the gap,
+    the normal's two components, the closest point's and whether it lies inside the
+    segment."""
+    rx, rz = cx - seg_a[j, 0], cz - seg_a[j, 1]
+    t = rx * seg_u[j, 0] + rz * seg_u[j, 1]
+    inside = t > 0.0 and t < seg_len[j]
+    tc = min(max(t, 0.0), seg_len[j])
+    px = seg_a[j, 0] + tc * seg_u[j, 0]
+    pz = seg_a[j, 1] + tc * seg_u[j, 1]
+    dist_line = rx * seg_n[j, 0] + rz * seg_n[j, 1]
+    if inside:
+        nx, nz = seg_n[j, 0], seg_n[j, 1]
+        dist = dist_line
+    else:
+        dx, dz = cx - px, cz - pz
+        dist = math.sqrt(dx * dx + dz * dz)
+        if dist > 0.0:
+            nx, nz = dx / dist, dz / dist
+        else:
+            nx, nz = np.nan, np.nan
+    gap = np.inf if inside and dist_line < -band_depth else dist - radius
+    return gap, nx, nz, px, pz, inside
+
+
+@numba.njit(cache=True)
 def contact_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
                  seg_u: np.ndarray, seg_n: np.ndarray, seg_len: np.ndarray,
                  band_depth: float
@@ -135,34 +162,57 @@ def contact_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
     for w in range(n_w):
         cx, cz = wheel_pos[w, 0], wheel_pos[w, 1]
         for j in range(n_s):
-            rx, rz = cx - seg_a[j, 0], cz - seg_a[j, 1]
-            t = rx * seg_u[j, 0] + rz * seg_u[j, 1]
-            inside = t > 0.0 and t < seg_len[j]
-            tc = min(max(t, 0.0), seg_len[j])
-            px = seg_a[j, 0] + tc * seg_u[j, 0]
-            pz = seg_a[j, 1] + tc * seg_u[j, 1]
+            g, nx, nz, px, pz, inside = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n,
+                                                     seg_len, j, band_depth)
+            gap[w, j] = g
+            normal[w, j, 0] = nx
+            normal[w, j, 1] = nz
             closest[w, j, 0] = px
             closest[w, j, 1] = pz
-            dist_line = rx * seg_n[j, 0] + rz * seg_n[j, 1]
-            if inside:
-                normal[w, j, 0] = seg_n[j, 0]
-                normal[w, j, 1] = seg_n[j, 1]
-                dist = dist_line
-            else:
-                dx, dz = cx - px, cz - pz
-                dist = math.sqrt(dx * dx + dz * dz)
-                if dist > 0.0:
-                    normal[w, j, 0] = dx / dist
-                    normal[w, j, 1] = dz / dist
-                else:
-                    normal[w, j, 0] = np.nan
-                    normal[w, j, 1] = np.nan
             interior[w, j] = inside
-            if inside and dist_line < -band_depth:
-                gap[w, j] = np.inf
-            else:
-                gap[w, j] = dist - radii[w]
     return gap, normal, closest, interior
+
+
+@numba.njit(cache=True)
+def contact_chain_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
+                       seg_u: np.ndarray, seg_n: np.ndarray, seg_len: np.ndarray,
+                       band_depth: float, chain_segments: np.ndarray, c_wheel: np.ndarray,
+                       c_chain: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`chain_gaps` of :func:`contact_gaps` for the candidate contacts ``(c_wheel[k],
+    c_chain[k])`` only, the same values (the gap, normal and interior flag of each; every other
+    wheel-chain pair not a number): all that the Newton iterations read of the gaps, whose
+    frame would otherwise measure every wheel against every segment."""
+    n_w, n_s = wheel_pos.shape[0], seg_len.shape[0]
+    n_c, width = chain_segments.shape
+    cgap = np.full((n_w, n_c), np.nan)
+    cnormal = np.full((n_w, n_c, 2), np.nan)
+    cinterior = np.zeros((n_w, n_c), dtype=np.bool_)
+    for k in range(c_wheel.shape[0]):
+        w, c = c_wheel[k], c_chain[k]
+        cx, cz = wheel_pos[w, 0], wheel_pos[w, 1]
+        # the first segment's values stand when no gap is below infinity (chain_gaps)
+        j0 = chain_segments[c, 0]
+        bg, bnx, bnz, _, _, bin_ = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n,
+                                                seg_len, j0, band_depth)
+        best_v = np.inf
+        for m in range(width):
+            j = chain_segments[c, m]
+            if j >= n_s:
+                continue  # padding: an infinite gap, never below best_v
+            g, nx, nz, _, _, inside = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n,
+                                                   seg_len, j, band_depth)
+            if np.isnan(g):
+                bg, bnx, bnz, bin_ = g, nx, nz, inside
+                break
+            if g < best_v:
+                best_v = g
+                bg, bnx, bnz, bin_ = g, nx, nz, inside
+        cgap[w, c] = bg
+        cnormal[w, c, 0] = bnx
+        cnormal[w, c, 1] = bnz
+        cinterior[w, c] = bin_
+    return cgap, cnormal, cinterior
 
 
 @numba.njit(cache=True)
@@ -201,13 +251,12 @@ def chain_gaps(gap: np.ndarray, normal: np.ndarray, closest: np.ndarray, interio
 
 
 @numba.njit(cache=True)
-def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
-                i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
-                kspring, radii, seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments):
-    """Everything :class:`~xxbot.statics.model.Frame` holds at ``q``: the points and their
-    Jacobians, the bodies' reference points and levers from A, the wheel centres and Jacobians
-    (with a zero row for a step edge), the energy with its derivatives, the springs with theirs,
-    and the chain gaps (gap, normal, closest point, interior)."""
+def frame_core(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
+               i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
+               kspring):
+    """:func:`frame_terms` without the gaps: the points and their Jacobians, the bodies'
+    reference points and levers from A, the wheel centres and Jacobians (with a zero row for a
+    step edge), the energy with its derivatives and the springs with theirs."""
     pos, jac = points_and_jacobian(q, dof_of_body, design_angle, point_body, point_loc,
                                    point_piv)
     a = i_ref[0]
@@ -229,6 +278,18 @@ def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, 
                         body_dof)
     E, gE, HE = energy(pos, jac, i_cog, weights, body_ref, lever, body_dof, L, gL, HL, Lmax,
                        Fpre, kspring)
+    return pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL
+
+
+@numba.njit(cache=True)
+def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
+                i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
+                kspring, radii, seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments):
+    """Everything :class:`~xxbot.statics.model.Frame` holds at ``q``: :func:`frame_core`
+    and the chain gaps (gap, normal, closest point, interior)."""
+    (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL) = frame_core(
+        q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel, i_cog,
+        weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre, kspring)
     gap, normal, closest, interior = contact_gaps(wheel_pos, radii, seg_a, seg_u, seg_n,
                                                   seg_len, band_depth)
     cgap, cnormal, cclosest, cinterior = chain_gaps(gap, normal, closest, interior,
@@ -1043,10 +1104,11 @@ def loop_geometry(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
 def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, active):
     """:func:`residual` at ``x`` with everything that does not depend on ``x`` held in four
     tuples, as :meth:`xxbot.statics.equilibrium.StationSolver.evaluate` computes it for a
-    loop of fixed topology: the frame at ``q = x[:9]`` (:func:`frame_terms`, ``frame_tables``
-    its tables), the loop round the topology's elements with the pinches' lifts taken from
-    ``x`` (:func:`loop_geometry`), the contacts' loop positions (:func:`contact_positions`),
-    the arms' rotations, then :func:`residual`.
+    loop of fixed topology: the frame at ``q = x[:9]`` (:func:`frame_core`, ``frame_tables``
+    the tables of :func:`frame_terms`) with the gaps of the candidate contacts
+    (:func:`contact_chain_gaps`), the loop round the topology's elements with the pinches'
+    lifts taken from ``x`` (:func:`loop_geometry`), the contacts' loop positions
+    (:func:`contact_positions`), the arms' rotations, then :func:`residual`.
 
     ``model``: kappa, weight, body_dof, radii, wheel_body, corners, L_nom, r1,
     span_curvature_min, capstan_den_min, corner_chains, arm_dof, arm_design. ``loop_rows``:
@@ -1061,8 +1123,16 @@ def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, a
     (c_wheel, c_chain, st_spring, st_sign, st_bound, hi_arm, hi_sign, hi_bound, hi_grad,
      pin_span, pin_wheel, pin_corner, pin_contact, nc) = active
     q = x[:N_DOF]
-    (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL, cgap, cnormal,
-     cclosest, cinterior) = frame_terms(q, *frame_tables)
+    (dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel, i_cog,
+     weights, body_dof_f, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre, kspring, radii_f,
+     seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments) = frame_tables
+    (pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL) = frame_core(
+        q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel, i_cog,
+        weights, body_dof_f, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre, kspring)
+    # the gaps of the candidate contacts only: the residual reads no others
+    cgap, cnormal, cinterior = contact_chain_gaps(wheel_pos, radii_f, seg_a, seg_u, seg_n,
+                                                  seg_len, band_depth, chain_segments,
+                                                  c_wheel, c_chain)
     y0 = N_DOF + nc + 1
     n = el_is_w.shape[0]
     y = np.zeros(n)
