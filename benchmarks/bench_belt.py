@@ -17,6 +17,7 @@ import timeit
 
 import numpy as np
 
+from _pinning import machine_line
 from xxbot.geometry.belt import _solve, belt_path
 
 
@@ -50,6 +51,7 @@ def loop(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 def main() -> None:
     reps = 5000
+    print(machine_line())
     print(f"{'n':>3} {'belt_path':>12} {'math core':>12} {'numpy core':>12}   (us per call)")
     for n in (4, 8, 10, 12, 16):
         c, r, s = loop(n)
