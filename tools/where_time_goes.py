@@ -1,0 +1,175 @@
+"""Where a quasi-static climb spends its time: landings, their candidates, follows, Newton runs.
+
+Run: ``python tools/where_time_goes.py [FLIGHT ...]``, each FLIGHT
+``DIRECTION:RISE_MM:RUN_MM:COUNT`` (default: eight 3-step ascents spread over the envelope's
+grid, the benchmark's climbs, ``benchmarks/bench_design.py``). The climbs run one after the
+other in this process with counters wrapped round the sweep's own functions (nothing else is
+changed: the climbs' results are the same as without them) and it prints
+
+* the wall time of each climb, its snap-throughs and the time of its landings;
+* every landing candidate of :func:`xxbot.statics.climb._land`: calls, time, and how often
+  its result was the landing taken (below the old branch or, where none was, the nearest);
+* the compiled Newton runs (:func:`xxbot.statics.kernels.newton`) by where they ran (the main
+  line, a follow of the branch towards its end, a landing and its candidate), full-step and
+  damped apart: runs and residual evaluations that converged and that failed.
+
+A tool for whoever works on the speed of the sweep (docs/climb.md, "Speed (measured)"): it
+measures nothing against a goal and is not part of the test suite. The wrappers add about 10 %
+to the wall time.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+           "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import collections  # noqa: E402
+import functools  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
+    (100, 250), (150, 260), (195, 290), (120, 300), (170, 220), (130, 340), (180, 240),
+    (110, 210)))
+#: The landing candidates counted (climb.py's functions that ``_land`` calls, and the cold
+#: start of equilibrium.py).
+CANDIDATES = ("quick_solve", "_follow", "_tip_candidates", "solve_other_paths", "_relaxed",
+              "_minimum_from", "_cold_solve")
+
+
+def parse_flight(text: str) -> tuple[str, float, float, int]:
+    """``DIRECTION:RISE_MM:RUN_MM:COUNT`` -> (direction, rise [m], run [m], count)."""
+    parts = text.split(":")
+    if len(parts) != 4 or parts[0] not in ("ascend", "descend"):
+        raise argparse.ArgumentTypeError(
+            f"a flight is DIRECTION:RISE_MM:RUN_MM:COUNT (ascend or descend), got {text!r}")
+    try:
+        return parts[0], float(parts[1]) * 1e-3, float(parts[2]) * 1e-3, int(parts[3])
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"bad number in flight {text!r}: {exc}") from None
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("flights", nargs="*", type=parse_flight, default=None,
+                    help="DIRECTION:RISE_MM:RUN_MM:COUNT (default: eight 3-step ascents)")
+    ap.add_argument("--step-mm", type=float, default=5.0, help="sweep step [mm]")
+    args = ap.parse_args(argv)
+    flights = args.flights or [parse_flight(f) for f in DEFAULT_FLIGHTS]
+
+    from xxbot.description.io import default_robot
+    from xxbot.description.terrain import Terrain
+    from xxbot.statics import climb as climb_mod
+    from xxbot.statics import equilibrium, kernels
+
+    stack: list[str] = []  # the counted calls the running code is inside, outermost first
+    calls: collections.Counter = collections.Counter()
+    spent: collections.Counter = collections.Counter()
+    returned: list[tuple[str, object]] = []  # (candidate, result) of the running landing
+    taken: collections.Counter = collections.Counter()
+
+    def counted(module, name: str, label: str) -> None:
+        func = getattr(module, name)
+
+        @functools.wraps(func)
+        def wrapper(*a, **k):
+            candidate = stack == ["land"]  # called by the landing itself
+            if label == "land":
+                key = "land"
+                returned.clear()
+            elif candidate:
+                key = f"land>{label}"
+            elif label == "follow" and not stack:
+                key = "follow"  # the main line following its branch towards the end
+            else:
+                return func(*a, **k)
+            stack.append(label)
+            t0 = time.perf_counter()
+            try:
+                out = func(*a, **k)
+            finally:
+                stack.pop()
+            calls[key] += 1
+            spent[key] += time.perf_counter() - t0
+            result = out[0] if isinstance(out, tuple) else out
+            if candidate:
+                returned.append((key, result))
+            elif label == "land":
+                landing, note = out[0], out[1]
+                kind = "lower" if note == "" else "not lower"
+                source = next((c for c, r in returned if r is landing), "land>near")
+                taken[(source, kind)] += 1
+            return out
+
+        setattr(module, name, wrapper)
+
+    counted(climb_mod, "_land", "land")
+    for name in CANDIDATES:
+        module = equilibrium if name == "_cold_solve" else climb_mod
+        counted(module, name, "follow" if name == "_follow" else name)
+
+    newton = kernels.newton
+    runs: collections.Counter = collections.Counter()
+
+    def newton_counted(*a):
+        out = newton(*a)
+        if a[2] > 0:  # an iteration, not the evaluation of evaluate()
+            if not stack:
+                where = "main line"
+            elif stack[0] == "follow":
+                where = "follow"
+            else:
+                where = "land" if len(stack) == 1 else f"land>{stack[1]}"
+            kind = "damped" if a[3] else "full steps"
+            ok = "converged" if out[1] else "failed"
+            runs[(where, kind, ok, "runs")] += 1
+            runs[(where, kind, ok, "evaluations")] += int(out[3])
+        return out
+
+    equilibrium.kernels.newton = newton_counted  # the solver calls it through its module
+
+    robot = default_robot()
+    equilibrium.solve_station(robot, Terrain.staircase(0.14, 0.25, 1), 0.5)  # load kernels
+    t_all = 0.0
+    for direction, rise, run, count in flights:
+        terrain = Terrain.staircase(rise, run, count,
+                                    direction="down" if direction == "descend" else "up")
+        land_before = spent["land"]
+        t0 = time.perf_counter()
+        res = climb_mod.climb(robot, terrain, direction, args.step_mm * 1e-3)
+        dt = time.perf_counter() - t0
+        t_all += dt
+        print(f"{direction} {rise * 1e3:g} x {run * 1e3:g} mm x {count}: {dt:6.2f} s, "
+              f"{res.summary.n_jumps} snap-throughs, landings {spent['land'] - land_before:.2f}"
+              f" s; {res.message.split(';')[0]}")
+    print(f"\nall {len(flights)} climbs: {t_all:.2f} s; landings {spent['land']:.2f} s "
+          f"({100 * spent['land'] / t_all:.0f} %), follows on the main line "
+          f"{spent['follow']:.2f} s ({100 * spent['follow'] / t_all:.0f} %)")
+    print("\nlanding candidates: calls, time, taken as the landing (lower / not lower; near:"
+          " Newton from the last pose, before the candidates)")
+    keys = sorted({k for k in calls if k.startswith("land>")} | {k for k, _ in taken},
+                  key=lambda k: -spent[k])
+    for key in keys:
+        print(f"  {key[5:]:>18}: {calls[key]:5d} calls {spent[key]:7.2f} s "
+              f"({100 * spent[key] / t_all:4.1f} %); taken {taken[(key, 'lower')]} / "
+              f"{taken[(key, 'not lower')]}")
+    print("\ncompiled Newton runs: converged runs (evaluations) | failed runs (evaluations)")
+    total = sum(v for k, v in runs.items() if k[3] == "evaluations")
+    places = sorted({k[:2] for k in runs},
+                    key=lambda p: -sum(runs[(*p, ok, "evaluations")]
+                                       for ok in ("converged", "failed")))
+    for where, kind in places:
+        ev = sum(runs[(where, kind, ok, "evaluations")] for ok in ("converged", "failed"))
+        print(f"  {where:>26} {kind:>10}: "
+              f"{runs[(where, kind, 'converged', 'runs')]:5d} ({runs[(where, kind, 'converged', 'evaluations')]:6d}) | "  # noqa: E501
+              f"{runs[(where, kind, 'failed', 'runs')]:5d} ({runs[(where, kind, 'failed', 'evaluations')]:6d})"  # noqa: E501
+              f"  {100 * ev / max(total, 1):4.1f} % of the evaluations")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
