@@ -32,6 +32,8 @@ import functools  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
+from step_agreement import parse_flight  # noqa: E402  (the same flights, this folder)
+
 DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
     (100, 250), (150, 260), (195, 290), (120, 300), (170, 220), (130, 340), (180, 240),
     (110, 210)))
@@ -39,18 +41,6 @@ DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
 #: start of equilibrium.py).
 CANDIDATES = ("quick_solve", "_follow", "_tip_candidates", "solve_other_paths", "_relaxed",
               "_minimum_from", "_cold_solve")
-
-
-def parse_flight(text: str) -> tuple[str, float, float, int]:
-    """``DIRECTION:RISE_MM:RUN_MM:COUNT`` -> (direction, rise [m], run [m], count)."""
-    parts = text.split(":")
-    if len(parts) != 4 or parts[0] not in ("ascend", "descend"):
-        raise argparse.ArgumentTypeError(
-            f"a flight is DIRECTION:RISE_MM:RUN_MM:COUNT (ascend or descend), got {text!r}")
-    try:
-        return parts[0], float(parts[1]) * 1e-3, float(parts[2]) * 1e-3, int(parts[3])
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"bad number in flight {text!r}: {exc}") from None
 
 
 def main(argv: list[str] | None = None) -> int:
