@@ -147,6 +147,24 @@ def _segment_gap(cx: float, cz: float, radius: float, seg_a: np.ndarray, seg_u: 
 
 
 @numba.njit(cache=True)
+def _chain_segment(gap_row: np.ndarray, segments: np.ndarray, n_s: int) -> int:
+    """The segment of a chain (``segments``, padded with ``n_s``: no segment) whose gap in
+    ``gap_row`` (one wheel's gaps by segment) is the smallest: the first of equal ones, a NaN
+    winning as in ``numpy.argmin``; the chain's first segment when none is below infinity
+    (:func:`chain_gaps`, :func:`contact_chain_gaps`)."""
+    best = segments[0]
+    best_v = np.inf
+    for m in range(segments.shape[0]):
+        j = segments[m]
+        v = gap_row[j] if j < n_s else np.inf
+        if np.isnan(v):
+            return j
+        if v < best_v:
+            best, best_v = j, v
+    return best
+
+
+@numba.njit(cache=True)
 def contact_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
                  seg_u: np.ndarray, seg_n: np.ndarray, seg_len: np.ndarray,
                  band_depth: float
@@ -184,34 +202,26 @@ def contact_chain_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarr
     wheel-chain pair not a number): all that the Newton iterations read of the gaps, whose
     frame would otherwise measure every wheel against every segment."""
     n_w, n_s = wheel_pos.shape[0], seg_len.shape[0]
-    n_c, width = chain_segments.shape
+    n_c = chain_segments.shape[0]
     cgap = np.full((n_w, n_c), np.nan)
     cnormal = np.full((n_w, n_c, 2), np.nan)
     cinterior = np.zeros((n_w, n_c), dtype=np.bool_)
+    gap_row = np.empty(n_s)  # one wheel's gaps, at the segments of the chain in hand only
     for k in range(c_wheel.shape[0]):
         w, c = c_wheel[k], c_chain[k]
         cx, cz = wheel_pos[w, 0], wheel_pos[w, 1]
-        # the first segment's values stand when no gap is below infinity (chain_gaps)
-        j0 = chain_segments[c, 0]
-        bg, bnx, bnz, _, _, bin_ = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n,
-                                                seg_len, j0, band_depth)
-        best_v = np.inf
-        for m in range(width):
-            j = chain_segments[c, m]
-            if j >= n_s:
-                continue  # padding: an infinite gap, never below best_v
-            g, nx, nz, _, _, inside = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n,
-                                                   seg_len, j, band_depth)
-            if np.isnan(g):
-                bg, bnx, bnz, bin_ = g, nx, nz, inside
-                break
-            if g < best_v:
-                best_v = g
-                bg, bnx, bnz, bin_ = g, nx, nz, inside
-        cgap[w, c] = bg
-        cnormal[w, c, 0] = bnx
-        cnormal[w, c, 1] = bnz
-        cinterior[w, c] = bin_
+        segments = chain_segments[c]
+        for j in segments:
+            if j < n_s:
+                gap_row[j] = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n, seg_len, j,
+                                          band_depth)[0]
+        best = _chain_segment(gap_row, segments, n_s)
+        g, nx, nz, _, _, inside = _segment_gap(cx, cz, radii[w], seg_a, seg_u, seg_n, seg_len,
+                                               best, band_depth)
+        cgap[w, c] = g
+        cnormal[w, c, 0] = nx
+        cnormal[w, c, 1] = nz
+        cinterior[w, c] = inside
     return cgap, cnormal, cinterior
 
 
@@ -224,23 +234,14 @@ def chain_gaps(gap: np.ndarray, normal: np.ndarray, closest: np.ndarray, interio
     ``numpy.argmin``), with that segment's normal, closest point and interior flag.
     ``chain_segments`` (C, M) lists each chain's segments, padded with ``S`` (no segment)."""
     n_w, n_s = gap.shape
-    n_c, width = chain_segments.shape
+    n_c = chain_segments.shape[0]
     cgap = np.empty((n_w, n_c))
     cnormal = np.empty((n_w, n_c, 2))
     cclosest = np.empty((n_w, n_c, 2))
     cinterior = np.empty((n_w, n_c), dtype=np.bool_)
     for w in range(n_w):
         for c in range(n_c):
-            best = chain_segments[c, 0]
-            best_v = np.inf
-            for m in range(width):
-                j = chain_segments[c, m]
-                v = gap[w, j] if j < n_s else np.inf
-                if np.isnan(v):
-                    best = j
-                    break
-                if v < best_v:
-                    best, best_v = j, v
+            best = _chain_segment(gap[w], chain_segments[c], n_s)
             cgap[w, c] = gap[w, best]
             cnormal[w, c, 0] = normal[w, best, 0]
             cnormal[w, c, 1] = normal[w, best, 1]
