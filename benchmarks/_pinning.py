@@ -75,6 +75,7 @@ def python_reference_ms() -> float:
 
 
 def machine_line() -> str:
-    """``machine: <CPU model>, plain Python <ms> ms`` for a benchmark's header."""
+    """``machine: <CPU model>, <n> CPUs; plain Python reference (...) <ms> ms`` for a
+    benchmark's header (:func:`cpu_model`, :func:`python_reference_ms`)."""
     return (f"machine: {cpu_model()}, {os.cpu_count()} CPUs; plain Python reference "
             f"(sum of 10**6 squares) {python_reference_ms():.1f} ms")

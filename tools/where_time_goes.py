@@ -38,9 +38,10 @@ DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
     (100, 250), (150, 260), (195, 290), (120, 300), (170, 220), (130, 340), (180, 240),
     (110, 210)))
 #: The landing candidates counted (climb.py's functions that ``_land`` calls, and the cold
-#: start of equilibrium.py).
-CANDIDATES = ("quick_solve", "_follow", "_tip_candidates", "solve_other_paths", "_relaxed",
-              "_minimum_from", "_cold_solve")
+#: start of equilibrium.py). The tipping poses (``_tip_candidates``, a generator the landing
+#: draws from) are not timed apart: their solves count as the landing's own.
+CANDIDATES = ("quick_solve", "_follow", "solve_other_paths", "_relaxed", "_minimum_from",
+              "_cold_solve")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -91,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
             elif label == "land":
                 landing, note = out[0], out[1]
                 kind = "lower" if note == "" else "not lower"
-                source = next((c for c, r in returned if r is landing), "land>near")
+                source = next((c for c, r in returned if r is landing), "land>near or tip")
                 taken[(source, kind)] += 1
             return out
 
@@ -139,8 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nall {len(flights)} climbs: {t_all:.2f} s; landings {spent['land']:.2f} s "
           f"({100 * spent['land'] / t_all:.0f} %), follows on the main line "
           f"{spent['follow']:.2f} s ({100 * spent['follow'] / t_all:.0f} %)")
-    print("\nlanding candidates: calls, time, taken as the landing (lower / not lower; near:"
-          " Newton from the last pose, before the candidates)")
+    print("\nlanding candidates: calls, time, taken as the landing (lower / not lower; "
+          "near or tip: Newton from the last pose, before the candidates, or a tipping pose)")
     keys = sorted({k for k in calls if k.startswith("land>")} | {k for k, _ in taken},
                   key=lambda k: -spent[k])
     for key in keys:
