@@ -208,6 +208,8 @@ def _advance_past_the_end(monkeypatch, fake_solve, minimum):
     other track path and no overdamped fall (``_relaxed``)."""
     monkeypatch.setattr(climb_module, "solver_solve", fake_solve)
     monkeypatch.setattr(climb_module, "quick_solve", _quick(fake_solve))
+    monkeypatch.setattr(climb_module, "quick_cold_solve",
+                        lambda solver, s: fake_solve(solver, s, None, allow_fallback=False))
     monkeypatch.setattr(climb_module, "_minimum_from", lambda *a: minimum)
     monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
     monkeypatch.setattr(climb_module, "_relaxed", lambda *a: None)

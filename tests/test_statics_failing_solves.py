@@ -306,8 +306,8 @@ def test_a_cold_start_tries_the_other_track_paths_before_lowering_the_robot_stra
         def start_set(self, q0, act=None):
             return None
 
-    def failing(solver, q0, act, s, lam0):
-        calls.append("newton")
+    def failing(solver, q0, act, s, lam0, quick=False):
+        calls.append("quick newton" if quick else "newton")
         return q0, act, None, False, 3, "no consistent track path"
 
     def other_paths(solver, s, warm, max_tries=24):
@@ -318,6 +318,14 @@ def test_a_cold_start_tries_the_other_track_paths_before_lowering_the_robot_stra
     monkeypatch.setattr(eqm, "solve_other_paths", other_paths)
     assert eqm._cold_solve(FakeSolver(), 1.0, True, True) is winner
     assert calls == [("lowered", False), "newton", "newton", "other paths"]
+
+    # a landing's cold start: full Newton steps only from every start, and nothing (not the
+    # first failed attempt, which a quick run does not evaluate) where none converges
+    calls.clear()
+    monkeypatch.setattr(eqm, "solve_other_paths", lambda *a, **k: calls.append("other paths"))
+    assert eqm.quick_cold_solve(FakeSolver(), 1.0) is None
+    assert calls == [("lowered", False), "quick newton", "quick newton", "other paths",
+                     ("lowered", True), "quick newton", "quick newton"]
 
 
 def test_a_stalled_newton_iterate_that_the_audit_verifies_is_an_equilibrium():

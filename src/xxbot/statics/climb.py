@@ -8,8 +8,8 @@ Stations are ``s_k = s_0 + k * step`` with ``s_0`` on a 10 mm grid, so sweeps wi
 10 mm steps share their stations. Each station is solved by Newton warm-started from the previous
 one (pose, active set, multipliers). The branch is followed continuously: when the solve from
 the previous station fails or lands far away, the step is halved (down to step / 16) to follow the
-branch as far as it goes, each sub-step warm-started from the last one reached and, if that
-fails, from the secant predictor through the two last ones. If it ends (the front wheel stopped
+branch as far as it goes, each sub-step warm-started from the last one reached (full Newton
+steps, :func:`_follow`). If it ends (the front wheel stopped
 by a riser, the robot pitching over a nosing, a wheel dropping off a tread), the sweep lands on
 the branch the robot falls to (:func:`_land`: the nearest verified equilibrium below the old
 branch in potential energy, among those found by Newton from the last pose and from the energy
@@ -47,6 +47,7 @@ from xxbot.statics.equilibrium import (
     _safe_solve,
     build_equilibrium,
     get_solver,
+    quick_cold_solve,
     quick_solve,
     solve_other_paths,
     solver_solve,
@@ -217,11 +218,10 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     of it after a verified solution off the branch there: the 5 mm sweep's smallest sub-step
     is then 0.16 mm, near the 1 mm sweep's 0.125 mm; measured 24 Dec, that makes the 5 mm
     rear-first descent agree with the 1 mm one at 0.765 m, 403 of 403 stations); each
-    sub-step tried first with full Newton steps from the last station reached
-    (:func:`~xxbot.statics.equilibrium.quick_solve`), then, if that fails, with full Newton
-    steps from the secant predictor through the one before (:func:`_predicted`, a quick solve
-    again); without a station before it (no secant), with the whole solve (damped and smoothed
-    iterations too) from the last station once; at most ``budget`` solves. Verified
+    sub-step tried with full Newton steps from the last station reached
+    (:func:`~xxbot.statics.equilibrium.quick_solve`: from its pose moved to ``x_A = t``, then
+    from its own pose); without a station before it (no secant), with the whole solve (damped
+    and smoothed iterations too) from the last station once; at most ``budget`` solves. Verified
     solutions that are not continuous with the branch (another branch, seen on the way: a
     landing where this one ends) are appended to ``seen``.
 
@@ -247,6 +247,14 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     sweeps agree as well as before or better (170 x 260 mm ascent 351 -> 397 of 409 stations,
     180 x 200 mm x 3 ascent 273 -> 297 of 333; docs/climb.md).
 
+    Until 24 Dec (session 22) a sub-step whose try failed was tried once more with full steps
+    from the secant predictor (:func:`_predicted`). In eight 3-step grid climbs that second
+    try was run 688 times and reached the branch 9 times. Without it (and with a landing's
+    SLSQP minima and cold start polished by full Newton steps only, :func:`_land`): the paper's
+    staircase both ways the same stations (within 4e-9 in every column of ``climb.csv``), 19 %
+    (ascent) and 15 % (descent) fewer residual evaluations, and the 5 and 1 mm sweeps of the
+    other flights agreeing as well as before or better (docs/climb.md, "On 24 Dec, session 22").
+
     Returns
     -------
     (Equilibrium | None, Equilibrium, Equilibrium | None)
@@ -267,11 +275,6 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
             e = quick_solve(solver, t, a_eq.extras["warm"])
             good = _on_branch(a_eq, b_eq, e, t)
             verified = e is not None and e.audit.success
-            if not good and budget > 0:
-                budget -= 1
-                e = quick_solve(solver, t, _predicted(a_eq, b_eq, t))
-                good = _on_branch(a_eq, b_eq, e, t)
-                verified = verified or (e is not None and e.audit.success)
         if not good and seen is not None and e is not None and e.audit.success:
             seen.append(e)
         if good:
@@ -336,8 +339,13 @@ def _compared(solver: StationSolver, before: Equilibrium | None, end: Equilibriu
 
 def _minimum_from(solver: StationSolver, q: np.ndarray, s: float,
                   lam: dict | None) -> Equilibrium | None:
-    """Newton restarted from the energy minimum that SLSQP reaches from ``q`` at ``s``
-    (``lam``: the multipliers to start Newton with, None for the solver's defaults)."""
+    """Full Newton steps (the rounds of :meth:`~xxbot.statics.equilibrium.StationSolver.solve`
+    with ``quick``) restarted from the energy minimum that SLSQP reaches from ``q`` at ``s``
+    (``lam``: the multipliers to start Newton with, None for the solver's defaults); None when
+    SLSQP or Newton fails. Until 24 Dec (session 22) the whole solve (damped and smoothed
+    iterations after a failed full-step run): in eight 3-step grid climbs those iterations ran
+    342 times and converged 54 times, 7 % of the climbs' residual evaluations (docs/climb.md,
+    "On 24 Dec, session 22")."""
     q0 = q.copy()
     q0[0] = s
     qf = solver.fallback(q0, s)
@@ -347,7 +355,9 @@ def _minimum_from(solver: StationSolver, q: np.ndarray, s: float,
     with np.errstate(over="ignore", invalid="ignore"):
         # a diverging iterate is rejected by _safe_solve; its overflow is not news
         x, act2, ev, ok, it, msg = _safe_solve(solver, qf, act, s,
-                                               None if lam is None else dict(lam))
+                                               None if lam is None else dict(lam), quick=True)
+    if not ok:
+        return None
     return build_equilibrium(solver, s, x, act2, ev, ok, it, msg, "fallback")
 
 
@@ -590,10 +600,12 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     3a. where the robot comes to rest falling from the last pose under the station's own
        forces (:func:`_relaxed`, an overdamped fall: a landing that round-off does not move,
        where SLSQP's minima below are decided by it);
-    4. Newton from the energy minimum SLSQP reaches from the last pose (with the solver's
-       starting multipliers, then with the last pose's), and from the last pose pitched by
-       :data:`LANDING_PITCH_KICKS`;
-    5. a cold start at ``s`` (the energy minimum from the design pose lowered onto the terrain).
+    4. full Newton steps from the energy minimum SLSQP reaches from the last pose (with the
+       solver's starting multipliers, then with the last pose's), and from the last pose
+       pitched by :data:`LANDING_PITCH_KICKS` (:func:`_minimum_from`);
+    5. a cold start at ``s`` (the energy minimum from the design pose lowered onto the terrain,
+       full Newton steps only: :func:`~xxbot.statics.equilibrium.quick_cold_solve`; the whole
+       solve until 24 Dec, session 22).
 
     A snap-through falls to a lower state: among the verified candidates whose potential
     energy is below the old branch's at the same station (:func:`_compared`) the first one with
@@ -655,7 +667,7 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
         for k in LANDING_PITCH_KICKS:
             yield _minimum_from(solver, end.q + np.r_[0.0, 0.0, np.full(7, k)], s, warm.lam)
         with np.errstate(over="ignore", invalid="ignore"):
-            yield solver_solve(solver, s, None)
+            yield quick_cold_solve(solver, s)
 
     tried: list[Equilibrium] = []
     for e in candidates():

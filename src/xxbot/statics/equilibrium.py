@@ -1153,8 +1153,17 @@ def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
     return eq if eq.audit.success else None
 
 
+def quick_cold_solve(solver: StationSolver, s: float) -> Equilibrium | None:
+    """:func:`_cold_solve` with full Newton steps only from each start (no damped or smoothed
+    iteration after a failed full-step run): a landing's last candidate
+    (:func:`xxbot.statics.climb._land`), one among many. None when no start converges.
+    Measured 24 Dec (session 22) in eight 3-step grid climbs: the whole solve's damped and
+    smoothed iterations ran 194 times there and converged 5 times."""
+    return _cold_solve(solver, s, True, True, quick=True)
+
+
 def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
-                audit: bool) -> Equilibrium:
+                audit: bool, quick: bool = False) -> Equilibrium | None:
     """A station without a warm start: the energy minimum (SLSQP) reached from the design pose
     lowered onto the terrain, so that the branch is the one the robot settles on naturally,
     polished by Newton; then Newton from the lowered pose itself. The design pose is lowered
@@ -1162,7 +1171,8 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
     solution, the other track paths from the first start (:func:`solve_other_paths`); then
     the design pose lowered straight down onto the profile below (with the front wheel beside
     a riser the first leaves the robot in the air on the nosing), the same two starts. The
-    first verified solution is taken."""
+    first verified solution is taken. ``quick``: each start with full Newton steps only, and
+    None (not the first failed attempt) when none converges."""
     converged = None  # the first converged but not verified solution
     first = None  # the first attempt, reported when nothing converges
     iters = 0
@@ -1177,9 +1187,11 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
         starts.append((lowered, "newton"))
         cold_starts += [q for q, _ in starts]
         for q0, used in starts:
-            x, act2, ev, ok, it, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None)
+            x, act2, ev, ok, it, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None,
+                                                   quick=quick)
             iters += it
-            first = first or (x, act2, ev, ok, msg, used)
+            if not quick:
+                first = first or (x, act2, ev, ok, msg, used)
             if ok:
                 eq = build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
                 if eq.success or not audit:
@@ -1196,6 +1208,8 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
                     return other
     if converged is not None:
         return converged
+    if first is None:  # quick: no start converged
+        return None
     x, act2, ev, ok, msg, used = first
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
 
