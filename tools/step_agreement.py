@@ -11,6 +11,11 @@ the stations the sweeps have in common agree (every DOF within ``--tol``, 1e-6 b
 This is the check that a change to the sweep's following or landing rules has to pass (the
 results must not depend on the step): run it before and after the change and compare. It
 measures nothing against a goal and is not part of the test suite (a 1 mm sweep takes 10-30 s).
+
+``--setup FILE``: a Python file run once in each worker process before its first climb, to
+judge a change to the sweep's rules before making it (it may replace functions or constants of
+:mod:`xxbot.statics.climb` or :mod:`xxbot.statics.equilibrium`, e.g.
+``climb.LANDING_PITCH_KICKS = ()``); the printed numbers are then those of the changed sweep.
 """
 
 from __future__ import annotations
@@ -46,10 +51,25 @@ def parse_flight(text: str) -> tuple[str, float, float, int]:
     return parts[0], rise * 1e-3, run * 1e-3, count
 
 
-def run_climb(job: tuple[str, float, float, int, float]) -> dict:
-    """One sweep; returns its stations (s, success, DOFs), snap-throughs, residual
-    evaluations and wall time."""
-    direction, rise, run, count, step = job
+_SETUP_DONE: set[str] = set()
+
+
+def _setup(path: str | None) -> None:
+    """Run the ``--setup`` file ``path`` once in this process (None: nothing)."""
+    if path is None or path in _SETUP_DONE:
+        return
+    _SETUP_DONE.add(path)
+    with open(path, encoding="utf-8") as fh:
+        code = compile(fh.read(), path, "exec")
+    exec(code, {"__name__": "step_agreement_setup", "__file__": path})
+
+
+def run_climb(job: tuple) -> dict:
+    """One sweep (``job``: direction, rise, run, count, step and, optionally, the ``--setup``
+    file); returns its stations (s, success, DOFs), snap-throughs, residual evaluations and
+    wall time."""
+    direction, rise, run, count, step = job[:5]
+    _setup(job[5] if len(job) > 5 else None)
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
     from xxbot.statics import climb as climb_module
@@ -102,16 +122,23 @@ def main(argv: list[str] | None = None) -> int:
                     help="the two sweep steps [mm] (default 5 1)")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--tol", type=float, default=1e-6, help="DOF agreement [m, rad]")
+    ap.add_argument("--setup", metavar="FILE", default=None,
+                    help="Python file run in each worker before its climbs (a trial change "
+                         "of the sweep's rules)")
     args = ap.parse_args(argv)
     flights = args.flights or [parse_flight(f) for f in DEFAULT_FLIGHTS]
     steps = [v * 1e-3 for v in args.steps_mm]
-    jobs = [(*f, st) for f in flights for st in steps]
+    setup = None if args.setup is None else os.path.abspath(args.setup)
+    if setup is not None and not os.path.isfile(setup):
+        ap.error(f"--setup: no such file: {args.setup}")
+    jobs = [(*f, st, setup) for f in flights for st in steps]
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         results = list(pool.map(run_climb, jobs))
     by_job = dict(zip(jobs, results, strict=True))
-    print(f"steps {args.steps_mm[0]:g} and {args.steps_mm[1]:g} mm, DOFs within {args.tol:g}")
+    print(f"steps {args.steps_mm[0]:g} and {args.steps_mm[1]:g} mm, DOFs within {args.tol:g}"
+          + ("" if setup is None else f"; with --setup {args.setup}"))
     for direction, rise, run, count in flights:
-        a, b = (by_job[(direction, rise, run, count, st)] for st in steps)
+        a, b = (by_job[(direction, rise, run, count, st, setup)] for st in steps)
         agree, common, differ = agreement(a, b, args.tol)
         name = f"{direction} {rise * 1e3:g} x {run * 1e3:g} mm x {count}"
         for st, r in zip(args.steps_mm, (a, b), strict=True):
