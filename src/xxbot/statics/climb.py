@@ -252,8 +252,10 @@ def _follow(solver: StationSolver, a_eq: Equilibrium, b_eq: Equilibrium | None, 
     try was run 688 times and reached the branch 9 times. Without it (and with a landing's
     SLSQP minima and cold start polished by full Newton steps only, :func:`_land`): the paper's
     staircase both ways the same stations (within 4e-9 in every column of ``climb.csv``), 19 %
-    (ascent) and 15 % (descent) fewer residual evaluations, and the 5 and 1 mm sweeps of the
-    other flights agreeing as well as before or better (docs/climb.md, "On 24 Dec, session 22").
+    (ascent) and 15 % (descent) fewer residual evaluations; the 5 and 1 mm sweeps of six more
+    flights agreeing as well as before or better but at one station of one (120 x 300 mm), and
+    of 18 grid flights better on 10, worse on 6, 5958 -> 6076 stations in all (docs/climb.md,
+    "On 24 Dec, session 22").
 
     Returns
     -------
