@@ -54,7 +54,7 @@ def parse_flight(text: str) -> tuple[str, float, float, int]:
 _SETUP_DONE: set[str] = set()
 
 
-def _setup(path: str | None) -> None:
+def run_setup(path: str | None) -> None:
     """Run the ``--setup`` file ``path`` once in this process (None: nothing)."""
     if path is None or path in _SETUP_DONE:
         return
@@ -69,7 +69,7 @@ def run_climb(job: tuple) -> dict:
     file); returns its stations (s, success, DOFs), snap-throughs, residual evaluations and
     wall time."""
     direction, rise, run, count, step = job[:5]
-    _setup(job[5] if len(job) > 5 else None)
+    run_setup(job[5] if len(job) > 5 else None)
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
     from xxbot.statics import climb as climb_module

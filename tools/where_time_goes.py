@@ -13,6 +13,10 @@ changed: the climbs' results are the same as without them) and it prints
   line, a follow of the branch towards its end, a landing and its candidate), full-step and
   damped apart: runs and residual evaluations that converged and that failed.
 
+``--setup FILE`` runs a Python file first (a trial change of the sweep's rules, as
+``tools/step_agreement.py --setup`` takes it), so that the counters are those of the changed
+sweep.
+
 A tool for whoever works on the speed of the sweep (docs/climb.md, "Speed (measured)"): it
 measures nothing against a goal and is not part of the test suite. The wrappers add about 10 %
 to the wall time.
@@ -32,7 +36,7 @@ import functools  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
-from step_agreement import parse_flight  # noqa: E402  (the same flights, this folder)
+from step_agreement import parse_flight, run_setup  # noqa: E402  (the same flights, this folder)
 
 DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
     (100, 250), (150, 260), (195, 290), (120, 300), (170, 220), (130, 340), (180, 240),
@@ -49,8 +53,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("flights", nargs="*", type=parse_flight, default=None,
                     help="DIRECTION:RISE_MM:RUN_MM:COUNT (default: eight 3-step ascents)")
     ap.add_argument("--step-mm", type=float, default=5.0, help="sweep step [mm]")
+    ap.add_argument("--setup", metavar="FILE", default=None,
+                    help="Python file run before the climbs (a trial change of the sweep's "
+                         "rules, as tools/step_agreement.py --setup takes it)")
     args = ap.parse_args(argv)
     flights = args.flights or [parse_flight(f) for f in DEFAULT_FLIGHTS]
+    if args.setup is not None:
+        if not os.path.isfile(args.setup):
+            ap.error(f"--setup: no such file: {args.setup}")
+        run_setup(os.path.abspath(args.setup))
 
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
