@@ -64,12 +64,12 @@ def run_setup(path: str | None) -> None:
     exec(code, {"__name__": "step_agreement_setup", "__file__": path})
 
 
-def run_climb(job: tuple) -> dict:
-    """One sweep (``job``: direction, rise, run, count, step and, optionally, the ``--setup``
-    file); returns its stations (s, success, DOFs), snap-throughs, residual evaluations and
+def run_climb(job: tuple[str, float, float, int, float, str | None]) -> dict:
+    """One sweep (``job``: direction, rise, run, count, step and the ``--setup`` file or
+    None); returns its stations (s, success, DOFs), snap-throughs, residual evaluations and
     wall time."""
-    direction, rise, run, count, step = job[:5]
-    run_setup(job[5] if len(job) > 5 else None)
+    direction, rise, run, count, step, setup = job
+    run_setup(setup)
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
     from xxbot.statics import climb as climb_module

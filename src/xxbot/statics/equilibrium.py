@@ -1159,7 +1159,7 @@ def quick_cold_solve(solver: StationSolver, s: float) -> Equilibrium | None:
     (:func:`xxbot.statics.climb._land`), one among many. None when no start converges.
     Measured 24 Dec (session 22) in eight 3-step grid climbs: the whole solve's damped and
     smoothed iterations ran 194 times there and converged 5 times."""
-    return _cold_solve(solver, s, True, True, quick=True)
+    return _cold_solve(solver, s, allow_fallback=True, audit=True, quick=True)
 
 
 def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
@@ -1190,8 +1190,7 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
             x, act2, ev, ok, it, msg = _safe_solve(solver, q0, solver.start_set(q0), s, None,
                                                    quick=quick)
             iters += it
-            if not quick:
-                first = first or (x, act2, ev, ok, msg, used)
+            first = first or (x, act2, ev, ok, msg, used)
             if ok:
                 eq = build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
                 if eq.success or not audit:
@@ -1208,7 +1207,7 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
                     return other
     if converged is not None:
         return converged
-    if first is None:  # quick: no start converged
+    if quick:  # a failed full-step run is not evaluated: nothing to report
         return None
     x, act2, ev, ok, msg, used = first
     return build_equilibrium(solver, s, x, act2, ev, ok, iters, msg, used, audit=audit)
