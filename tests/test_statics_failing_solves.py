@@ -184,7 +184,7 @@ def test_full_steps_stop_at_their_limit_without_an_unchecked_step(stretch):
 
     def full_steps(x0, s, max_iter, tables):
         return kernels.newton(x0, float(s), max_iter, False, 0.0, FORCE_TOL, KINK_RES, 0.0,
-                              0.0, 0, 0, 0.0, *tables, 0.0, np.zeros(9))
+                              0.0, 0, 0, 0.0, 0.0, *tables, 0.0, np.zeros(9))
 
     _, calls, _ = stretch
     for solver, x0, act, s, max_iter, _quick in calls:

@@ -103,6 +103,17 @@ SMOOTHING_LEVELS = (1e-1, 1e-2, 1e-3, 1e-5, 0.0)
 #: Residual (x weight) below which a stalled full Newton step is taken with the mean of the
 #: last two Jacobians (a solution on a kink).
 KINK_RES = 1e-2
+#: A full-step run stops, not converged, when its residuals repeat those of a cycle of 2-12
+#: iterations to this relative tolerance (:func:`xxbot.statics.kernels._cycling`; 0: never):
+#: it goes round the cycle until its iteration limit. Measured 25 Dec on eight 3-step grid
+#: climbs (the benchmark's): 2018 full-step runs failed, 727 of them on such a cycle, where
+#: they spent 13359 of the 148043 full-step evaluations; none of the 7380 runs that converged
+#: repeated a cycle on the way. Replayed on the full-step runs of six short climbs
+#: (``tests/test_statics_newton_cycles.py``; which runs they make depends on the BLAS's
+#: round-off): no convergent run lost, 7105 evaluations saved of 3819 runs with one BLAS
+#: thread, 6578 of 3874 with two. With two threads a tolerance of 1e-6 to 1e-2 loses one run
+#: there, which repeats a cycle, leaves it and converges 13 iterations later.
+CYCLE_RTOL = 1e-8
 #: The damped iteration gives up when its line search needs a step shorter than
 #: LINE_SEARCH_MIN of the Newton step, or when STALL_ITERATIONS steps in a row were shorter
 #: than STALL_STEP: it is creeping along a kink of the merit (a contact switching), where it
@@ -334,7 +345,7 @@ class StationSolver:
             *_, F, J = kernels.newton(
                 x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-                *tables, *_pull_args(pull))
+                CYCLE_RTOL, *tables, *_pull_args(pull))
         return _Eval(F, J, fr, lp, fr.energy_value, fr.chain_gaps)
 
     @staticmethod
@@ -486,7 +497,7 @@ class StationSolver:
             x, ok, it, _, F, J = kernels.newton(
                 x0, float(s), int(max_iter), False, 0.0, FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-                *tables, *_pull_args(pull))
+                CYCLE_RTOL, *tables, *_pull_args(pull))
             if ok:
                 # a converged full-step run returns its evaluation at x
                 return x, self.evaluate(x, act, s, residual=(F, J), pull=pull), True, it
@@ -559,7 +570,7 @@ class StationSolver:
         x, ok, it, _, _, _ = kernels.newton(
             x0, float(s), int(max_iter), True, float(smoothing), FORCE_TOL, KINK_RES, alpha_min,
             STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
-            *self._solve_tables(act), *_pull_args(pull))
+            CYCLE_RTOL, *self._solve_tables(act), *_pull_args(pull))
         if ev0 is not None and np.array_equal(x, x0):
             return x, ev0, ok, it
         return x, self.evaluate(x, act, s, smoothing=smoothing, pull=pull), ok, it

@@ -1279,10 +1279,36 @@ def lu_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
+#: The periods (in iterations) of the cycles :func:`_cycling` looks for.
+CYCLE_PERIOD_MIN = 2
+CYCLE_PERIOD_MAX = 12
+
+
+@numba.njit(cache=True)
+def _cycling(res: np.ndarray, n: int, rtol: float) -> bool:
+    """Whether the last ``p + 1`` of the ``n`` residuals ``res`` each repeat the one ``p``
+    iterations before it to ``rtol`` (relative) for a period ``p`` in
+    :data:`CYCLE_PERIOD_MIN`..:data:`CYCLE_PERIOD_MAX`: the full steps go round a cycle and
+    do not converge (:func:`newton`)."""
+    k = n - 1
+    for p in range(CYCLE_PERIOD_MIN, CYCLE_PERIOD_MAX + 1):
+        if k - 2 * p < 0:
+            break
+        repeats = True
+        for j in range(p + 1):
+            a = res[k - j]
+            if not abs(a - res[k - j - p]) <= rtol * abs(a):
+                repeats = False
+                break
+        if repeats:
+            return True
+    return False
+
+
 @numba.njit(cache=True)
 def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, stall_step,
-           stall_iterations, smooth_stall_iterations, smooth_stall_decrease, frame_tables,
-           model, loop_rows, active, pull, q_pull):
+           stall_iterations, smooth_stall_iterations, smooth_stall_decrease, cycle_rtol,
+           frame_tables, model, loop_rows, active, pull, q_pull):
     """The compiled Newton iterations on :func:`station_residual` from ``x0``, the loop's
     topology held fixed (:meth:`xxbot.statics.equilibrium.StationSolver._newton_full` and
     ``_newton_damped`` document them).
@@ -1291,7 +1317,8 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
       most ``max_iter`` evaluations; near a solution on a kink of the problem, where the
       iterates alternate between its two sides, the mean of the last two Jacobians is used
       (below ``kink_res``, where the residual fell by less than half). ``x0`` is handed back
-      when it does not converge.
+      when it does not converge. ``cycle_rtol`` > 0: a run whose residuals go round a cycle
+      (:func:`_cycling`) stops there, not converged, as it would at ``max_iter``.
     * ``damped`` True: steps limited to 0.1 rad, 0.03 m and 0.05 rad, backtracked on
       ``|F / W|^2`` (Armijo 1e-4, halving down to ``alpha_min``; ``smoothing``: of the
       Fischer-Burmeister function), with the stall tests of ``stall_step`` /
@@ -1320,6 +1347,7 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
     dx = np.empty(0)
     # full steps
     res_prev = math.inf
+    history = np.empty(max(max_iter, 1))
     J_prev = np.empty((0, 0))
     have_prev = False
     # damped
@@ -1346,7 +1374,8 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
             res = scaled_max(F, weight)
             if res < force_tol:
                 return x, True, it - 1, n_eval, Fe, Je
-            if it == max_iter:
+            history[it - 1] = res
+            if it == max_iter or (cycle_rtol > 0.0 and _cycling(history, it, cycle_rtol)):
                 return x0.copy(), False, max_iter, n_eval, Fe, Je
             if have_prev and res < kink_res and res > 0.5 * res_prev:
                 dx = lu_solve(0.5 * (J + J_prev), -F)
