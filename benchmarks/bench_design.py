@@ -15,13 +15,20 @@ runs a grid; until 24 Dec it was a pool a row, about 10 % slower: each new pool'
 the compiled kernels again and wait for the row's last climb). Where the budget stopped the
 serial run, the whole grid's time is projected from the rows done (printed as a projection:
 the goal is then not met in any case). ``--skip-serial``: the parallel run over the whole
-grid. The whole 20 x 15 grid takes about 3 minutes on 2 cores and 6 serially at about 1.1 s a
-climb (24 Dec late, docs/design.md, "Benchmark").
+grid. The whole 20 x 15 grid takes about 3 minutes on 2 cores and 5-6 serially at about 1 s a
+climb (25 Dec, docs/design.md, "Benchmark").
+
+The serial run also counts the compiled residual evaluations of its climbs (each Newton run of
+:func:`xxbot.statics.kernels.newton` reports them; counted by a wrapper in this process, about
+a microsecond a run). At a fixed BLAS thread count (``benchmarks/run.py`` sets one) the count
+is the same on every run of the same code: on this shared machine, whose whole runs move by
+tens of per cent, it is the number to compare across commits, beside the times.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 
@@ -33,6 +40,27 @@ RISES_MM = [100.0 + 5.0 * i for i in range(20)]
 RUNS_MM = [200.0 + 10.0 * j for j in range(15)]
 GOAL_S = 60.0
 GOAL_NOT_MET = 3  # exit status: ran, but the goal was not met (benchmarks/README.md)
+
+
+@contextlib.contextmanager
+def counted_evaluations():
+    """Within the block, :func:`xxbot.statics.kernels.newton` (the solver calls it through its
+    module) adds its residual evaluations to the yielded one-element list; restored after."""
+    from xxbot.statics import kernels
+
+    total = [0]
+    newton = kernels.newton
+
+    def counted(*args):
+        out = newton(*args)
+        total[0] += out[3]
+        return out
+
+    kernels.newton = counted
+    try:
+        yield total
+    finally:
+        kernels.newton = newton
 
 
 def main() -> int:
@@ -58,14 +86,15 @@ def main() -> int:
     done, ser_rows, t_ser = list(rises), None, None
     if not args.skip_serial:
         done, ser_rows, t_ser = [], [], 0.0
-        for rise in rises:
-            t0 = time.perf_counter()
-            ser = envelope(robot, [rise], runs, settings=settings, jobs=1, progress=False)
-            t_ser += time.perf_counter() - t0
-            ser_rows += ser.rows
-            done.append(rise)
-            if args.budget_s > 0 and t_ser > args.budget_s:
-                break
+        with counted_evaluations() as evaluations:
+            for rise in rises:
+                t0 = time.perf_counter()
+                ser = envelope(robot, [rise], runs, settings=settings, jobs=1, progress=False)
+                t_ser += time.perf_counter() - t0
+                ser_rows += ser.rows
+                done.append(rise)
+                if args.budget_s > 0 and t_ser > args.budget_s:
+                    break
     m = len(done) * len(runs)
     whole = len(done) == len(rises)
     t0 = time.perf_counter()
@@ -78,6 +107,8 @@ def main() -> int:
     if t_ser is not None:
         print(f"serial             : {t_ser:7.2f} s for the same {m} staircases "
               f"({m / t_ser:.3f} staircases/s, {t_ser / m:.2f} s a climb)")
+        print(f"residual evaluations of the serial run: {evaluations[0]} "
+              f"({evaluations[0] / m:.0f} a climb)")
         print(f"speed-up {t_ser / t_par:.2f} x on {args.jobs} processes; "
               f"same rows: {ser_rows == par.rows}")
     if (nr, ng) == (20, 15):
