@@ -150,3 +150,33 @@ def test_passes_verdict_is_the_elementwise_rule(rows, mu):
     got = passes_verdict(ok, margin, fr, mu)
     assert got.tolist() == [bool(o and m > 0 and f <= mu) for o, m, f in rows]
     assert passes_verdict(*rows[0], mu) == got[0]
+
+
+def test_the_row_counts_the_landings_not_below_the_old_branch(robot, base):
+    """``n_jumps_not_lower``: the snap-throughs whose energy released is not above the
+    sweep's ENERGY_TOL, counted from the stations' jumps (synthetic ones on real stations)."""
+    from xxbot.statics.climb import ENERGY_TOL
+    from xxbot.statics.result import Jump
+
+    released = (2.5, -0.3, 0.0, 0.5 * ENERGY_TOL, 40.0)
+    stations = [dataclasses.replace(e, jump=None) for e in base.stations]
+    for k, energy in enumerate(released):
+        i = 2 + 2 * k
+        stations[i] = dataclasses.replace(stations[i], jump=Jump(
+            stations[i - 1].s, stations[i].s, 0.01, energy, "a test"))
+    row = climb_metrics(dataclasses.replace(base, stations=tuple(stations)), robot)
+    assert row["n_jumps_not_lower"] == 3
+
+
+def test_landings_not_below_the_old_branch_are_the_sweeps_own(robot):
+    """On a real climb the count is that of the snap-throughs whose note says no lower state
+    was found (the sweep's words, statics.climb.NOT_LOWER), the robot lifted onto the first
+    step among them (measured 25 Dec: two of four, 63 J above the old branch at 0.664 m)."""
+    from xxbot.statics.climb import NOT_LOWER
+
+    res = climb(robot, staircase_terrain(0.15, 0.26, 1, "ascend"), "ascend", 0.01)
+    row = climb_metrics(res, robot)
+    words = sum(NOT_LOWER in j.where for j in res.jumps)
+    assert words >= 1
+    assert row["n_jumps_not_lower"] == words
+    assert all(j.energy_released < 0 for j in res.jumps if NOT_LOWER in j.where)

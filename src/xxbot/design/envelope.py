@@ -65,7 +65,8 @@ COLUMNS: tuple[str, ...] = (
     "climbs", "outcome", "reason", "first_failure_s_m", "n_stations", "n_failed", "n_verified",
     "worst_margin_mm", "worst_margin_s_m", "peak_spring_N", "peak_spring",
     "peak_spring_limit_N", "peak_spring_ratio", "peak_pitch_deg", "peak_torque_Nm",
-    "min_clearance_mm", "peak_friction", "friction_ok", "n_jumps", "slope_deg",
+    "min_clearance_mm", "peak_friction", "friction_ok", "n_jumps", "n_jumps_not_lower",
+    "slope_deg",
     "nosings_spanned", "geometric_ok", "codes",
 )
 
@@ -95,8 +96,14 @@ def climb_metrics(result: Any, robot: Robot) -> dict[str, Any]:
     negative margin); a station where no equilibrium was found has no meaningful forces.
     ``n_verified`` says how many there were; with none, the metrics are NaN. ``peak_friction``
     and ``friction_ok`` are over the verified stations too, so ``climbs`` implies
-    ``friction_ok``.
+    ``friction_ok``. ``n_jumps_not_lower``: the snap-throughs onto a state not below the old
+    branch in energy (:attr:`~xxbot.statics.result.Jump.energy_released` not above
+    :data:`~xxbot.statics.climb.ENERGY_TOL`): no lower equilibrium was found where the branch
+    ended, so the drive lifts the robot onto the new branch (or a lower state was missed), a
+    transition the quasi-static model does not resolve.
     """
+    from xxbot.statics.climb import ENERGY_TOL
+
     sm = result.summary
     verified = [st for st in result.stations if st.audit.success]
     limits = {s.name: bump_stop_force(s) for s in robot.springs}
@@ -144,6 +151,7 @@ def climb_metrics(result: Any, robot: Robot) -> dict[str, Any]:
         "peak_friction": _f(friction),
         "friction_ok": bool(friction <= mu),
         "n_jumps": int(sm.n_jumps),
+        "n_jumps_not_lower": sum(not j.energy_released > ENERGY_TOL for j in result.jumps),
     }
 
 
@@ -218,9 +226,10 @@ def evaluate_staircase(task: Mapping[str, Any], context: Mapping[str, Any]) -> d
 
 
 #: The rows' version (part of their key in a sweep's store, :mod:`xxbot.design.sweep`): 2 since
-#: ``climbs`` folds the friction in (a station that needs more than mu_s: ``slips``), so rows
-#: stored before are computed again.
-evaluate_staircase.row_version = 2
+#: ``climbs`` folds the friction in (a station that needs more than mu_s: ``slips``), 3 since
+#: the rows count the snap-throughs onto a state not below the old branch
+#: (``n_jumps_not_lower``), so rows stored before are computed again.
+evaluate_staircase.row_version = 3
 
 
 @dataclass
