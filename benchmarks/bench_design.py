@@ -19,48 +19,28 @@ grid. The whole 20 x 15 grid takes about 3 minutes on 2 cores and 5-6 serially a
 climb (25 Dec, docs/design.md, "Benchmark").
 
 The serial run also counts the compiled residual evaluations of its climbs (each Newton run of
-:func:`xxbot.statics.kernels.newton` reports them; counted by a wrapper in this process, about
-a microsecond a run). At a fixed BLAS thread count (``benchmarks/run.py`` sets one) the count
-is the same on every run of the same code: on this shared machine, whose whole runs move by
-tens of per cent, it is the number to compare across commits, beside the times.
+:func:`xxbot.statics.kernels.newton` reports them; counted in this process by
+:func:`xxbot.statics.diagnostics.counted_evaluations`, about a microsecond a run). At a fixed
+BLAS thread count (``benchmarks/run.py`` sets one) the count is the same on every run of the
+same code: on this shared machine, whose whole runs move by tens of per cent, it is the number
+to compare across commits, beside the times.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import sys
 import time
 
 from _pinning import machine_line
 from xxbot.description.io import default_robot
 from xxbot.design.envelope import envelope
+from xxbot.statics.diagnostics import counted_evaluations
 
 RISES_MM = [100.0 + 5.0 * i for i in range(20)]
 RUNS_MM = [200.0 + 10.0 * j for j in range(15)]
 GOAL_S = 60.0
 GOAL_NOT_MET = 3  # exit status: ran, but the goal was not met (benchmarks/README.md)
-
-
-@contextlib.contextmanager
-def counted_evaluations():
-    """Within the block, :func:`xxbot.statics.kernels.newton` (the solver calls it through its
-    module) adds its residual evaluations to the yielded one-element list; restored after."""
-    from xxbot.statics import kernels
-
-    total = [0]
-    newton = kernels.newton
-
-    def counted(*args):
-        out = newton(*args)
-        total[0] += out[3]
-        return out
-
-    kernels.newton = counted
-    try:
-        yield total
-    finally:
-        kernels.newton = newton
 
 
 def main() -> int:

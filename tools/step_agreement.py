@@ -73,22 +73,14 @@ def run_climb(job: tuple[str, float, float, int, float, str | None]) -> dict:
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
     from xxbot.statics import climb as climb_module
-    from xxbot.statics import equilibrium, kernels
+    from xxbot.statics.diagnostics import counted_evaluations
 
-    evaluations = [0]
-    newton = kernels.newton
-
-    def counted(*args):
-        out = newton(*args)
-        evaluations[0] += out[3]
-        return out
-
-    equilibrium.kernels.newton = counted  # the solver calls it through its module
     terrain = Terrain.staircase(rise, run, count,
                                 direction="down" if direction == "descend" else "up")
-    t0 = time.perf_counter()
-    res = climb_module.climb(default_robot(), terrain, direction, step)
-    wall = time.perf_counter() - t0
+    with counted_evaluations() as evaluations:
+        t0 = time.perf_counter()
+        res = climb_module.climb(default_robot(), terrain, direction, step)
+        wall = time.perf_counter() - t0
     return {"s": np.array([st.s for st in res.stations]),
             "ok": np.array([st.success for st in res.stations]),
             "q": np.array([st.q for st in res.stations]),
