@@ -106,9 +106,9 @@ KINK_RES = 1e-2
 #: A full-step run stops, not converged, when its residuals repeat those of a cycle of 2-12
 #: iterations to this relative tolerance (:func:`xxbot.statics.kernels._cycling`; 0: never):
 #: it goes round the cycle until its iteration limit. Measured 25 Dec on eight 3-step grid
-#: climbs (the benchmark's): 2018 full-step runs failed, 727 of them on such a cycle, where
-#: they spent 13359 of the 148043 full-step evaluations; none of the 7380 runs that converged
-#: repeated a cycle on the way. Replayed on the full-step runs of six short climbs
+#: climbs (the benchmark's): 2018 full-step runs failed, 727 of them on such a cycle, and
+#: stopping them there saves 13359 of the 148043 full-step evaluations; none of the 7380 runs
+#: that converged repeated a cycle on the way. Replayed on the full-step runs of six short climbs
 #: (``tests/test_statics_newton_cycles.py``; which runs they make depends on the BLAS's
 #: round-off): no convergent run lost, 7105 evaluations saved of 3819 runs with one BLAS
 #: thread, 6578 of 3874 with two. With two threads a tolerance of 1e-6 to 1e-2 loses one run
