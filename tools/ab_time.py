@@ -7,8 +7,9 @@ of ``tools/where_time_goes.py``). Two worker interpreters, one per tree (one BLA
 load the package and climb a short staircase once (the compiled kernels loaded); then, for
 each round and each flight, one worker climbs it while the other waits, then the other, the
 order swapped every round. It prints each flight's CPU time in both trees (the sum over the
-rounds), the ratio new / old, the ratio of the totals, and whether both trees gave the same
-stations (every DOF, bit for bit) on each flight.
+rounds), the ratio new / old, the ratio of the totals and of each round's totals (their spread
+is the noise), and whether both trees gave the same stations (every DOF, bit for bit) on each
+flight.
 
 Why: whole runs on the shared machines of this project move by tens of per cent over minutes
 (docs/climb.md, "Speed (measured)"). Climbs of both trees one after the other, a second or so
@@ -96,16 +97,20 @@ def main(argv: list[str] | None = None) -> int:
     flights = args.flights or [parse_flight(f) for f in DEFAULT_FLIGHTS]
     procs = {"old": start(args.old), "new": start(args.new)}
     cpu = {(k, i): 0.0 for k in procs for i in range(len(flights))}
+    rounds: list[float] = []  # new / old of each round's totals
     same = [True] * len(flights)
     try:
         for r in range(args.rounds):
             order = ("old", "new") if r % 2 == 0 else ("new", "old")
+            total = {k: 0.0 for k in procs}
             for i, (direction, rise, run, count) in enumerate(flights):
                 job = [direction, rise, run, count, args.step_mm * 1e-3]
                 got = {k: ask(procs[k], job) for k in order}
                 for k in procs:
                     cpu[k, i] += got[k]["cpu"]
+                    total[k] += got[k]["cpu"]
                 same[i] &= got["old"]["stations"] == got["new"]["stations"]
+            rounds.append(total["new"] / total["old"])
     finally:
         for proc in procs.values():
             proc.stdin.close()
@@ -118,7 +123,8 @@ def main(argv: list[str] | None = None) -> int:
               + ("the same stations" if same[i] else "OTHER stations"))
     ta = sum(cpu["old", i] for i in range(len(flights)))
     tb = sum(cpu["new", i] for i in range(len(flights)))
-    print(f"all: old {ta:.2f} s, new {tb:.2f} s, new / old {tb / ta:.3f}")
+    print(f"all: old {ta:.2f} s, new {tb:.2f} s, new / old {tb / ta:.3f}; the rounds' ratios "
+          + ", ".join(f"{v:.3f}" for v in rounds))
     return 0
 
 
