@@ -27,11 +27,9 @@ import sys
 import time
 from pathlib import Path
 
-from step_agreement import parse_flight  # noqa: E402  (the same flights, this folder)
+from step_agreement import parse_flight  # the same flights (this folder)
+from where_time_goes import DEFAULT_FLIGHTS  # the eight 3-step grid climbs
 
-DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
-    (100, 250), (150, 260), (195, 290), (120, 300), (170, 220), (130, 340), (180, 240),
-    (110, 210)))
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 
@@ -45,6 +43,7 @@ def worker() -> None:
 
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
+    from xxbot.design.envelope import staircase_terrain
     from xxbot.statics.climb import climb
 
     robot = default_robot()
@@ -52,8 +51,7 @@ def worker() -> None:
     print(json.dumps({"ready": True}), flush=True)
     for line in sys.stdin:
         direction, rise, run, count, step = json.loads(line)
-        terrain = Terrain.staircase(rise, run, count,
-                                    direction="down" if direction == "descend" else "up")
+        terrain = staircase_terrain(rise, run, count, direction)
         c0, t0 = time.process_time(), time.perf_counter()
         res = climb(robot, terrain, direction, step)
         cpu, wall = time.process_time() - c0, time.perf_counter() - t0

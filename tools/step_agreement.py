@@ -71,12 +71,11 @@ def run_climb(job: tuple[str, float, float, int, float, str | None]) -> dict:
     direction, rise, run, count, step, setup = job
     run_setup(setup)
     from xxbot.description.io import default_robot
-    from xxbot.description.terrain import Terrain
+    from xxbot.design.envelope import staircase_terrain
     from xxbot.statics import climb as climb_module
     from xxbot.statics.diagnostics import counted_evaluations
 
-    terrain = Terrain.staircase(rise, run, count,
-                                direction="down" if direction == "descend" else "up")
+    terrain = staircase_terrain(rise, run, count, direction)
     with counted_evaluations() as evaluations:
         t0 = time.perf_counter()
         res = climb_module.climb(default_robot(), terrain, direction, step)

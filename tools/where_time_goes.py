@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from xxbot.description.io import default_robot
     from xxbot.description.terrain import Terrain
+    from xxbot.design.envelope import staircase_terrain
     from xxbot.statics import climb as climb_mod
     from xxbot.statics import equilibrium, kernels
 
@@ -138,8 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     equilibrium.solve_station(robot, Terrain.staircase(0.14, 0.25, 1), 0.5)  # load kernels
     t_all = 0.0
     for direction, rise, run, count in flights:
-        terrain = Terrain.staircase(rise, run, count,
-                                    direction="down" if direction == "descend" else "up")
+        terrain = staircase_terrain(rise, run, count, direction)
         land_before = spent["land"]
         t0 = time.perf_counter()
         res = climb_mod.climb(robot, terrain, direction, args.step_mm * 1e-3)
