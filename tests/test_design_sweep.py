@@ -141,6 +141,28 @@ def test_changed_robot_is_not_reused(tmp_path, ctx):
     assert again.n_computed == 1 and again.n_resumed == 0
 
 
+def test_changed_code_is_not_reused(tmp_path, ctx, monkeypatch):
+    """Rows stored by other code (here the evaluation's own module, edited) are computed
+    again; the same code resumes them."""
+    from xxbot.design import sweep as sweep_mod
+
+    module = tmp_path / "edited_evaluation.py"
+    module.write_text("from xxbot.design.evaluate import geometry as evaluate\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    name = "edited_evaluation:evaluate"
+    tasks = _grid(rises=(140.0,), runs=(250.0, 300.0))
+    store = tmp_path / "s.jsonl"
+    first = run_sweep(name, tasks, ctx, store=store, jobs=1, progress=False)
+    assert first.success and first.n_computed == 2
+    same = run_sweep(name, tasks, ctx, store=store, jobs=1, progress=False)
+    assert same.n_computed == 0 and same.n_resumed == 2
+    module.write_text("# edited\nfrom xxbot.design.evaluate import geometry as evaluate\n")
+    sweep_mod._source_digest.cache_clear()  # a new process reads the files again
+    edited = run_sweep(name, tasks, ctx, store=store, jobs=1, progress=False)
+    assert edited.n_computed == 2 and edited.n_resumed == 0
+    assert [r["slope_deg"] for r in edited.rows] == [r["slope_deg"] for r in first.rows]
+
+
 def test_errors_are_rows_and_not_stored(tmp_path, ctx, tests_on_path):
     tasks = _grid(rises=(140.0, 160.0), runs=(250.0,))
     res = run_sweep("test_design_sweep:failing", tasks, ctx, store=tmp_path / "s.jsonl",

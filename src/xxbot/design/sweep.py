@@ -10,12 +10,14 @@ Durability
 ----------
 Every finished task is appended, as one JSON line, to a *store* file and forced to disk
 (``flush`` + ``os.fsync``) before the next result is taken. The line carries a key: the SHA-256
-of the evaluation's path, the task and the context (so a changed robot or setting never reuses
-old rows). When the same sweep is started again it reads the store, keeps the rows whose keys it
-needs, and computes only the rest: an interrupted sweep resumes where it stopped. A line cut short
-by a kill is detected (no trailing newline / not valid JSON) and dropped. The final CSV (and every
-other file written through :func:`atomic_write`) is written to a temporary file in the same folder,
-fsynced and renamed over the target, so no result file is ever half-written.
+of the evaluation's path, the task, the context and the code (:func:`code_fingerprint`: every
+source file of the package and the evaluation's module), so a changed robot, setting or program
+never reuses old rows. When the same sweep is started again it reads the store, keeps the rows
+whose keys it needs, and computes only the rest: an interrupted sweep resumes where it stopped.
+A line cut short by a kill is detected (no trailing newline / not valid JSON) and dropped. The
+final CSV (and every other file written through :func:`atomic_write`) is written to a temporary
+file in the same folder, fsynced and renamed over the target, so no result file is ever
+half-written.
 
 Rows always pass through the same JSON round trip, fresh or resumed, so a resumed sweep writes a
 CSV identical byte for byte to an uninterrupted one. An evaluation whose rows change meaning
@@ -39,6 +41,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import fcntl
+import functools
 import hashlib
 import importlib
 import io
@@ -87,13 +90,46 @@ def fingerprint(obj: Any) -> str:
 
 
 def task_key(evaluation: str, task: Mapping[str, Any], context_fp: str,
-             version: Any = None) -> str:
-    """Key of one task's row in the store: hash of the evaluation path, the task, the context
-    and the evaluation's ``row_version`` (left out when it has none)."""
+             version: Any = None, code: str | None = None) -> str:
+    """Key of one task's row in the store: hash of the evaluation path, the task, the context,
+    the evaluation's ``row_version`` and the :func:`code_fingerprint` (each of the last two
+    left out when None)."""
     key = {"evaluation": evaluation, "task": task, "context": context_fp}
     if version is not None:
         key["row_version"] = version
+    if code is not None:
+        key["code"] = code
     return fingerprint(key)
+
+
+@functools.cache
+def _source_digest(files: tuple[tuple[str, str], ...]) -> str:
+    """SHA-256 of ``(name, path)`` files: each name and the bytes of its file."""
+    h = hashlib.sha256()
+    for name, path in files:
+        h.update(name.encode() + b"\0")
+        h.update(Path(path).read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def code_fingerprint(evaluation: str) -> str:
+    """SHA-256 of the code that computes the rows: every ``.py`` file of the installed
+    ``xxbot`` package (by its name inside the package, so not by where it is installed) and
+    the evaluation's own module file when it lies outside the package (by its base name).
+
+    Part of every row's key (:func:`task_key`): a sweep resumed after the code changed (an
+    upgrade, or an edit of a working tree) computes its rows again instead of mixing rows of
+    two versions in one CSV (a change of a landing rule may change a climb's rows without its
+    evaluation's ``row_version`` changing). The files are read once per process."""
+    import xxbot
+
+    root = Path(xxbot.__file__).resolve().parent
+    files = [(str(p.relative_to(root)), str(p)) for p in sorted(root.rglob("*.py"))]
+    mod = sys.modules.get(evaluation.partition(":")[0])
+    own = getattr(mod, "__file__", None)
+    if own is not None and not Path(own).resolve().is_relative_to(root):
+        files.append((Path(own).name, str(Path(own).resolve())))
+    return _source_digest(tuple(files))
 
 
 def limit_blas_threads(limits: int = BLAS_THREADS) -> Any:
@@ -426,7 +462,8 @@ def run_sweep(
     version = getattr(fn, "row_version", None)
     t0 = time.perf_counter()
     ctx_fp = fingerprint(context)
-    keys = [task_key(evaluation, t, ctx_fp, version) for t in tasks]
+    code = code_fingerprint(evaluation)
+    keys = [task_key(evaluation, t, ctx_fp, version, code) for t in tasks]
 
     store_obj = ResultStore(store) if store is not None else None
     done: dict[str, dict[str, Any]] = {}
