@@ -7,6 +7,8 @@ other in this process with counters wrapped round the sweep's own functions (not
 changed: the climbs' results are the same as without them) and it prints
 
 * the wall time of each climb, its snap-throughs and the time of its landings;
+* the stations by what their step ran (a landing, sub-steps only, one warm solve): count,
+  time and time each;
 * every landing candidate of :func:`xxbot.statics.climb._land`: calls, time, and how often
   its result was the landing taken (below the old branch or, where none was, the nearest);
 * the compiled Newton runs (:func:`xxbot.statics.kernels.newton`) by where they ran (the main
@@ -135,8 +137,30 @@ def main(argv: list[str] | None = None) -> int:
 
     equilibrium.kernels.newton = newton_counted  # the solver calls it through its module
 
+    # each station's step (climb._advance) by what it ran: a landing, sub-steps only, or one
+    # warm solve (the recoveries after failed stations, the period's copies and the passes
+    # after the sweep are the rest of a climb's time)
+    steps: collections.Counter = collections.Counter()
+    step_time: collections.Counter = collections.Counter()
+    advance = climb_mod._advance
+
+    @functools.wraps(advance)
+    def advance_counted(*a, **k):
+        n_land, n_follow = calls["land"], calls["follow"]
+        t0 = time.perf_counter()
+        out = advance(*a, **k)
+        kind = ("a landing" if calls["land"] > n_land
+                else "sub-steps" if calls["follow"] > n_follow else "one solve")
+        steps[kind] += 1
+        step_time[kind] += time.perf_counter() - t0
+        return out
+
+    climb_mod._advance = advance_counted
+
     robot = default_robot()
     equilibrium.solve_station(robot, Terrain.staircase(0.14, 0.25, 1), 0.5)  # load kernels
+    steps.clear()
+    step_time.clear()
     t_all = 0.0
     for direction, rise, run, count in flights:
         terrain = staircase_terrain(rise, run, count, direction)
@@ -151,6 +175,16 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\nall {len(flights)} climbs: {t_all:.2f} s; landings {spent['land']:.2f} s "
           f"({100 * spent['land'] / t_all:.0f} %), follows on the main line "
           f"{spent['follow']:.2f} s ({100 * spent['follow'] / t_all:.0f} %)")
+    print("\nstations by what their step ran (a landing: the follow to the branch end, the "
+          "landing, the follow on to the station; sub-steps: a follow and no landing; one "
+          "solve: neither)")
+    for kind in ("a landing", "sub-steps", "one solve"):
+        n, t = steps[kind], step_time[kind]
+        print(f"  {kind:>18}: {n:5d} stations {t:7.2f} s ({100 * t / t_all:4.1f} %), "
+              f"{1e3 * t / max(n, 1):6.2f} ms each")
+    rest = t_all - sum(step_time.values())
+    print(f"  {'the rest':>18}: {rest:7.2f} s ({100 * rest / t_all:4.1f} %): recoveries after "
+          "failed stations, the period's copies, the passes after the sweep")
     print("\nlanding candidates: calls, time, taken as the landing (lower / not lower; "
           "near or tip: Newton from the last pose, before the candidates, or a tipping pose)")
     keys = sorted({k for k in calls if k.startswith("land>")} | {k for k, _ in taken},
