@@ -10,6 +10,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as hst
 
 import xxbot.statics.climb as climb_module
 from xxbot.description.io import default_robot
@@ -17,7 +19,7 @@ from xxbot.description.terrain import Terrain
 from xxbot.errors import InputError
 from xxbot.statics.climb import NOT_LOWER, NOT_VERIFIED, _energy_released, climb, sweep_range
 from xxbot.statics.equilibrium import ActiveSet, WarmStart
-from xxbot.statics.result import OUTCOMES
+from xxbot.statics.result import EXTREME_TIE, OUTCOMES, first_extreme
 
 ROBOT = default_robot()
 STAIRS = Terrain.staircase(0.14, 0.25, 4)
@@ -510,3 +512,21 @@ def test_the_summary_reads_the_records_as_the_objects_say():
     copies = [dataclasses.replace(e) for e in res.stations]
     assert all(e.reported is None for e in copies)
     assert summarize(res.stations) == summarize(copies)
+
+
+@given(hst.lists(hst.floats(-1e6, 1e6), min_size=1, max_size=30), hst.booleans())
+def test_an_extreme_is_reported_at_its_first_station(values, largest):
+    """A sweep's extremes (statics.result.first_extreme): the first value within EXTREME_TIE
+    of the largest (smallest), so that copies of one state one step of a regular flight apart, equal
+    to round-off, give one station whatever their last digits."""
+    k = first_extreme(values, largest)
+    best = max(values) if largest else min(values)
+    tie = EXTREME_TIE * max(1.0, abs(best))
+    assert abs(values[k] - best) <= tie
+    assert all(abs(v - best) > tie for v in values[:k])
+    # a later copy of the extreme, beyond it by round-off, does not move it (unless a value
+    # lies on the edge of the tie, which the copy's last digits then decide)
+    bumped = [*values, best + (1e-15 * max(1.0, abs(best)) if largest
+                              else -1e-15 * max(1.0, abs(best)))]
+    if all(abs(abs(v - best) - tie) > 1e-3 * tie for v in values):
+        assert first_extreme(bumped, largest) == k

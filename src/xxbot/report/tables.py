@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.statics.output import climb_columns
-from xxbot.statics.result import passes_verdict
+from xxbot.statics.result import first_extreme, passes_verdict
 
 
 def _ranges(s: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -227,20 +227,22 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
     if ok.any():
         idx = np.nonzero(ok)[0]
         m = cols["stability_margin_m"]
-        i = idx[np.argmin(m[idx])]
+        # each extreme at the first station that reaches it (ties to round-off: the copies
+        # of a state one step of a regular flight apart), as the sweep's own summary
+        i = idx[first_extreme(m[idx], largest=False)]
         out.worst_margin_m, out.worst_margin_s = float(m[i]), float(s[i])
         best = (-math.inf, "", math.nan)
         for name in ("S1", "S2", "S3", "S4"):
             f = cols[f"{name}_force_N"]
-            j = idx[np.argmax(f[idx])]
+            j = idx[first_extreme(f[idx], largest=True)]
             if f[j] > best[0]:
                 best = (float(f[j]), name, float(s[j]))
         out.peak_spring_N, out.peak_spring_name, out.peak_spring_s = best
         c = np.abs(cols["drive_torque_Nm"])
-        j = idx[np.argmax(c[idx])]
+        j = idx[first_extreme(c[idx], largest=True)]
         out.peak_torque_Nm, out.peak_torque_s = float(cols["drive_torque_Nm"][j]), float(s[j])
         fr = cols["friction_required"]
-        j = idx[np.argmax(fr[idx])]
+        j = idx[first_extreme(fr[idx], largest=True)]
         out.friction_peak, out.friction_peak_s = float(fr[j]), float(s[j])
         out.slip_ranges = _ranges(s, ok & (fr > mu_s))
         out.tip_ranges = _ranges(s, ok & (m <= 0))

@@ -53,7 +53,7 @@ from xxbot.statics.equilibrium import (
     solver_solve,
 )
 from xxbot.statics.model import N_DOF, taut_topology
-from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump
+from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump, first_extreme
 
 #: Smallest sub-step used to follow a branch to its end [m] (and at least
 #: ``SUBSTEP_FRACTION`` of the sweep step).
@@ -1503,20 +1503,23 @@ def _peak_spring(e: Equilibrium) -> tuple[float, str]:
 def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
               direction: str = "ascend") -> ClimbSummary:
     """Verdict and extremes of a sweep (extremes over the audited equilibria only; the margin
-    over every station, as a failed station has no equilibrium to be stable in)."""
+    over every station, as a failed station has no equilibrium to be stable in). Each extreme
+    is reported at the first station that reaches it
+    (:data:`~xxbot.statics.result.EXTREME_TIE`), with that
+    station's value."""
     allst = list(stations)
     failed = [e for e in allst if not e.success]
     st = [e for e in allst if e.audit.success] or allst
     margins = np.array([e.stability.margin for e in st])
-    k = int(np.argmin(margins))
+    k = first_extreme(margins, largest=False)
     spring = [(*_peak_spring(e), e.s) for e in st]
-    ks = int(np.argmax([x[0] for x in spring]))
+    ks = first_extreme([x[0] for x in spring], largest=True)
     torque = np.array([abs(e.drive_torque) for e in st])
-    kt = int(np.argmax(torque))
+    kt = first_extreme(torque, largest=True)
     fr = np.array([e.friction_required for e in st])
-    kf = int(np.argmax(fr))
+    kf = first_extreme(fr, largest=True)
     cl = np.array([e.clearance for e in st])
-    kc = int(np.argmin(cl))
+    kc = first_extreme(cl, largest=False)
     return ClimbSummary(
         climbed=not failed, n_stations=len(allst), n_failed=len(failed),
         worst_margin=float(margins[k]), worst_margin_s=float(st[k].s),

@@ -853,6 +853,29 @@ class Equilibrium:
 SLIPS = "slips"
 
 
+#: Values of a sweep's extreme within this (relative, and absolute in the value's unit) of
+#: the extreme are ties: :func:`xxbot.statics.climb.summarize` and
+#: :func:`xxbot.report.tables.climb_summary` report the first of them. On a regular flight a
+#: state repeats one step further on (docs/climb.md, "A regular flight repeats itself") with
+#: the same forces to round-off, and which copy round-off makes the larger one moves with the
+#: last digits (the paper's ascent: its peak friction 0.718 at 1.240 and at 1.490 m, equal to
+#: 3e-15).
+EXTREME_TIE = 1e-9
+
+
+def first_extreme(values: Any, largest: bool) -> int:
+    """Index of the first of ``values`` within :data:`EXTREME_TIE` of their largest
+    (``largest``) or smallest value."""
+    v = np.asarray(values, dtype=float)
+    k = int(np.argmax(v) if largest else np.argmin(v))  # numpy's: the first NaN, if any
+    best = float(v[k])
+    if not math.isfinite(best):
+        return k
+    tie = EXTREME_TIE * max(1.0, abs(best))
+    near = v >= best - tie if largest else v <= best + tie
+    return int(np.flatnonzero(near)[0])
+
+
 def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float) -> Any:
     """The climb verdict of one station (or of arrays of them, elementwise).
 
