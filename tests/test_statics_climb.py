@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
@@ -216,7 +217,9 @@ def _advance_past_the_end(monkeypatch, fake_solve, minimum):
     monkeypatch.setattr(climb_module, "solve_other_paths", lambda *a, **k: None)
     monkeypatch.setattr(climb_module, "_relaxed", lambda *a: None)
     prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
-    return climb_module._advance(None, prev, S_NEXT, 0.01, 0, before)
+    # every solve is faked: the solver only holds the landing's limit of full Newton steps
+    solver = SimpleNamespace(full_steps_at_most=lambda n: contextlib.nullcontext())
+    return climb_module._advance(solver, prev, S_NEXT, 0.01, 0, before)
 
 
 @pytest.mark.parametrize("minimum, lower", [

@@ -303,6 +303,19 @@ BACK_SOLVES = 8
 #: Rigid pitch perturbations [rad] of the ended branch's last pose from which the energy is
 #: also minimised when no lower landing was found otherwise (the robot may fall either way).
 LANDING_PITCH_KICKS = (math.radians(-3.0), math.radians(3.0))
+#: The most iterations of a full-step Newton run inside a landing (:func:`_land`; elsewhere
+#: 50). A run that wanders for more than 20 iterations before it converges lands on an
+#: equilibrium far from the fall. Measured 25 Dec (session 24) against 50: the paper's
+#: staircase the same both ways at 5 mm (every DOF within 3.4e-12); the 5 and 1 mm sweeps of
+#: ``tools/step_agreement.py``'s eight flights agree at 2985 stations instead of 3026 and
+#: those of 18 grid flights at 6080 instead of 6076, with 12 % and 19 % fewer residual
+#: evaluations; 35 grid staircases (rises 100-190 mm by 15, runs 200-340 mm by 35) the same
+#: verdicts, 20 of them the same rows, the others a snap-through more or fewer, 16 % fewer
+#: evaluations and 13 % less CPU time. The flight that loses (180 x 200 mm x 3, 331 -> 281
+#: stations) now finds a lower landing at 0.758 m (5.3 J below the old branch, where 50
+#: iterations found only one 11 J above) and its two sweeps part at 0.805 m. At 12 the
+#: paper's ascent agrees at 400 of 403 stations.
+LANDING_FULL_STEPS = 20
 #: Said in ``Jump.where`` when no verified landing below the old branch was found.
 NOT_LOWER = "no lower-energy equilibrium found"
 #: Said in the station's message when no verified landing was found at all.
@@ -622,12 +635,25 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     stability margin below zero: the stable branch ended before ``s``); candidates 1 and those
     continuous with ``end`` are not landings (they are ``end`` itself).
 
+    Every full-step Newton run of the landing (its candidates, their follows and the energy
+    comparisons) stops after at most :data:`LANDING_FULL_STEPS` iterations (50 elsewhere;
+    until 25 Dec, session 24, here too).
+
     Returns
     -------
     (Equilibrium, str, float, float)
         The landing, a note for the snap-through's description ("" when it is lower), the
         energy released [J] and the station the energies were compared at [m].
     """
+    with solver.full_steps_at_most(LANDING_FULL_STEPS):
+        return _search_landing(solver, end, before, s, step, seen, fall=fall, ahead=ahead)
+
+
+def _search_landing(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
+                    s: float, step: float, seen: list[Equilibrium] | tuple = (), *,
+                    fall: bool = False, ahead: list[Equilibrium] | None = None
+                    ) -> tuple[Equilibrium, str, float, float]:
+    """:func:`_land`'s search through its candidates (under its limit of full steps)."""
     warm = end.extras["warm"]
     min_substep = _min_substep(step)
 

@@ -40,9 +40,11 @@ restarts Newton from there.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import struct
 from collections import OrderedDict
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -246,6 +248,22 @@ class StationSolver:
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
+        #: the most full Newton steps of a run while :meth:`full_steps_at_most` holds (None:
+        #: the run's own limit)
+        self.full_step_limit: int | None = None
+
+    @contextlib.contextmanager
+    def full_steps_at_most(self, n: int) -> Iterator[None]:
+        """Within the block every full-step Newton run of this solver stops, not converged,
+        after at most ``n`` iterations (its own limit if smaller): a landing's candidates
+        (:func:`xxbot.statics.climb._land`, :data:`xxbot.statics.climb.LANDING_FULL_STEPS`).
+        Nested blocks keep the smallest limit; the previous one is restored on exit."""
+        previous = self.full_step_limit
+        self.full_step_limit = int(n) if previous is None else min(previous, int(n))
+        try:
+            yield
+        finally:
+            self.full_step_limit = previous
 
     def forget_solves(self) -> None:
         """Forget the remembered solves and fallbacks (:meth:`solve`, :meth:`fallback`): the
@@ -450,7 +468,10 @@ class StationSolver:
 
     def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool,
                 pull: tuple | None = None):
-        x, ev, ok, it_full = self._newton_full(x0, act, s, 2 * max_iter, pull, quick=quick)
+        n_full = 2 * max_iter
+        if self.full_step_limit is not None:
+            n_full = min(n_full, self.full_step_limit)
+        x, ev, ok, it_full = self._newton_full(x0, act, s, n_full, pull, quick=quick)
         if ok:
             return x, ev, ok, it_full
         # a failed full-step iteration hands back its evaluation at x0 (None if it raised): the
@@ -681,7 +702,8 @@ class StationSolver:
         damped or smoothed iteration (for one candidate among many); ``pull``: ``(c, q_ref)``,
         a viscous force ``-c (q - q_ref)`` on the generalised forces of z_A and the angles (a
         step of the overdamped fall, :func:`xxbot.statics.climb._relaxed`), None for none."""
-        key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick, pull)
+        key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick, pull,
+                         self.full_step_limit)
         memo = self._solve_memo
         out = memo.get(key)
         if out is None:
@@ -1233,15 +1255,17 @@ _DOUBLE = struct.Struct("=d")
 
 
 def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
-               signature0, quick: bool, pull: tuple | None = None) -> tuple:
-    """The exact inputs of a :meth:`StationSolver.solve` call, hashable."""
+               signature0, quick: bool, pull: tuple | None = None,
+               full_step_limit: int | None = None) -> tuple:
+    """The exact inputs of a :meth:`StationSolver.solve` call (with the solver's
+    :attr:`~StationSolver.full_step_limit`), hashable."""
     # the keys in order and the values' bits (-0.0 and 0.0 differ), as one string
     lam = None if lam0 is None else (tuple(lam0), struct.pack(f"={len(lam0)}d", *lam0.values()))
     pulled = None if pull is None else (_bits(pull[0]),
                                         np.asarray(pull[1], dtype=float).tobytes())
     return (np.asarray(q0, dtype=float).tobytes(), tuple(act.contacts), tuple(act.stops),
             tuple(act.hinges), act.topology, _bits(s), lam, int(max_rounds), signature0,
-            bool(quick), pulled)
+            bool(quick), pulled, full_step_limit)
 
 
 _NO_PULL = (0.0, np.zeros(N_DOF))

@@ -1,0 +1,79 @@
+"""The landing's limit of full Newton steps (climb.LANDING_FULL_STEPS): every full-step run of
+a landing stops after that many iterations, the runs elsewhere keep their own limit, and a
+solve remembered under one limit is not handed out under another."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import xxbot.statics.climb as climb_module
+from xxbot.description.io import default_robot
+from xxbot.description.terrain import Terrain
+from xxbot.statics.equilibrium import StationSolver, get_solver, solve_station
+
+
+def test_the_limit_holds_inside_a_landing_only(monkeypatch):
+    limits: list[tuple[bool, int]] = []
+    in_landing = [0]
+    full = StationSolver._newton_full
+
+    def spy(self, x0, act, s, max_iter, pull=None, quick=False):
+        limits.append((in_landing[0] > 0, max_iter))
+        return full(self, x0, act, s, max_iter, pull, quick=quick)
+
+    land = climb_module._land
+
+    def counted_land(*a, **k):
+        in_landing[0] += 1
+        try:
+            return land(*a, **k)
+        finally:
+            in_landing[0] -= 1
+
+    monkeypatch.setattr(StationSolver, "_newton_full", spy)
+    monkeypatch.setattr(climb_module, "_land", counted_land)
+    res = climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 1), "ascend", 0.01)
+    assert res.summary.n_jumps > 0  # the climb has landings
+    inside = {n for landing, n in limits if landing}
+    outside = {n for landing, n in limits if not landing}
+    assert inside == {climb_module.LANDING_FULL_STEPS}
+    assert outside == {50}
+
+
+def test_limits_nest_and_restore():
+    solver = get_solver(default_robot(), Terrain.staircase(0.14, 0.25, 1))
+    assert solver.full_step_limit is None
+    with solver.full_steps_at_most(20):
+        assert solver.full_step_limit == 20
+        with solver.full_steps_at_most(30):
+            assert solver.full_step_limit == 20  # the smaller one holds
+        with solver.full_steps_at_most(5):
+            assert solver.full_step_limit == 5
+        assert solver.full_step_limit == 20
+    assert solver.full_step_limit is None
+
+
+def test_a_remembered_solve_is_not_handed_out_under_another_limit(monkeypatch):
+    robot, terrain = default_robot(), Terrain.staircase(0.14, 0.25, 1)
+    eq = solve_station(robot, terrain, 0.5)
+    assert eq.audit.success
+    solver = get_solver(robot, terrain)
+    warm = eq.extras["warm"]
+    q0 = warm.q.copy()
+    q0[1] += 0.01  # a start of its own, not remembered from the station's solve
+    calls = []
+    inner = StationSolver._solve
+
+    def counted(self, *a, **k):
+        calls.append(self.full_step_limit)
+        return inner(self, *a, **k)
+
+    monkeypatch.setattr(StationSolver, "_solve", counted)
+    plain = solver.solve(q0, warm.active, 0.5, dict(warm.lam))
+    again = solver.solve(q0, warm.active, 0.5, dict(warm.lam))
+    with solver.full_steps_at_most(20):
+        limited = solver.solve(q0, warm.active, 0.5, dict(warm.lam))
+    assert calls == [None, 20]  # the repeat came from the memo, the limited call did not
+    assert plain[3] and again[3] and limited[3]
+    assert np.array_equal(plain[0], again[0])
+
