@@ -215,6 +215,15 @@ class _LoopNames:
 KAPPA = 1e5
 #: Gap below which a wheel-chain pair becomes a candidate [m].
 WINDOW = 0.03
+#: The most other track paths :meth:`StationSolver.solve_alternatives` solves from (fewest
+#: wheels put in or out of the loop first). 24 until 25 Dec (session 24); measured then with
+#: the landings' limit of full steps (``climb.LANDING_FULL_STEPS``), 12 against 24: the 5 and 1
+#: mm sweeps of ``tools/step_agreement.py``'s eight flights agree at 3002 stations instead of
+#: 2985 (120 x 300 mm 379 -> 396, the others the same) and those of 18 grid flights at 6089
+#: instead of 6080 (three better, none worse), with 3.8 % and 5.9 % fewer residual
+#: evaluations. (Session 22 measured the same without the limit: 6076 -> 6074 stations, 4.6 %
+#: fewer evaluations.)
+OTHER_PATH_TRIES = 12
 
 
 class StationSolver:
@@ -867,7 +876,7 @@ class StationSolver:
             CROSS_TOL, ON_CORNER_TOL, ON_CORNER_MARGIN))
 
     def solve_alternatives(self, q0: np.ndarray, act: ActiveSet, s: float,
-                           lam0: dict | None = None, max_tries: int = 24):
+                           lam0: dict | None = None, max_tries: int = OTHER_PATH_TRIES):
         """:meth:`solve` from other track paths: where a branch has ended, the robot lands
         with a different set of wheels on the track (a wheel that pressed the track onto a
         nosing from inside the loop comes onto it, one that was on it lifts). The wheels
@@ -1168,7 +1177,7 @@ def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
 
 
 def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
-                      max_tries: int = 24) -> Equilibrium | None:
+                      max_tries: int = OTHER_PATH_TRIES) -> Equilibrium | None:
     """A verified equilibrium at ``s`` on another track path than the warm start's
     (:meth:`StationSolver.solve_alternatives`): for landing where a branch has ended. None when
     no other path gives one."""
