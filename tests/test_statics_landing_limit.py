@@ -77,3 +77,31 @@ def test_a_remembered_solve_is_not_handed_out_under_another_limit(monkeypatch):
     assert plain[3] and again[3] and limited[3]
     assert np.array_equal(plain[0], again[0])
 
+
+
+def test_the_falls_damped_runs_are_limited(monkeypatch):
+    """The steps of the overdamped fall (climb._relaxed) run their damped iterations at most
+    RELAX_DAMPED_STEPS times (each level of the smoothing continuation too); the damped runs
+    outside the fall keep 25."""
+    limits: list[tuple[bool, int]] = []
+    in_fall = [0]
+    damped = StationSolver._newton_damped
+
+    def spy(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None, pull=None):
+        limits.append((in_fall[0] > 0, max_iter))
+        return damped(self, x0, act, s, max_iter, smoothing, ev0=ev0, pull=pull)
+
+    relaxed = climb_module._relaxed
+
+    def counted(*a, **k):
+        in_fall[0] += 1
+        try:
+            return relaxed(*a, **k)
+        finally:
+            in_fall[0] -= 1
+
+    monkeypatch.setattr(StationSolver, "_newton_damped", spy)
+    monkeypatch.setattr(climb_module, "_relaxed", counted)
+    climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 2), "ascend", 0.01)
+    assert {n for fall, n in limits if fall} == {climb_module.RELAX_DAMPED_STEPS}
+    assert {n for fall, n in limits if not fall} == {25}

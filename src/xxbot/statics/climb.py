@@ -386,6 +386,13 @@ RELAX_STEPS = 200
 #: The fall is given up after this many steps that did not converge (a fall that needs the
 #: track to change its path through a wheel, which a step cannot do, stalls there).
 RELAX_FAILURES = 8
+#: The most iterations of a damped Newton run (and of each level of its smoothing
+#: continuation) in a step of the fall (25 elsewhere): a step that does not converge is
+#: tried again shorter (``RELAX_FACTOR``). Measured 25 Dec (session 24), 8 against 25: the 5
+#: and 1 mm sweeps of ``tools/step_agreement.py``'s eight flights and of 18 grid flights agree
+#: at the same stations (3002 and 6089), with 5.7 % and 5.2 % fewer residual evaluations
+#: (inside the fall's steps 98 damped runs had converged and 374 failed, 22885 evaluations).
+RELAX_DAMPED_STEPS = 8
 #: A relaxed step whose viscous force (its coefficient times its length, over the weight) is
 #: below this, and below half the previous step's (the robot slows down: not the slow start of
 #: a fall from where a branch ends, whose force stays small while the robot gathers pace),
@@ -400,7 +407,8 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     descent), in implicit steps (pseudo-transient continuation). Each step solves the station
     equations with the viscous force ``-c W (q - q_k)`` on z_A and the angles
     (:meth:`~xxbot.statics.equilibrium.StationSolver.solve` with ``pull``), the active set and
-    the track's path free, from the last step's pose, active set and multipliers. ``c`` starts
+    the track's path free, from the last step's pose, active set and multipliers (its damped
+    runs at most :data:`RELAX_DAMPED_STEPS` iterations). ``c`` starts
     at :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
     steps grow as the robot gathers pace) and multiplied by ``RELAX_FACTOR[0]`` after one that
     did not converge; near rest (:data:`RELAX_REST`), and from the pose before a step that did
@@ -437,7 +445,8 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     for _ in range(RELAX_STEPS):
         try:
             with np.errstate(over="ignore", invalid="ignore"):
-                x, act2, _, ok, _, _ = solver.solve(q, act, s, lam, pull=(c * solver.W, q))
+                x, act2, _, ok, _, _ = solver.solve(q, act, s, lam, pull=(c * solver.W, q),
+                                                    damped_iter=RELAX_DAMPED_STEPS)
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             ok = False
         if not ok or not np.isfinite(x).all():

@@ -463,7 +463,8 @@ class StationSolver:
 
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
-               quick: bool = False, pull: tuple | None = None):
+               quick: bool = False, pull: tuple | None = None,
+               damped_iter: int | None = None):
         """Semi-smooth Newton: full steps first (limited in size), then, if that fails, from the
         start again with backtracking on ``|F / W|^2``.
 
@@ -471,13 +472,17 @@ class StationSolver:
         switch; full steps cross them and converge in most cases the damped iteration stalls
         in. Returns (x, eval, converged, iterations). A diverging iterate overflows (it is
         rejected by the finiteness checks, not reported as a floating-point warning).
-        ``pull``: a viscous pull, as :meth:`evaluate` takes it."""
+        ``pull``: a viscous pull, as :meth:`evaluate` takes it. At most ``2 max_iter`` full
+        steps (fewer under :meth:`full_steps_at_most`) and ``max_iter`` damped iterations, or
+        ``damped_iter`` where that is smaller (each level of the smoothing continuation
+        too)."""
         with np.errstate(over="ignore", invalid="ignore"):
-            return self._newton(x0, act, s, max_iter, quick, pull)
+            return self._newton(x0, act, s, max_iter, quick, pull, damped_iter)
 
     def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool,
-                pull: tuple | None = None):
+                pull: tuple | None = None, damped_iter: int | None = None):
         n_full = 2 * max_iter
+        n_damped = max_iter if damped_iter is None else min(max_iter, int(damped_iter))
         if self.full_step_limit is not None:
             n_full = min(n_full, self.full_step_limit)
         x, ev, ok, it_full = self._newton_full(x0, act, s, n_full, pull, quick=quick)
@@ -488,7 +493,7 @@ class StationSolver:
         ev0 = ev
         if quick:  # full steps only (a candidate among many); no evaluation, see _newton_full
             return x0, ev0, False, it_full
-        x, ev_damped, ok, it = self._newton_damped(x0, act, s, max_iter, ev0=ev0, pull=pull)
+        x, ev_damped, ok, it = self._newton_damped(x0, act, s, n_damped, ev0=ev0, pull=pull)
         if ok:
             return x, ev_damped, ok, it + it_full
         # smoothing continuation: phi_eps(a, b) = a + b - sqrt(a^2 + b^2 + 2 eps^2) is smooth,
@@ -496,7 +501,7 @@ class StationSolver:
         xs = x0.copy()
         n_it = it + it_full
         for eps in SMOOTHING_LEVELS:
-            xs, ev, ok_eps, k = self._newton_damped(xs, act, s, max_iter, eps * self.W,
+            xs, ev, ok_eps, k = self._newton_damped(xs, act, s, n_damped, eps * self.W,
                                                     pull=pull)
             n_it += k
             if not ok_eps:
@@ -693,7 +698,7 @@ class StationSolver:
 
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
               max_rounds: int = 8, signature0: tuple | None = None, quick: bool = False,
-              pull: tuple | None = None):
+              pull: tuple | None = None, damped_iter: int | None = None):
         """Newton with the track's loop held fixed, then check the loop and add violated
         constraints, until consistent. Returns (x, act, ev, ok, iterations, message); ``ev``
         is None where a ``quick`` solve's Newton run failed (nothing is evaluated for it).
@@ -710,13 +715,15 @@ class StationSolver:
         Newton solve instead of the taut path at ``q0``; ``quick``: full Newton steps only, no
         damped or smoothed iteration (for one candidate among many); ``pull``: ``(c, q_ref)``,
         a viscous force ``-c (q - q_ref)`` on the generalised forces of z_A and the angles (a
-        step of the overdamped fall, :func:`xxbot.statics.climb._relaxed`), None for none."""
+        step of the overdamped fall, :func:`xxbot.statics.climb._relaxed`), None for none;
+        ``damped_iter``: the most iterations of each damped run (:meth:`newton`)."""
         key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick, pull,
-                         self.full_step_limit)
+                         (self.full_step_limit, damped_iter))
         memo = self._solve_memo
         out = memo.get(key)
         if out is None:
-            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick, pull)
+            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick, pull,
+                              damped_iter)
             memo[key] = (out[0].copy(), out[1].copy()) + tuple(out[2:])
             if len(memo) > SOLVE_MEMO:
                 memo.popitem(last=False)
@@ -726,7 +733,7 @@ class StationSolver:
 
     def _solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None,
                max_rounds: int, signature0: tuple | None, quick: bool,
-               pull: tuple | None = None):
+               pull: tuple | None = None, damped_iter: int | None = None):
         """:meth:`solve` without the memo."""
         total = 0
         m = self.model
@@ -764,7 +771,8 @@ class StationSolver:
             act.topology = free_topology(act, next_signature)
             next_signature = None
             x = self.pack(q, act, lam)
-            x, ev, ok, it = self.newton(x, act, s, quick=quick, pull=pull)
+            x, ev, ok, it = self.newton(x, act, s, quick=quick, pull=pull,
+                                        damped_iter=damped_iter)
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
@@ -1265,16 +1273,17 @@ _DOUBLE = struct.Struct("=d")
 
 def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
                signature0, quick: bool, pull: tuple | None = None,
-               full_step_limit: int | None = None) -> tuple:
-    """The exact inputs of a :meth:`StationSolver.solve` call (with the solver's
-    :attr:`~StationSolver.full_step_limit`), hashable."""
+               limits: tuple | None = None) -> tuple:
+    """The exact inputs of a :meth:`StationSolver.solve` call (with its iteration limits: the
+    solver's :attr:`~StationSolver.full_step_limit` and the call's ``damped_iter``),
+    hashable."""
     # the keys in order and the values' bits (-0.0 and 0.0 differ), as one string
     lam = None if lam0 is None else (tuple(lam0), struct.pack(f"={len(lam0)}d", *lam0.values()))
     pulled = None if pull is None else (_bits(pull[0]),
                                         np.asarray(pull[1], dtype=float).tobytes())
     return (np.asarray(q0, dtype=float).tobytes(), tuple(act.contacts), tuple(act.stops),
             tuple(act.hinges), act.topology, _bits(s), lam, int(max_rounds), signature0,
-            bool(quick), pulled, full_step_limit)
+            bool(quick), pulled, limits)
 
 
 _NO_PULL = (0.0, np.zeros(N_DOF))
