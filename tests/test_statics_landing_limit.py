@@ -1,6 +1,7 @@
-"""The landing's limit of full Newton steps (climb.LANDING_FULL_STEPS): every full-step run of
-a landing stops after that many iterations, the runs elsewhere keep their own limit, and a
-solve remembered under one limit is not handed out under another."""
+"""The limits of Newton iterations in a landing (climb.LANDING_FULL_STEPS: every full-step run
+of a landing stops after that many iterations, the runs elsewhere keep their own limit, and a
+solve remembered under one limit is not handed out under another) and in the steps of the
+overdamped fall (climb.RELAX_DAMPED_STEPS: their damped runs)."""
 
 from __future__ import annotations
 
@@ -12,26 +13,33 @@ from xxbot.description.terrain import Terrain
 from xxbot.statics.equilibrium import StationSolver, get_solver, solve_station
 
 
+def _inside(monkeypatch, name: str) -> list[int]:
+    """Wrap ``climb.<name>`` so that the returned one-element list counts the calls of it
+    running (its depth)."""
+    depth = [0]
+    func = getattr(climb_module, name)
+
+    def counted(*a, **k):
+        depth[0] += 1
+        try:
+            return func(*a, **k)
+        finally:
+            depth[0] -= 1
+
+    monkeypatch.setattr(climb_module, name, counted)
+    return depth
+
+
 def test_the_limit_holds_inside_a_landing_only(monkeypatch):
     limits: list[tuple[bool, int]] = []
-    in_landing = [0]
+    in_landing = _inside(monkeypatch, "_land")
     full = StationSolver._newton_full
 
     def spy(self, x0, act, s, max_iter, pull=None, quick=False):
         limits.append((in_landing[0] > 0, max_iter))
         return full(self, x0, act, s, max_iter, pull, quick=quick)
 
-    land = climb_module._land
-
-    def counted_land(*a, **k):
-        in_landing[0] += 1
-        try:
-            return land(*a, **k)
-        finally:
-            in_landing[0] -= 1
-
     monkeypatch.setattr(StationSolver, "_newton_full", spy)
-    monkeypatch.setattr(climb_module, "_land", counted_land)
     res = climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 1), "ascend", 0.01)
     assert res.summary.n_jumps > 0  # the climb has landings
     inside = {n for landing, n in limits if landing}
@@ -84,24 +92,14 @@ def test_the_falls_damped_runs_are_limited(monkeypatch):
     RELAX_DAMPED_STEPS times (each level of the smoothing continuation too); the damped runs
     outside the fall keep 25."""
     limits: list[tuple[bool, int]] = []
-    in_fall = [0]
+    in_fall = _inside(monkeypatch, "_relaxed")
     damped = StationSolver._newton_damped
 
     def spy(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None, pull=None):
         limits.append((in_fall[0] > 0, max_iter))
         return damped(self, x0, act, s, max_iter, smoothing, ev0=ev0, pull=pull)
 
-    relaxed = climb_module._relaxed
-
-    def counted(*a, **k):
-        in_fall[0] += 1
-        try:
-            return relaxed(*a, **k)
-        finally:
-            in_fall[0] -= 1
-
     monkeypatch.setattr(StationSolver, "_newton_damped", spy)
-    monkeypatch.setattr(climb_module, "_relaxed", counted)
     climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 2), "ascend", 0.01)
     assert {n for fall, n in limits if fall} == {climb_module.RELAX_DAMPED_STEPS}
     assert {n for fall, n in limits if not fall} == {25}
