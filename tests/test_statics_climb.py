@@ -218,7 +218,7 @@ def _advance_past_the_end(monkeypatch, fake_solve, minimum):
     monkeypatch.setattr(climb_module, "_relaxed", lambda *a: None)
     prev, before = _station(S_END, E0 + K * S_END), _station(S_END - 0.01, E0 + K * (S_END - 0.01))
     # every solve is faked: the solver only holds the landing's limit of full Newton steps
-    solver = SimpleNamespace(full_steps_at_most=lambda n: contextlib.nullcontext())
+    solver = SimpleNamespace(iterations_at_most=lambda **limits: contextlib.nullcontext())
     return climb_module._advance(solver, prev, S_NEXT, 0.01, 0, before)
 
 

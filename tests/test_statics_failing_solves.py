@@ -46,10 +46,10 @@ def stretch():
     orig, orig_damped = StationSolver._newton, StationSolver._newton_damped
 
     # the steps of an overdamped fall (a viscous pull) are not plain solves: not recorded
-    def record(self, x0, act, s, max_iter, quick, pull=None, damped_iter=None):
+    def record(self, x0, act, s, max_iter, quick, pull=None):
         if pull is None:
             calls.append((self, x0.copy(), act.copy(), s, max_iter, quick))
-        return orig(self, x0, act, s, max_iter, quick, pull, damped_iter)
+        return orig(self, x0, act, s, max_iter, quick, pull)
 
     def record_level(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None, pull=None):
         if smoothing > 0 and pull is None:

@@ -50,15 +50,15 @@ def test_the_limit_holds_inside_a_landing_only(monkeypatch):
 
 def test_limits_nest_and_restore():
     solver = get_solver(default_robot(), Terrain.staircase(0.14, 0.25, 1))
-    assert solver.full_step_limit is None
-    with solver.full_steps_at_most(20):
-        assert solver.full_step_limit == 20
-        with solver.full_steps_at_most(30):
-            assert solver.full_step_limit == 20  # the smaller one holds
-        with solver.full_steps_at_most(5):
-            assert solver.full_step_limit == 5
-        assert solver.full_step_limit == 20
-    assert solver.full_step_limit is None
+    assert solver.iteration_limits == (None, None)
+    with solver.iterations_at_most(full=20):
+        assert solver.iteration_limits == (20, None)
+        with solver.iterations_at_most(full=30, damped=8):
+            assert solver.iteration_limits == (20, 8)  # the smaller one holds
+        with solver.iterations_at_most(full=5):
+            assert solver.iteration_limits == (5, None)
+        assert solver.iteration_limits == (20, None)
+    assert solver.iteration_limits == (None, None)
 
 
 def test_a_remembered_solve_is_not_handed_out_under_another_limit(monkeypatch):
@@ -73,15 +73,16 @@ def test_a_remembered_solve_is_not_handed_out_under_another_limit(monkeypatch):
     inner = StationSolver._solve
 
     def counted(self, *a, **k):
-        calls.append(self.full_step_limit)
+        calls.append(self.iteration_limits)
         return inner(self, *a, **k)
 
     monkeypatch.setattr(StationSolver, "_solve", counted)
     plain = solver.solve(q0, warm.active, 0.5, dict(warm.lam))
     again = solver.solve(q0, warm.active, 0.5, dict(warm.lam))
-    with solver.full_steps_at_most(20):
+    with solver.iterations_at_most(full=20):
         limited = solver.solve(q0, warm.active, 0.5, dict(warm.lam))
-    assert calls == [None, 20]  # the repeat came from the memo, the limited call did not
+    # the repeat came from the memo, the limited call did not
+    assert calls == [(None, None), (20, None)]
     assert plain[3] and again[3] and limited[3]
     assert np.array_equal(plain[0], again[0])
 

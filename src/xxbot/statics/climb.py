@@ -408,8 +408,8 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
     equations with the viscous force ``-c W (q - q_k)`` on z_A and the angles
     (:meth:`~xxbot.statics.equilibrium.StationSolver.solve` with ``pull``), the active set and
     the track's path free, from the last step's pose, active set and multipliers (its damped
-    runs at most :data:`RELAX_DAMPED_STEPS` iterations). ``c`` starts
-    at :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
+    runs at most :data:`RELAX_DAMPED_STEPS` iterations). ``c`` starts at
+    :data:`RELAX_START`, is divided by ``RELAX_FACTOR[1]`` after each converged step (the
     steps grow as the robot gathers pace) and multiplied by ``RELAX_FACTOR[0]`` after one that
     did not converge; near rest (:data:`RELAX_REST`), and from the pose before a step that did
     not converge, the plain equilibrium is solved for from the step's pose (full Newton steps,
@@ -444,9 +444,9 @@ def _relaxed(solver: StationSolver, end: Equilibrium, s: float) -> Equilibrium |
 
     for _ in range(RELAX_STEPS):
         try:
-            with np.errstate(over="ignore", invalid="ignore"):
-                x, act2, _, ok, _, _ = solver.solve(q, act, s, lam, pull=(c * solver.W, q),
-                                                    damped_iter=RELAX_DAMPED_STEPS)
+            with (np.errstate(over="ignore", invalid="ignore"),
+                  solver.iterations_at_most(damped=RELAX_DAMPED_STEPS)):
+                x, act2, _, ok, _, _ = solver.solve(q, act, s, lam, pull=(c * solver.W, q))
         except (RuntimeError, FloatingPointError, ValueError, np.linalg.LinAlgError):
             ok = False
         if not ok or not np.isfinite(x).all():
@@ -654,7 +654,7 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
         The landing, a note for the snap-through's description ("" when it is lower), the
         energy released [J] and the station the energies were compared at [m].
     """
-    with solver.full_steps_at_most(LANDING_FULL_STEPS):
+    with solver.iterations_at_most(full=LANDING_FULL_STEPS):
         return _search_landing(solver, end, before, s, step, seen, fall=fall, ahead=ahead)
 
 
@@ -1540,8 +1540,7 @@ def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
     """Verdict and extremes of a sweep (extremes over the audited equilibria only; the margin
     over every station, as a failed station has no equilibrium to be stable in). Each extreme
     is reported at the first station that reaches it
-    (:data:`~xxbot.statics.result.EXTREME_TIE`), with that
-    station's value."""
+    (:data:`~xxbot.statics.result.EXTREME_TIE`), with that station's value."""
     allst = list(stations)
     failed = [e for e in allst if not e.success]
     st = [e for e in allst if e.audit.success] or allst

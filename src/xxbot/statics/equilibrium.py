@@ -257,22 +257,31 @@ class StationSolver:
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
-        #: the most full Newton steps of a run while :meth:`full_steps_at_most` holds (None:
-        #: the run's own limit)
-        self.full_step_limit: int | None = None
+        #: ``(full, damped)``: the most iterations of a full-step and of a damped Newton run
+        #: while :meth:`iterations_at_most` holds (None: the run's own limit)
+        self.iteration_limits: tuple[int | None, int | None] = (None, None)
 
     @contextlib.contextmanager
-    def full_steps_at_most(self, n: int) -> Iterator[None]:
+    def iterations_at_most(self, full: int | None = None,
+                           damped: int | None = None) -> Iterator[None]:
         """Within the block every full-step Newton run of this solver stops, not converged,
-        after at most ``n`` iterations (its own limit if smaller): a landing's candidates
-        (:func:`xxbot.statics.climb._land`, :data:`xxbot.statics.climb.LANDING_FULL_STEPS`).
-        Nested blocks keep the smallest limit; the previous one is restored on exit."""
-        previous = self.full_step_limit
-        self.full_step_limit = int(n) if previous is None else min(previous, int(n))
+        after at most ``full`` iterations, and every damped run (each level of the smoothing
+        continuation too) after ``damped`` (None: no limit of its own; a run's own limit if
+        smaller). A landing's candidates (:func:`xxbot.statics.climb._land`,
+        :data:`~xxbot.statics.climb.LANDING_FULL_STEPS`) and the steps of the overdamped fall
+        (:func:`xxbot.statics.climb._relaxed`, :data:`~xxbot.statics.climb.RELAX_DAMPED_STEPS`).
+        Nested blocks keep the smaller limits; the previous ones are restored on exit."""
+        def tighter(old: int | None, new: int | None) -> int | None:
+            if new is None:
+                return old
+            return int(new) if old is None else min(old, int(new))
+
+        previous = self.iteration_limits
+        self.iteration_limits = (tighter(previous[0], full), tighter(previous[1], damped))
         try:
             yield
         finally:
-            self.full_step_limit = previous
+            self.iteration_limits = previous
 
     def forget_solves(self) -> None:
         """Forget the remembered solves and fallbacks (:meth:`solve`, :meth:`fallback`): the
@@ -463,8 +472,7 @@ class StationSolver:
 
     # ------------------------------------------------------------------ Newton
     def newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int = 25,
-               quick: bool = False, pull: tuple | None = None,
-               damped_iter: int | None = None):
+               quick: bool = False, pull: tuple | None = None):
         """Semi-smooth Newton: full steps first (limited in size), then, if that fails, from the
         start again with backtracking on ``|F / W|^2``.
 
@@ -473,18 +481,16 @@ class StationSolver:
         in. Returns (x, eval, converged, iterations). A diverging iterate overflows (it is
         rejected by the finiteness checks, not reported as a floating-point warning).
         ``pull``: a viscous pull, as :meth:`evaluate` takes it. At most ``2 max_iter`` full
-        steps (fewer under :meth:`full_steps_at_most`) and ``max_iter`` damped iterations, or
-        ``damped_iter`` where that is smaller (each level of the smoothing continuation
-        too)."""
+        steps and ``max_iter`` damped iterations (each level of the smoothing continuation
+        too), fewer under :meth:`iterations_at_most`."""
         with np.errstate(over="ignore", invalid="ignore"):
-            return self._newton(x0, act, s, max_iter, quick, pull, damped_iter)
+            return self._newton(x0, act, s, max_iter, quick, pull)
 
     def _newton(self, x0: np.ndarray, act: ActiveSet, s: float, max_iter: int, quick: bool,
-                pull: tuple | None = None, damped_iter: int | None = None):
-        n_full = 2 * max_iter
-        n_damped = max_iter if damped_iter is None else min(max_iter, int(damped_iter))
-        if self.full_step_limit is not None:
-            n_full = min(n_full, self.full_step_limit)
+                pull: tuple | None = None):
+        full, damped = self.iteration_limits
+        n_full = 2 * max_iter if full is None else min(2 * max_iter, full)
+        n_damped = max_iter if damped is None else min(max_iter, damped)
         x, ev, ok, it_full = self._newton_full(x0, act, s, n_full, pull, quick=quick)
         if ok:
             return x, ev, ok, it_full
@@ -698,7 +704,7 @@ class StationSolver:
 
     def solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None = None,
               max_rounds: int = 8, signature0: tuple | None = None, quick: bool = False,
-              pull: tuple | None = None, damped_iter: int | None = None):
+              pull: tuple | None = None):
         """Newton with the track's loop held fixed, then check the loop and add violated
         constraints, until consistent. Returns (x, act, ev, ok, iterations, message); ``ev``
         is None where a ``quick`` solve's Newton run failed (nothing is evaluated for it).
@@ -715,15 +721,14 @@ class StationSolver:
         Newton solve instead of the taut path at ``q0``; ``quick``: full Newton steps only, no
         damped or smoothed iteration (for one candidate among many); ``pull``: ``(c, q_ref)``,
         a viscous force ``-c (q - q_ref)`` on the generalised forces of z_A and the angles (a
-        step of the overdamped fall, :func:`xxbot.statics.climb._relaxed`), None for none;
-        ``damped_iter``: the most iterations of each damped run (:meth:`newton`)."""
+        step of the overdamped fall, :func:`xxbot.statics.climb._relaxed`), None for none.
+        The Newton runs keep the solver's :attr:`iteration_limits` (part of the memo's key)."""
         key = _solve_key(q0, act, s, lam0, max_rounds, signature0, quick, pull,
-                         (self.full_step_limit, damped_iter))
+                         self.iteration_limits)
         memo = self._solve_memo
         out = memo.get(key)
         if out is None:
-            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick, pull,
-                              damped_iter)
+            out = self._solve(q0, act, s, lam0, max_rounds, signature0, quick, pull)
             memo[key] = (out[0].copy(), out[1].copy()) + tuple(out[2:])
             if len(memo) > SOLVE_MEMO:
                 memo.popitem(last=False)
@@ -733,7 +738,7 @@ class StationSolver:
 
     def _solve(self, q0: np.ndarray, act: ActiveSet, s: float, lam0: dict | None,
                max_rounds: int, signature0: tuple | None, quick: bool,
-               pull: tuple | None = None, damped_iter: int | None = None):
+               pull: tuple | None = None):
         """:meth:`solve` without the memo."""
         total = 0
         m = self.model
@@ -771,8 +776,7 @@ class StationSolver:
             act.topology = free_topology(act, next_signature)
             next_signature = None
             x = self.pack(q, act, lam)
-            x, ev, ok, it = self.newton(x, act, s, quick=quick, pull=pull,
-                                        damped_iter=damped_iter)
+            x, ev, ok, it = self.newton(x, act, s, quick=quick, pull=pull)
             total += it
             if not ok:
                 return x, act, ev, False, total, "Newton did not converge"
@@ -1274,9 +1278,8 @@ _DOUBLE = struct.Struct("=d")
 def _solve_key(q0, act: ActiveSet, s: float, lam0: dict | None, max_rounds: int,
                signature0, quick: bool, pull: tuple | None = None,
                limits: tuple | None = None) -> tuple:
-    """The exact inputs of a :meth:`StationSolver.solve` call (with its iteration limits: the
-    solver's :attr:`~StationSolver.full_step_limit` and the call's ``damped_iter``),
-    hashable."""
+    """The exact inputs of a :meth:`StationSolver.solve` call (with the solver's
+    :attr:`~StationSolver.iteration_limits`), hashable."""
     # the keys in order and the values' bits (-0.0 and 0.0 differ), as one string
     lam = None if lam0 is None else (tuple(lam0), struct.pack(f"={len(lam0)}d", *lam0.values()))
     pulled = None if pull is None else (_bits(pull[0]),
