@@ -27,11 +27,8 @@ import sys
 import time
 from pathlib import Path
 
-from step_agreement import parse_flight  # the same flights (this folder)
+from step_agreement import THREAD_VARS, parse_flight  # the same flights (this folder)
 from where_time_goes import DEFAULT_FLIGHTS  # the eight 3-step grid climbs
-
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
 def worker() -> None:

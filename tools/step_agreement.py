@@ -22,8 +22,11 @@ from __future__ import annotations
 
 import os
 
-for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-           "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS"):
+#: The environment variables of the BLAS and OpenMP thread pools, all set to one here (before
+#: numpy is imported), as ``xxbot climb`` runs.
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+               "VECLIB_MAXIMUM_THREADS", "NUMEXPR_NUM_THREADS")
+for _v in THREAD_VARS:
     os.environ[_v] = "1"
 
 import argparse  # noqa: E402
