@@ -1006,7 +1006,8 @@ class StationSolver:
         return out
 
     def _fallback(self, q0: np.ndarray, s: float) -> np.ndarray | None:
-        """:meth:`fallback` without the memo: SLSQP (``maxiter`` 80, ``ftol`` 1e-12) on the
+        """:meth:`fallback` without the memo: SLSQP (``maxiter`` :data:`FALLBACK_MAXITER`,
+        ``ftol`` 1e-12) on the
         energy and the constraints of one compiled call per point
         (:meth:`energy_and_constraints`), driven directly
         (:func:`xxbot.statics.slsqp_driver.minimize_slsqp`: the same steps as
@@ -1018,12 +1019,23 @@ class StationSolver:
             return E, g[1:], val, jac[:, 1:]
 
         try:
-            run = minimize_slsqp(evaluate, q0[1:], maxiter=80, ftol=1e-12)
+            run = minimize_slsqp(evaluate, q0[1:], maxiter=FALLBACK_MAXITER, ftol=1e-12)
         except (ValueError, RuntimeError, FloatingPointError):
             return None
         if not np.isfinite(run.x).all() or np.abs(run.x - q0[1:]).max() > 1.0:
             return None
         return np.concatenate([[s], run.x])
+
+
+#: The most SLSQP iterations of the energy minimum that restarts Newton
+#: (:meth:`StationSolver.fallback`; 80 until 25 Dec, session 25). SLSQP ends by its line search
+#: (exit mode 8) after a median of 19 iterations; the runs that go on past 40 wander (one of the
+#: grid's went to z_A = -4.6e7 m, rejected by the 1 m bound below). Measured 25 Dec against 80:
+#: the eight 3-step grid climbs of ``tools/where_time_goes.py`` the same stations bit for bit
+#: with 13 % fewer energy evaluations (15044 -> 13023); ``tools/step_agreement.py`` on its eight
+#: flights the same agreements (3002 stations) and on 18 grid flights 6108 instead of 6089
+#: (better on four, worse on none). At 30 the paper's descent agrees at 399 of 403 stations.
+FALLBACK_MAXITER = 40
 
 
 #: Smallest denominator ``cos - mu sin`` (over ``cos``) of the capstan ratio: beyond it
