@@ -103,9 +103,12 @@ def test_too_steep_stairs_give_an_honest_verdict():
     """300 mm risers, 150 mm goings (63 deg): the robot rears up the first riser until it
     tips backwards (measured: pitch 87 deg at 1.13 m, then a negative margin). The whole
     flight is swept (a window at the first riser failed only where Newton did, at two BLAS
-    threads, not at one)."""
+    threads, not at one). At 20 mm (and at 10 and 5 mm) the sweep follows the robot onto the
+    tipping stations; at 50 mm it reached them only by full Newton steps from the last pose
+    that wandered for more than 40 iterations (measured 25 Dec, session 25: with
+    ``equilibrium.OWN_POSE_FULL_STEPS`` those stations are "no equilibrium found")."""
     steep = Terrain.staircase(0.30, 0.15, 3)
-    res = climb(ROBOT, steep, step=0.05)
+    res = climb(ROBOT, steep, step=0.02)
     assert not res.success
     assert res.summary.n_failed >= 1
     assert "tips_backward" in {outcome for _s, outcome, _m in res.summary.failures}

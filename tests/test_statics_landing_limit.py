@@ -1,23 +1,25 @@
 """The limits of Newton iterations in a landing (climb.LANDING_FULL_STEPS: every full-step run
 of a landing stops after that many iterations, the runs elsewhere keep their own limit, and a
-solve remembered under one limit is not handed out under another) and in the steps of the
-overdamped fall (climb.RELAX_DAMPED_STEPS: their damped runs)."""
+solve remembered under one limit is not handed out under another), in the tries from a warm
+start's own pose (equilibrium.OWN_POSE_FULL_STEPS) and in the steps of the overdamped fall
+(climb.RELAX_DAMPED_STEPS: their damped runs)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 import xxbot.statics.climb as climb_module
+import xxbot.statics.equilibrium as equilibrium_module
 from xxbot.description.io import default_robot
 from xxbot.description.terrain import Terrain
 from xxbot.statics.equilibrium import StationSolver, get_solver, solve_station
 
 
-def _inside(monkeypatch, name: str) -> list[int]:
-    """Wrap ``climb.<name>`` so that the returned one-element list counts the calls of it
-    running (its depth)."""
+def _inside(monkeypatch, name: str, module=climb_module) -> list[int]:
+    """Wrap ``module.<name>`` (of :mod:`xxbot.statics.climb` by default) so that the returned
+    one-element list counts the calls of it running (its depth)."""
     depth = [0]
-    func = getattr(climb_module, name)
+    func = getattr(module, name)
 
     def counted(*a, **k):
         depth[0] += 1
@@ -26,26 +28,33 @@ def _inside(monkeypatch, name: str) -> list[int]:
         finally:
             depth[0] -= 1
 
-    monkeypatch.setattr(climb_module, name, counted)
+    monkeypatch.setattr(module, name, counted)
     return depth
 
 
 def test_the_limit_holds_inside_a_landing_only(monkeypatch):
-    limits: list[tuple[bool, int]] = []
+    limits: list[tuple[bool, bool, int]] = []
     in_landing = _inside(monkeypatch, "_land")
+    own_pose = _inside(monkeypatch, "_from_warm_pose", equilibrium_module)
     full = StationSolver._newton_full
 
     def spy(self, x0, act, s, max_iter, pull=None, quick=False):
-        limits.append((in_landing[0] > 0, max_iter))
+        limits.append((in_landing[0] > 0, own_pose[0] > 0, max_iter))
         return full(self, x0, act, s, max_iter, pull, quick=quick)
 
     monkeypatch.setattr(StationSolver, "_newton_full", spy)
     res = climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 1), "ascend", 0.01)
     assert res.summary.n_jumps > 0  # the climb has landings
-    inside = {n for landing, n in limits if landing}
-    outside = {n for landing, n in limits if not landing}
-    assert inside == {climb_module.LANDING_FULL_STEPS}
-    assert outside == {50}
+    # every kind of run is there: in a landing, from a warm start's own pose, elsewhere
+    assert {(landing, own) for landing, own, _ in limits} >= {(True, False), (False, True),
+                                                              (False, False)}
+    for landing, own, n in limits:
+        expected = 50
+        if landing:
+            expected = min(expected, climb_module.LANDING_FULL_STEPS)
+        if own:
+            expected = min(expected, equilibrium_module.OWN_POSE_FULL_STEPS)
+        assert n == expected
 
 
 def test_limits_nest_and_restore():

@@ -268,8 +268,10 @@ class StationSolver:
         after at most ``full`` iterations, and every damped run (each level of the smoothing
         continuation too) after ``damped`` (None: no limit of its own; a run's own limit if
         smaller). A landing's candidates (:func:`xxbot.statics.climb._land`,
-        :data:`~xxbot.statics.climb.LANDING_FULL_STEPS`) and the steps of the overdamped fall
-        (:func:`xxbot.statics.climb._relaxed`, :data:`~xxbot.statics.climb.RELAX_DAMPED_STEPS`).
+        :data:`~xxbot.statics.climb.LANDING_FULL_STEPS`), the tries from a warm start's own
+        pose (:func:`_from_warm_pose`, :data:`OWN_POSE_FULL_STEPS`) and the steps of the
+        overdamped fall (:func:`xxbot.statics.climb._relaxed`,
+        :data:`~xxbot.statics.climb.RELAX_DAMPED_STEPS`).
         Nested blocks keep the smaller limits; the previous ones are restored on exit."""
         def tighter(old: int | None, new: int | None) -> int | None:
             if new is None:
@@ -1184,6 +1186,23 @@ def _warm_solve(solver: StationSolver, s: float, warm: WarmStart, quick: bool = 
     return q0, (x, act2, ev, ok, iters, msg)
 
 
+#: The most iterations of a full-step Newton run from the warm start's own pose
+#: (:func:`_from_warm_pose`, the second try of a warm solve whose moved start failed; 50 until
+#: 25 Dec, session 25, as elsewhere). Measured in the eight 3-step grid climbs of
+#: ``tools/where_time_goes.py``: 695 such runs, 325 converged (31 after more than 20
+#: iterations, the slowest after 49), the 370 that failed took 14912 residual evaluations (11 %
+#: of the climbs'). Judged against 50: ``xxbot climb`` and ``--descend`` write byte-identical
+#: files; ``tools/step_agreement.py`` agrees at 3001 stations of its eight flights (3002: the
+#: 120 x 300 mm ascent 395 instead of 396), 6121 of 18 grid flights (6108: 110 x 320 mm +19,
+#: 140 x 320 mm -6) and 2808 of eight more (2791), with 5.6-5.8 % fewer evaluations at 5 mm;
+#: the verdicts of 35 grid staircases at 5 and 1 mm are those of 50, one by one. At 25 the
+#: same agreements as 50 on the first two sets and 2803 on the third, -4.4 % evaluations; at
+#: 12 the paper's descent agrees at 395 of 403 stations. The 50 mm sweep of 300 x 150 mm stairs
+#: no longer reaches the stations where the robot tips backwards (Newton got there after more
+#: than 40 iterations; they are "no equilibrium found"); at 20, 10 and 5 mm it does.
+OWN_POSE_FULL_STEPS = 20
+
+
 def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
     """Full Newton steps (:meth:`StationSolver.solve` with ``quick``) at ``s`` from the warm
     start's own pose, not moved to ``x_A = s``: there every residual but the station's
@@ -1191,11 +1210,13 @@ def _from_warm_pose(solver: StationSolver, warm: WarmStart, s: float):
     rigid move of the pose to ``s`` may push a wheel into a riser or off a nosing. Tried when
     the moved start fails (measured, 13 Dec: it verifies x_A = 1.678 m of the 1 mm default
     ascent, where the moved start did not converge, and the 25 mm sweep's 0.68 m; the 5 mm
-    ascent never needs it). Returns :meth:`~StationSolver.solve`'s tuple when it converged
-    to a sane pose, else None."""
+    ascent never needs it). Its full-step runs stop after at most :data:`OWN_POSE_FULL_STEPS`
+    iterations. Returns :meth:`~StationSolver.solve`'s tuple when it converged to a sane pose,
+    else None."""
     q = warm.q.copy()
     act = solver.start_set(q, warm.active)
-    with np.errstate(over="ignore", invalid="ignore"):
+    with (np.errstate(over="ignore", invalid="ignore"),
+          solver.iterations_at_most(full=OWN_POSE_FULL_STEPS)):
         out = _safe_solve(solver, q, act, s, dict(warm.lam), quick=True)
     return out if out[3] else None
 
