@@ -2,9 +2,12 @@
 of a landing stops after that many iterations, the runs elsewhere keep their own limit, and a
 solve remembered under one limit is not handed out under another), in the tries from a warm
 start's own pose (equilibrium.OWN_POSE_FULL_STEPS) and in the steps of the overdamped fall
-(climb.RELAX_DAMPED_STEPS: their damped runs)."""
+(climb.RELAX_DAMPED_STEPS: their damped runs) and in a landing's first candidate
+(climb.NEAR_DAMPED_STEPS)."""
 
 from __future__ import annotations
+
+import sys
 
 import numpy as np
 
@@ -97,19 +100,39 @@ def test_a_remembered_solve_is_not_handed_out_under_another_limit(monkeypatch):
 
 
 
-def test_the_falls_damped_runs_are_limited(monkeypatch):
+def test_the_damped_limits_of_the_fall_and_of_a_landings_first_try(monkeypatch):
     """The steps of the overdamped fall (climb._relaxed) run their damped iterations at most
-    RELAX_DAMPED_STEPS times (each level of the smoothing continuation too); the damped runs
-    outside the fall keep 25."""
-    limits: list[tuple[bool, int]] = []
+    RELAX_DAMPED_STEPS times (each level of the smoothing continuation too), the first
+    candidate of a landing (the whole solve from the last pose, made by climb._search_landing
+    itself) at most NEAR_DAMPED_STEPS; the damped runs elsewhere keep 25."""
+    limits: list[tuple[bool, bool, int]] = []
     in_fall = _inside(monkeypatch, "_relaxed")
+    in_first_try = [0]
+    solve = climb_module.solver_solve
+
+    def first_try(*a, **k):
+        mine = sys._getframe(1).f_code.co_name == "_search_landing"
+        in_first_try[0] += mine
+        try:
+            return solve(*a, **k)
+        finally:
+            in_first_try[0] -= mine
+
+    monkeypatch.setattr(climb_module, "solver_solve", first_try)
     damped = StationSolver._newton_damped
 
     def spy(self, x0, act, s, max_iter=25, smoothing=0.0, ev0=None, pull=None):
-        limits.append((in_fall[0] > 0, max_iter))
+        limits.append((in_fall[0] > 0, in_first_try[0] > 0, max_iter))
         return damped(self, x0, act, s, max_iter, smoothing, ev0=ev0, pull=pull)
 
     monkeypatch.setattr(StationSolver, "_newton_damped", spy)
     climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 2), "ascend", 0.01)
-    assert {n for fall, n in limits if fall} == {climb_module.RELAX_DAMPED_STEPS}
-    assert {n for fall, n in limits if not fall} == {25}
+    assert {(fall, first) for fall, first, _ in limits} >= {(True, False), (False, True),
+                                                            (False, False)}
+    for fall, first, n in limits:
+        expected = 25
+        if fall:
+            expected = min(expected, climb_module.RELAX_DAMPED_STEPS)
+        if first:
+            expected = min(expected, climb_module.NEAR_DAMPED_STEPS)
+        assert n == expected

@@ -316,6 +316,17 @@ LANDING_PITCH_KICKS = (math.radians(-3.0), math.radians(3.0))
 #: iterations found only one 11 J above) and its two sweeps part at 0.805 m. At 12 the
 #: paper's ascent agrees at 400 of 403 stations.
 LANDING_FULL_STEPS = 20
+#: The most iterations of each damped run (and of each level of its smoothing continuation) of
+#: a landing's first candidate, the whole solve from the last pose (:func:`_land`; 25
+#: elsewhere, and here until 25 Dec, session 25). Judged against 25 on
+#: ``tools/step_agreement.py``'s eight flights, 18 grid flights and eight more (with
+#: ``equilibrium.STALL_ITERATIONS`` at 1): the same agreement at every flight (3001, 6121 and
+#: 2808 stations), 2.0-2.2 % fewer residual evaluations; the paper's ascent gives
+#: byte-identical files, its descent every value within 2e-11; the verdicts of 35 grid
+#: staircases at 5 and 1 mm are the same. At 12 the same stations as 25, bit for bit, on eight
+#: grid climbs (-0.7 %). Every damped run of a landing at 8 changes the energy the paper's
+#: ascent releases at 1.185 and 1.435 m ("On 25 Dec, session 24" in docs/climb.md).
+NEAR_DAMPED_STEPS = 8
 #: Said in ``Jump.where`` when no verified landing below the old branch was found.
 NOT_LOWER = "no lower-energy equilibrium found"
 #: Said in the station's message when no verified landing was found at all.
@@ -605,7 +616,8 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     Candidates, tried in this order until a verified one below the old branch with an ``ok``
     outcome is found:
 
-    1. Newton from the last pose ``end`` with its multipliers (the nearest equilibrium), and
+    1. Newton from the last pose ``end`` with its multipliers (the nearest equilibrium; its
+       damped runs at most :data:`NEAR_DAMPED_STEPS` iterations), and
        full Newton steps from the branch's secant predictor (:func:`_predicted`,
        :func:`~xxbot.statics.equilibrium.quick_solve`; until 24 Dec, session 19, the whole
        solve: the same landings on the paper's staircase both ways at 5 and 1 mm, 4-5 % fewer
@@ -680,8 +692,12 @@ def _search_landing(solver: StationSolver, end: Equilibrium, before: Equilibrium
 
     q0 = warm.q.copy()
     q0[0] = s
-    near = end if fall else solver_solve(solver, s, WarmStart(q0, warm.active, dict(warm.lam)),
-                                         allow_fallback=False)
+    if fall:
+        near = end
+    else:
+        with solver.iterations_at_most(damped=NEAR_DAMPED_STEPS):
+            near = solver_solve(solver, s, WarmStart(q0, warm.active, dict(warm.lam)),
+                                allow_fallback=False)
 
     def candidates():
         if not fall:

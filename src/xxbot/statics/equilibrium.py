@@ -121,10 +121,15 @@ CYCLE_RTOL = 1e-8
 #: than STALL_STEP: it is creeping along a kink of the merit (a contact switching), where it
 #: does not converge. Measured on the default climb at 10 mm (13 Dec): the damped iterations
 #: that converged never took a step shorter than 2^-7; those that failed spent ~150 residual
-#: evaluations creeping to 1e-8 (most of the sweep's time).
+#: evaluations creeping to 1e-8 (most of the sweep's time). Since 25 Dec (session 25) the first
+#: such step ends it (STALL_ITERATIONS 1, 3 before): judged on ``tools/step_agreement.py``'s
+#: eight flights, 18 grid flights and eight more, the same agreement at every flight (3001,
+#: 6121, 2808 stations) with 3.1-3.5 % fewer residual evaluations at 5 mm; the paper's
+#: staircase gives the same stations both ways (the descent's reported Newton iterations differ
+#: at a few stations), and the verdicts of 35 grid staircases at 5 and 1 mm are the same.
 LINE_SEARCH_MIN = 2.0 ** -12
 STALL_STEP = 2.0 ** -9
-STALL_ITERATIONS = 3
+STALL_ITERATIONS = 1
 #: The line search of a smoothed level of the continuation (smoothing > 0, a smooth merit)
 #: gives up below this step. Measured on the default 5 mm ascent, the 10 mm ascent and the
 #: 10 mm descent (20 Dec): the 170 levels of the continuation that converged never took a
@@ -269,9 +274,9 @@ class StationSolver:
         continuation too) after ``damped`` (None: no limit of its own; a run's own limit if
         smaller). A landing's candidates (:func:`xxbot.statics.climb._land`,
         :data:`~xxbot.statics.climb.LANDING_FULL_STEPS`), the tries from a warm start's own
-        pose (:func:`_from_warm_pose`, :data:`OWN_POSE_FULL_STEPS`) and the steps of the
-        overdamped fall (:func:`xxbot.statics.climb._relaxed`,
-        :data:`~xxbot.statics.climb.RELAX_DAMPED_STEPS`).
+        pose (:func:`_from_warm_pose`, :data:`OWN_POSE_FULL_STEPS`), a landing's first try
+        (:data:`~xxbot.statics.climb.NEAR_DAMPED_STEPS`) and the steps of the overdamped fall
+        (:func:`xxbot.statics.climb._relaxed`, :data:`~xxbot.statics.climb.RELAX_DAMPED_STEPS`).
         Nested blocks keep the smaller limits; the previous ones are restored on exit."""
         def tighter(old: int | None, new: int | None) -> int | None:
             if new is None:
@@ -603,8 +608,8 @@ class StationSolver:
         the loop's topology held fixed. A step is taken at the first of ``1, 1/2, 1/4, ...``
         that decreases the merit (Armijo, 1e-4), down to :data:`LINE_SEARCH_MIN`
         (:data:`SMOOTH_LINE_SEARCH_MIN` when smoothed); the iteration stops after
-        :data:`STALL_ITERATIONS` steps in a row shorter than :data:`STALL_STEP`, and a smoothed
-        one when the merit fell by less than :data:`SMOOTH_STALL_DECREASE` over
+        :data:`STALL_ITERATIONS` steps in a row shorter than :data:`STALL_STEP` (one), and a
+        smoothed one when the merit fell by less than :data:`SMOOTH_STALL_DECREASE` over
         :data:`SMOOTH_STALL_ITERATIONS` steps. ``ev0``: the evaluation at ``x0`` when the
         caller has it (returned as it is when the iteration stops at ``x0``). Returns (x, eval
         at x, converged, iterations)."""
