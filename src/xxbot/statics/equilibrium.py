@@ -126,9 +126,16 @@ CYCLE_RTOL = 1e-8
 #: eight flights, 18 grid flights and eight more, the same agreement at every flight (3001,
 #: 6121, 2808 stations) with 3.1-3.5 % fewer residual evaluations at 5 mm; the paper's
 #: staircase gives the same stations both ways (the descent's reported Newton iterations differ
-#: at a few stations), and the verdicts of 35 grid staircases at 5 and 1 mm are the same.
+#: at a few stations), and the verdicts of 35 grid staircases at 5 and 1 mm are the same. The
+#: same day STALL_STEP went from 2^-9 to 2^-8, SMOOTH_LINE_SEARCH_MIN from 2^-8 to 2^-6 and
+#: SMOOTH_STALL_ITERATIONS from 3 to 2, together: the eight 3-step grid climbs of
+#: ``tools/where_time_goes.py`` give the same stations bit for bit with 4.0 % fewer residual
+#: evaluations, the three sets of flights the same agreement at every flight with 3.3-4.3 %
+#: fewer, the 35 verdicts the same; the paper's ascent byte-identical files, the descent
+#: within 1e-7 in ``climb.csv``'s printed digits (one station, round-off). STALL_STEP 2^-7:
+#: the same agreements, other stations in the eight climbs.
 LINE_SEARCH_MIN = 2.0 ** -12
-STALL_STEP = 2.0 ** -9
+STALL_STEP = 2.0 ** -8
 STALL_ITERATIONS = 1
 #: The line search of a smoothed level of the continuation (smoothing > 0, a smooth merit)
 #: gives up below this step. Measured on the default 5 mm ascent, the 10 mm ascent and the
@@ -136,8 +143,9 @@ STALL_ITERATIONS = 1
 #: step shorter than 2^-5; those that reached 2^-9 all failed. The failed smoothed levels spent
 #: 25-30 % of the three climbs' residual evaluations; the bound saves 7-9 % of all. The damped
 #: iteration on the exact merit keeps LINE_SEARCH_MIN: one of its convergent runs (the 10 mm
-#: descent at 1.68 m) takes steps of 2^-12 before it converges.
-SMOOTH_LINE_SEARCH_MIN = 2.0 ** -8
+#: descent at 1.68 m) takes steps of 2^-12 before it converges. 2^-6 since 25 Dec (session 25,
+#: with STALL_STEP above).
+SMOOTH_LINE_SEARCH_MIN = 2.0 ** -6
 #: A smoothed level also gives up when its merit is above SMOOTH_STALL_DECREASE of what it was
 #: SMOOTH_STALL_ITERATIONS iterations before (it has stalled on a smooth merit: a local minimum
 #: of ``|F|^2`` or a singular Jacobian). Measured on the same three climbs: the convergent
@@ -145,8 +153,8 @@ SMOOTH_LINE_SEARCH_MIN = 2.0 ** -8
 #: rule saves about 9800 of the 29100 residual evaluations the failed levels still spent with
 #: SMOOTH_LINE_SEARCH_MIN (the three climbs together). (The damped iteration on the exact merit
 #: has no such rule: at 1.68 m of the 10 mm descent it converges after three iterations that
-#: decreased its merit by 0.14 %.)
-SMOOTH_STALL_ITERATIONS = 3
+#: decreased its merit by 0.14 %.) 2 iterations since 25 Dec (session 25, with STALL_STEP above).
+SMOOTH_STALL_ITERATIONS = 2
 SMOOTH_STALL_DECREASE = 0.99
 #: Identical :meth:`StationSolver.solve` calls remembered (most recent first): the sweep solves
 #: the same station from the same start again while it follows a branch and lands (measured 20
