@@ -324,9 +324,12 @@ LANDING_FULL_STEPS = 20
 #: 2808 stations), 2.0-2.2 % fewer residual evaluations; the paper's ascent gives
 #: byte-identical files, its descent every value within 2e-11; the verdicts of 35 grid
 #: staircases at 5 and 1 mm are the same. At 12 the same stations as 25, bit for bit, on eight
-#: grid climbs (-0.7 %). Every damped run of a landing at 8 changes the energy the paper's
-#: ascent releases at 1.185 and 1.435 m ("On 25 Dec, session 24" in docs/climb.md).
-NEAR_DAMPED_STEPS = 8
+#: grid climbs (-0.7 %); 5 since the line-search changes of the same session
+#: (``equilibrium.SMOOTH_STALL_DECREASE``: together one station more on two of the three sets).
+#: Every damped run of a landing at 8, or every damped run of a follow (towards a branch's end
+#: or back for the energy comparison), changes the energy the paper's ascent releases at 1.185
+#: and 1.435 m (0.907 -> 0.739 J; "On 25 Dec, session 24" in docs/climb.md).
+NEAR_DAMPED_STEPS = 5
 #: Said in ``Jump.where`` when no verified landing below the old branch was found.
 NOT_LOWER = "no lower-energy equilibrium found"
 #: Said in the station's message when no verified landing was found at all.

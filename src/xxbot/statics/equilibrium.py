@@ -153,9 +153,13 @@ SMOOTH_LINE_SEARCH_MIN = 2.0 ** -6
 #: rule saves about 9800 of the 29100 residual evaluations the failed levels still spent with
 #: SMOOTH_LINE_SEARCH_MIN (the three climbs together). (The damped iteration on the exact merit
 #: has no such rule: at 1.68 m of the 10 mm descent it converges after three iterations that
-#: decreased its merit by 0.14 %.) 2 iterations since 25 Dec (session 25, with STALL_STEP above).
+#: decreased its merit by 0.14 %.) 2 iterations since 25 Dec (session 25, with STALL_STEP
+#: above), and a fall of at least 2 % (1 % before; with climb.NEAR_DAMPED_STEPS at 5: the same
+#: agreements or one station better at every flight of the three sets, the same 35 verdicts,
+#: 1.0-1.9 % fewer residual evaluations at 5 mm; the paper's files the same but for the
+#: descent's reported iterations).
 SMOOTH_STALL_ITERATIONS = 2
-SMOOTH_STALL_DECREASE = 0.99
+SMOOTH_STALL_DECREASE = 0.98
 #: Identical :meth:`StationSolver.solve` calls remembered (most recent first): the sweep solves
 #: the same station from the same start again while it follows a branch and lands (measured 20
 #: Dec: 28 of 995 solves of the 5 mm ascent, 60 of 629 of the 10 mm descent, each within 16
