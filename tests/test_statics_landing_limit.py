@@ -35,6 +35,21 @@ def _inside(monkeypatch, name: str, module=climb_module) -> list[int]:
     return depth
 
 
+def _assert_limits(runs: list[tuple[bool, bool, int]], default: int,
+                   limits: tuple[int, int]) -> None:
+    """``runs``: (inside the first context, inside the second, the run's iteration limit) of
+    every Newton run of a climb. Runs of each kind are there (in either context, in neither),
+    and each run's limit is the smallest of ``default`` and the limits of its contexts."""
+    assert {(a, b) for a, b, _ in runs} >= {(True, False), (False, True), (False, False)}
+    for a, b, n in runs:
+        expected = default
+        if a:
+            expected = min(expected, limits[0])
+        if b:
+            expected = min(expected, limits[1])
+        assert n == expected
+
+
 def test_the_limit_holds_inside_a_landing_only(monkeypatch):
     limits: list[tuple[bool, bool, int]] = []
     in_landing = _inside(monkeypatch, "_land")
@@ -48,16 +63,8 @@ def test_the_limit_holds_inside_a_landing_only(monkeypatch):
     monkeypatch.setattr(StationSolver, "_newton_full", spy)
     res = climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 1), "ascend", 0.01)
     assert res.summary.n_jumps > 0  # the climb has landings
-    # every kind of run is there: in a landing, from a warm start's own pose, elsewhere
-    assert {(landing, own) for landing, own, _ in limits} >= {(True, False), (False, True),
-                                                              (False, False)}
-    for landing, own, n in limits:
-        expected = 50
-        if landing:
-            expected = min(expected, climb_module.LANDING_FULL_STEPS)
-        if own:
-            expected = min(expected, equilibrium_module.OWN_POSE_FULL_STEPS)
-        assert n == expected
+    _assert_limits(limits, 50, (climb_module.LANDING_FULL_STEPS,
+                                equilibrium_module.OWN_POSE_FULL_STEPS))
 
 
 def test_limits_nest_and_restore():
@@ -127,12 +134,4 @@ def test_the_damped_limits_of_the_fall_and_of_a_landings_first_try(monkeypatch):
 
     monkeypatch.setattr(StationSolver, "_newton_damped", spy)
     climb_module.climb(default_robot(), Terrain.staircase(0.14, 0.25, 2), "ascend", 0.01)
-    assert {(fall, first) for fall, first, _ in limits} >= {(True, False), (False, True),
-                                                            (False, False)}
-    for fall, first, n in limits:
-        expected = 25
-        if fall:
-            expected = min(expected, climb_module.RELAX_DAMPED_STEPS)
-        if first:
-            expected = min(expected, climb_module.NEAR_DAMPED_STEPS)
-        assert n == expected
+    _assert_limits(limits, 25, (climb_module.RELAX_DAMPED_STEPS, climb_module.NEAR_DAMPED_STEPS))
