@@ -132,7 +132,7 @@ CYCLE_RTOL = 1e-8
 #: ``tools/where_time_goes.py`` give the same stations bit for bit with 4.0 % fewer residual
 #: evaluations, the three sets of flights the same agreement at every flight with 3.3-4.3 %
 #: fewer, the 35 verdicts the same; the paper's ascent byte-identical files, the descent
-#: within 1e-7 in ``climb.csv``'s printed digits (one station, round-off). STALL_STEP 2^-7:
+#: within 1e-7 in ``climb.csv``'s printed digits (two stations, round-off). STALL_STEP 2^-7:
 #: the same agreements, other stations in the eight climbs.
 LINE_SEARCH_MIN = 2.0 ** -12
 STALL_STEP = 2.0 ** -8
