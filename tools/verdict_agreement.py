@@ -27,15 +27,15 @@ from step_agreement import run_setup
 
 
 def _axis(text: str) -> list[float]:
-    """``LO:HI:STEP`` [mm] (HI included when on the grid) -> the values."""
+    """An axis as ``xxbot envelope`` takes it (``LO:HI:STEP``, ``LO:HI:xNUM`` or ``A,B,...`` in
+    mm: :func:`xxbot.design.sweep.parse_range`), its error as argparse reports one."""
+    from xxbot.design.sweep import parse_range
+    from xxbot.errors import InputError
+
     try:
-        lo, hi, step = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LO:HI:STEP in mm, got {text!r}") from None
-    if not (step > 0 and hi >= lo > 0):
-        raise argparse.ArgumentTypeError(f"need 0 < LO <= HI and STEP > 0, got {text!r}")
-    n = int((hi - lo) / step + 1e-9) + 1
-    return [lo + k * step for k in range(n)]
+        return parse_range(text, "axis")
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def run_row(job: tuple[float, float, float, int, str, str | None]) -> tuple:
