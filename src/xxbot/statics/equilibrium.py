@@ -686,10 +686,11 @@ class StationSolver:
 
     def candidates(self, fr: Frame, act: ActiveSet | None, window: float = WINDOW) -> ActiveSet:
         """Candidates near ``fr`` (plus those of ``act`` still within 3 windows)."""
-        gap = self.model.chain_gaps(fr)[0].tolist()
-        near = {(w, c) for w, row in enumerate(gap) for c, v in enumerate(row) if v < window}
+        gap = self.model.chain_gaps(fr)[0]
+        wheels, chains = np.nonzero(gap < window)
+        near = set(zip(wheels.tolist(), chains.tolist(), strict=True))
         if act is not None:
-            near.update(ws for ws in act.contacts if gap[ws[0]][ws[1]] < 3 * window)
+            near.update(ws for ws in act.contacts if gap[ws[0], ws[1]] < 3 * window)
         # every spring stop is a candidate (a spring may travel to its stop during the solve),
         # and likewise every hinge stop of an arm with a rotation range
         stops, hinges = self._all_stops
