@@ -262,3 +262,27 @@ def test_every_verdict_an_envelope_row_can_carry_has_its_own_colour():
     assert possible <= set(OUTCOME_COLORS)
     colours = [OUTCOME_COLORS[k] for k in possible]
     assert len(set(colours)) == len(colours)
+
+
+@pytest.mark.parametrize("direction, passed, failed", [("ascend", "climbs", "not climbed"),
+                                                       ("descend", "descends", "not descended")])
+def test_envelope_figures_name_the_direction_of_travel(tmp_path, monkeypatch, direction, passed,
+                                                       failed):
+    from xxbot.report import design_plots
+
+    figures = []
+
+    def keep(fig, path, **kwargs):
+        figures.append(fig)
+        return path
+
+    monkeypatch.setattr(design_plots, "atomic_savefig", keep)
+    rises, runs = [120.0, 200.0], [250.0, 300.0]
+    rows = [{"rise_mm": r, "run_mm": g, "climbs": r < 150, "outcome": "ok" if r < 150 else
+             "tips_backward", "worst_margin_mm": 10.0} for r in rises for g in runs]
+    design_plots.plot_envelope_verdict(rows, rises, runs, tmp_path / "v.png", direction=direction)
+    design_plots.plot_envelope_metric(rows, rises, runs, "worst_margin_mm", "margin", "mm",
+                                      tmp_path / "m.png", direction=direction)
+    verdict, metric = ([t.get_text() for t in fig.legends[0].get_texts()] for fig in figures)
+    assert passed in verdict and "tips backward" in verdict
+    assert failed in metric

@@ -125,11 +125,13 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
                  f"{'rear' if settings['rear_first'] else 'front'} first, "
                  f"{settings['count']} steps")
         figures.append(plot_envelope_verdict(res.rows, rises, runs,
-                                             out_dir / "envelope_verdict.png", title=title))
+                                             out_dir / "envelope_verdict.png", title=title,
+                                             direction=settings["direction"]))
         for col, (label, unit, _) in METRICS.items():
             figures.append(plot_envelope_metric(res.rows, rises, runs, col, label, unit,
                                                 out_dir / f"envelope_{col}.png",
-                                                title=f"{label} ({title})"))
+                                                title=f"{label} ({title})",
+                                                direction=settings["direction"]))
     _print_envelope(res)
     click.echo(f"wrote {out_dir / 'envelope.csv'}, envelope.json"
                + (f" and {len(figures)} figures" if figures else ""))

@@ -93,11 +93,21 @@ def _grid(rows: Sequence[Mapping[str, Any]], rises: Sequence[float], runs: Seque
     return z
 
 
+def _passed_label(direction: str) -> str:
+    """What the legend calls a staircase the robot got over: an envelope row's ``climbs``."""
+    return "descends" if direction == "descend" else "climbs"
+
+
+def _failed_label(direction: str) -> str:
+    """What the legend calls a staircase the robot did not get over."""
+    return "not descended" if direction == "descend" else "not climbed"
+
+
 def plot_envelope_metric(rows: Sequence[Mapping[str, Any]], rises: Sequence[float],
                          runs: Sequence[float], column: str, label: str, unit: str,
-                         path: str | Path, title: str = "") -> Path:
-    """Heat map of one envelope metric over (run, rise); staircases not climbed are crossed;
-    the building-code regions are outlined."""
+                         path: str | Path, title: str = "", direction: str = "ascend") -> Path:
+    """Heat map of one envelope metric over (run, rise); staircases not climbed (``direction``
+    "descend": not descended) are crossed; the building-code regions are outlined."""
     fig = _figure()
     ax = fig.add_subplot()
     rises_a, runs_a = np.asarray(rises, float), np.asarray(runs, float)
@@ -114,12 +124,13 @@ def plot_envelope_metric(rows: Sequence[Mapping[str, Any]], rises: Sequence[floa
     G, R = np.meshgrid(runs_a, rises_a)
     bad = ~(climbs > 0.5)
     if bad.any():
-        ax.plot(G[bad], R[bad], "kx", ms=5, ls="none", label="not climbed")
+        ax.plot(G[bad], R[bad], "kx", ms=5, ls="none", label=_failed_label(direction))
     handles = _codes_overlay(ax, runs_a, rises_a)
     if bad.any():
         from matplotlib.lines import Line2D
 
-        handles.append(Line2D([], [], color="k", marker="x", ls="none", label="not climbed"))
+        handles.append(Line2D([], [], color="k", marker="x", ls="none",
+                              label=_failed_label(direction)))
     fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
     ax.set_xlabel("run (going) [mm]")
     ax.set_ylabel("rise [mm]")
@@ -128,8 +139,10 @@ def plot_envelope_metric(rows: Sequence[Mapping[str, Any]], rises: Sequence[floa
 
 
 def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[float],
-                          runs: Sequence[float], path: str | Path, title: str = "") -> Path:
-    """Map of the verdict: climbed, or the named outcome of the first failed station."""
+                          runs: Sequence[float], path: str | Path, title: str = "",
+                          direction: str = "ascend") -> Path:
+    """Map of the verdict: climbed (``direction`` "descend": descended), or the named outcome
+    of the first failed station."""
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
@@ -151,7 +164,8 @@ def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[flo
                   shading="flat")
     present = sorted({int(v) for v in z[np.isfinite(z)]})
     handles = [Patch(color=OUTCOME_COLORS[names[k]],
-                     label="climbs" if names[k] == "ok" else names[k].replace("_", " "))
+                     label=(_passed_label(direction) if names[k] == "ok"
+                            else names[k].replace("_", " ")))
                for k in present]
     handles += _codes_overlay(ax, np.asarray(runs, float), np.asarray(rises, float))
     fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
