@@ -644,15 +644,17 @@ class StationSolver:
         round-off of an inactive constraint)."""
         n = act.n
         keys = self._keys(act)
-        lam = x[N_DOF:N_DOF + n]
+        # Python floats (the same values): iterating the array itself would box each entry
+        values = x[N_DOF:].tolist()
         if zero_below is None:
-            out = dict(zip(keys, lam, strict=True))
+            out = dict(zip(keys, values[:n], strict=True))
         else:
-            out = {key: 0.0 if v < zero_below else v for key, v in zip(keys, lam, strict=True)}
-        out["Ft"] = x[N_DOF + n]
+            out = {key: 0.0 if v < zero_below else v
+                   for key, v in zip(keys, values[:n], strict=True)}
+        out["Ft"] = values[n]
         if act.topology is not None:
             for i, pair in enumerate(act.pinches):
-                out[("lift", pair)] = x[N_DOF + n + 1 + i]
+                out[("lift", pair)] = values[n + 1 + i]
         return out
 
     def _keys(self, act: ActiveSet) -> tuple:
