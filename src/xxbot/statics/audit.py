@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import functools
 import math
+import operator
 
 import numpy as np
 
@@ -115,97 +116,173 @@ def _element_ids(names: tuple[str, ...], wheel_names: tuple[str, ...]) -> np.nda
     return out
 
 
-_TABLES: dict[tuple[int, int], tuple[Robot, object, tuple]] = {}
+class _Tables:
+    """What the audit checks a station of one robot on one terrain against, taken once
+    (:func:`_tables`): the weight ``W`` and the tolerances made from it, the nominal track
+    length, per arm and spring what the audit checks them against, the terrain's corners
+    ``(k, 2)`` and its compiled distance tables (None for a terrain that is not a profile), a
+    memo of the hinges' and springs' rows, and the rows of the last record's names."""
+
+    __slots__ = ("W", "ftol", "mtol", "wtol", "zero_fails", "L_nom", "hinges", "springs",
+                 "corners", "distance_tables", "rows", "names", "static")
+
+    def __init__(self, robot: Robot, terrain) -> None:
+        W = robot.weight
+        self.W = W
+        self.ftol = FORCE_REL_TOL * W
+        self.mtol = FORCE_REL_TOL * W * 1.0
+        self.wtol = 1e-9 * W
+        #: A zero force residual fails (a weight below zero): the bodies other than SF then
+        #: each fail, so every body's residual is checked in turn.
+        self.zero_fails = math.hypot(0.0, 0.0) > self.ftol
+        self.L_nom = robot.track.nominal_length
+        self.hinges = {b.name: (BODY_DOF[b.name], b.design_angle, b.rotation_range)
+                       for b in robot.bodies if b.name in BODY_DOF}
+        self.springs = {sp.name: sp for sp in robot.springs}
+        corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
+                           dtype=float).reshape(-1, 2)
+        corners.flags.writeable = False
+        self.corners = corners
+        geom = getattr(terrain, "geometry", None)
+        self.distance_tables = (geom.distance_tables if isinstance(geom, PolylineGeometry)
+                                else None)
+        self.rows: dict = {}
+        self.names: tuple = ()
+        self.static: tuple = ()
 
 
-def _tables(robot: Robot, terrain) -> tuple:
-    """The robot's weight, per arm and spring what the audit checks them against, the
-    terrain's corners ``(k, 2)`` and a memo of the hinges' and springs' rows: taken once per
-    robot and terrain (the last few pairs are kept, each with its robot and terrain)."""
+_TABLES: dict[tuple[int, int], tuple[Robot, object, _Tables]] = {}
+
+
+def _tables(robot: Robot, terrain) -> _Tables:
+    """The :class:`_Tables` of ``robot`` on ``terrain``: taken once per robot and terrain
+    (the last few pairs are kept, each with its robot and terrain)."""
     key = (id(robot), id(terrain))
     hit = _TABLES.get(key)
     if hit is not None and hit[0] is robot and hit[1] is terrain:
         return hit[2]
-    hinges = {b.name: (BODY_DOF[b.name], b.design_angle, b.rotation_range)
-              for b in robot.bodies if b.name in BODY_DOF}
-    springs = {sp.name: sp for sp in robot.springs}
-    corners = np.array([cn.point for cn in getattr(terrain, "corners", ())],
-                       dtype=float).reshape(-1, 2)
-    corners.flags.writeable = False
-    tables = (robot.weight, hinges, springs, corners, {})
+    tables = _Tables(robot, terrain)
     if len(_TABLES) >= 8:
         _TABLES.pop(next(iter(_TABLES)))
     _TABLES[key] = (robot, terrain, tables)
     return tables
 
 
+def _static_rows(tab: _Tables, rep: ReportedArrays) -> tuple:
+    """The rows of ``rep``'s bodies, wheels' bodies, springs' bodies, hinges and springs
+    (what :func:`xxbot.statics.audit_kernels.checks` takes of them) and which wheels turn
+    freely: kept with the name tuples they were taken from, so that a record with the very
+    same tuples (the solver's, every station) finds them at once."""
+    names = (rep.body_name, rep.wheel_name, rep.spring_body_a, rep.spring_body_b,
+             rep.hinge_name, rep.spring_name)
+    last = tab.names
+    if last and all(a is b for a, b in zip(names, last, strict=True)):
+        return tab.static
+    body_name, wheel_name, body_a, body_b, hinge_name, spring_name = names
+    rows = tab.rows
+    hinge = rows.get(("hinge", hinge_name))
+    if hinge is None:
+        hinge = rows["hinge", hinge_name] = _hinge_rows(hinge_name, tab.hinges)
+    spring = rows.get(("spring", spring_name))
+    if spring is None:
+        spring = rows["spring", spring_name] = _spring_rows(spring_name, tab.springs)
+    static = (_rows(body_name, BODY_NAMES),
+              _rows(tuple(WHEEL_BODY[name] for name in wheel_name), BODY_NAMES),
+              _rows(body_a, BODY_NAMES), _rows(body_b, BODY_NAMES), hinge,
+              _rows(hinge_name, BODY_NAMES), spring, _free_wheels(wheel_name))
+    tab.names, tab.static = names, static
+    return static
+
+
+#: The pivots in the order of :func:`xxbot.statics.audit_kernels.checks`: A (SF's), then
+#: each arm's hinge.
+_PIVOT_KEYS = operator.itemgetter("A", *(ARM_PIVOT_NAME[arm] for arm in BODY_NAMES[1:]))
+
+#: The force residuals of the bodies other than SF (zero: each arm's hinge reaction is what
+#: balances its forces, :mod:`xxbot.statics.audit_kernels`), in BODY_NAMES order.
+_ZERO_FORCES = {b: (0.0, 0.0) for b in BODY_NAMES}
+
+
 def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Audit:
     """:func:`audit` of the station with DOFs ``q``, pivots ``pivots`` (A, D, F, V, E) and
     the wheels, spans, edges, springs, hinges and bodies of ``rep``: the per-element checks
     compiled (:func:`xxbot.statics.audit_kernels.checks`), their failures worded here."""
-    W, hinges, springs, corners, rows = _tables(robot, terrain)
-    ftol = FORCE_REL_TOL * W
-    mtol = FORCE_REL_TOL * W * 1.0
+    tab = _tables(robot, terrain)
+    W, ftol, mtol = tab.W, tab.ftol, tab.mtol
     failures: list[str] = []
     wheel_names = rep.wheel_name
     weights = np.ascontiguousarray(rep.body_weight, dtype=float)
     wsum = sum(weights.tolist())
-    if abs(wsum - W) > 1e-9 * W:
+    if abs(wsum - W) > tab.wtol:
         failures.append(f"body weights add up to {wsum:.6f} N, not {W:.6f} N")
-    centers, radii, ground, contact, starts, ends, tensions = (
-        np.ascontiguousarray(a, dtype=float) for a in (
-            rep.wheel_center, rep.wheel_radius, rep.wheel_ground, rep.wheel_contact,
-            rep.span_start, rep.span_end, rep.span_tension))
+    c = np.ascontiguousarray
+    centers = c(rep.wheel_center, dtype=float)
+    radii = c(rep.wheel_radius, dtype=float)
+    starts = c(rep.span_start, dtype=float)
+    ends = c(rep.span_end, dtype=float)
     start_of = _element_ids(rep.span_start_of, wheel_names)
     end_of = _element_ids(rep.span_end_of, wheel_names)
-    hinge = rows.get(("hinge", rep.hinge_name))
-    if hinge is None:
-        hinge = rows["hinge", rep.hinge_name] = _hinge_rows(rep.hinge_name, hinges)
-    spring = rows.get(("spring", rep.spring_name))
-    if spring is None:
-        spring = rows["spring", rep.spring_name] = _spring_rows(rep.spring_name, springs)
+    (body_rows, wheel_body_rows, body_a_rows, body_b_rows, hinge, hinge_body_rows, spring,
+     free) = _static_rows(tab, rep)
     # one distance query for the wheel centres and the span samples
-    dist = _sample_distances(terrain, centers, starts, ends)
-    center_dist = np.ascontiguousarray(dist[:len(centers)])
-    edge_pts = np.ascontiguousarray(rep.edge_point, dtype=float).reshape(-1, 2)
-    pivot_arr = np.array([pivots["A"]] + [pivots[ARM_PIVOT_NAME[arm]]
-                                          for arm in BODY_NAMES[1:]], dtype=float)
+    dist = None
+    if tab.distance_tables is not None:
+        dist, finite = ak.sample_distances(centers, starts, ends, SPAN_SAMPLES,
+                                           *tab.distance_tables)
+        if not finite:
+            dist = None
+    if dist is None:
+        dist = _sample_distances(terrain, centers, starts, ends)
+    center_dist = c(dist[:len(centers)])
+    pivot_arr = np.array(_PIVOT_KEYS(pivots), dtype=float)
     mres_arr, fres_sf, length, deepest, codes, index, v1, v2 = ak.checks(
-        weights, np.ascontiguousarray(rep.body_cog, dtype=float),
-        _rows(rep.body_name, BODY_NAMES), centers, radii,
-        _rows(tuple(WHEEL_BODY[name] for name in wheel_names), BODY_NAMES), ground, contact,
-        np.ascontiguousarray(rep.wheel_has_contact, dtype=bool), starts, ends, tensions,
-        start_of, end_of, np.ascontiguousarray(rep.spring_anchor_a, dtype=float),
-        np.ascontiguousarray(rep.spring_anchor_b, dtype=float),
-        np.ascontiguousarray(rep.spring_force, dtype=float),
-        _rows(rep.spring_body_a, BODY_NAMES), _rows(rep.spring_body_b, BODY_NAMES), pivot_arr,
-        np.ascontiguousarray(rep.edge_force, dtype=float).reshape(-1, 2),
-        np.ascontiguousarray(q, dtype=float), *hinge,
-        np.ascontiguousarray(rep.hinge_rotation, dtype=float),
-        np.ascontiguousarray(rep.hinge_stop_moment, dtype=float),
-        _rows(rep.hinge_name, BODY_NAMES), np.ascontiguousarray(rep.spring_length, dtype=float),
-        *spring, _free_wheels(wheel_names),
-        np.ascontiguousarray(rep.wheel_normal, dtype=float), center_dist, corners, edge_pts,
+        weights, c(rep.body_cog, dtype=float), body_rows, centers, radii, wheel_body_rows,
+        c(rep.wheel_ground, dtype=float), c(rep.wheel_contact, dtype=float),
+        c(rep.wheel_has_contact, dtype=bool), starts, ends, c(rep.span_tension, dtype=float),
+        start_of, end_of, c(rep.spring_anchor_a, dtype=float),
+        c(rep.spring_anchor_b, dtype=float), c(rep.spring_force, dtype=float), body_a_rows,
+        body_b_rows, pivot_arr, c(rep.edge_force, dtype=float).reshape(-1, 2),
+        c(q, dtype=float), *hinge, c(rep.hinge_rotation, dtype=float),
+        c(rep.hinge_stop_moment, dtype=float), hinge_body_rows,
+        c(rep.spring_length, dtype=float), *spring, free, c(rep.wheel_normal, dtype=float),
+        center_dist, tab.corners, c(rep.edge_point, dtype=float).reshape(-1, 2),
         ftol, mtol, ANGLE_TOL, LENGTH_TOL, 1e-7, PENETRATION_TOL, WRAP_TOL, PINCH_LENGTH)
-    found = list(zip(codes.tolist(), index.tolist(), v1.tolist(), v2.tolist(), strict=True))
-    words = _Words(rep, hinges)
-    failures += [words(*f) for f in found if f[0] < ak.FIRST_AFTER_BODIES]
-    fres = {b: (0.0, 0.0) for b in BODY_NAMES}
-    fres["SF"] = (float(fres_sf[0]), float(fres_sf[1]))
-    mres = {b: float(v) for b, v in zip(BODY_NAMES, mres_arr.tolist(), strict=True)}
-    worst_f = max(math.hypot(*v) for v in fres.values())
-    worst_m = max(abs(v) for v in mres.values())
-    for b in BODY_NAMES:
-        if math.hypot(*fres[b]) > ftol:
-            failures.append(f"{b}: force residual {math.hypot(*fres[b]):.3g} N")
-        if abs(mres[b]) > mtol:
-            failures.append(f"{b}: moment residual {mres[b]:.3g} N m")
+    if len(codes):
+        found = list(zip(codes.tolist(), index.tolist(), v1.tolist(), v2.tolist(),
+                         strict=True))
+        words = _Words(rep, tab.hinges)
+        failures += [words(*f) for f in found if f[0] < ak.FIRST_AFTER_BODIES]
+    else:
+        found = words = None
+    fx, fz = fres_sf.tolist()
+    fres = dict(_ZERO_FORCES)
+    fres["SF"] = (fx, fz)
+    m_list = mres_arr.tolist()
+    mres = dict(zip(BODY_NAMES, m_list, strict=True))
+    # the largest force residual is SF's: the others are hypot(0, 0) = 0, never above it (and
+    # after a NaN, Python's max keeps the NaN)
+    worst_f = math.hypot(fx, fz)
+    worst_m = max(map(abs, m_list))
+    if tab.zero_fails:
+        for b in BODY_NAMES:
+            if math.hypot(*fres[b]) > ftol:
+                failures.append(f"{b}: force residual {math.hypot(*fres[b]):.3g} N")
+            if abs(mres[b]) > mtol:
+                failures.append(f"{b}: moment residual {mres[b]:.3g} N m")
+    else:
+        if worst_f > ftol:
+            failures.append(f"SF: force residual {worst_f:.3g} N")
+        # each body's in turn, in BODY_NAMES order, unless none is above (not after a NaN
+        # first: Python's max keeps it, and a later residual may still be above)
+        if not worst_m <= mtol:
+            failures += [f"{b}: moment residual {m:.3g} N m"
+                         for b, m in zip(BODY_NAMES, m_list, strict=True) if abs(m) > mtol]
     rel = max(worst_f / W, worst_m / (W * 1.0))
-    failures += [words(*f) for f in found
-                 if ak.FIRST_AFTER_BODIES <= f[0] < ak.FIRST_AFTER_PENETRATION]
+    if found:
+        failures += [words(*f) for f in found
+                     if ak.FIRST_AFTER_BODIES <= f[0] < ak.FIRST_AFTER_PENETRATION]
     # track length
-    L_nom = robot.track.nominal_length
-    err = float(length - L_nom)
+    err = float(length - tab.L_nom)
     if err > LENGTH_TOL:
         failures.append(f"track stretched by {err:.3g} m")
     if rep.taut and abs(err) > LENGTH_TOL:
@@ -220,12 +297,13 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
         failures.append(f"penetration {pen:.3g} m")
     # wheels through the track (a wheel the track does not wrap lies inside the loop), loaded
     # wheels off the terrain
-    failures += [words(*f) for f in found if f[0] >= ak.FIRST_AFTER_PENETRATION]
+    if found:
+        failures += [words(*f) for f in found if f[0] >= ak.FIRST_AFTER_PENETRATION]
     ok = not failures
     msg = "ok" if ok else "; ".join(failures[:6]) + (" ..." if len(failures) > 6 else "")
-    return Audit(success=ok, message=msg, force_residuals=fres, moment_residuals=mres,
-                 max_relative_residual=float(rel), track_length_error=err, penetration=pen,
-                 failures=tuple(failures))
+    return Audit.of(success=ok, message=msg, force_residuals=fres, moment_residuals=mres,
+                    max_relative_residual=float(rel), track_length_error=err, penetration=pen,
+                    failures=tuple(failures))
 
 
 @functools.lru_cache(maxsize=64)

@@ -244,6 +244,13 @@ class Audit:
     penetration: float
     failures: tuple[str, ...] = ()
 
+    @classmethod
+    def of(cls, **fields: Any) -> Audit:
+        """The audit with these fields, every one given (``failures`` too), as the constructor
+        makes it but without the frozen dataclass's set of each field in turn (the audit makes
+        one per station). A missing or unknown field raises TypeError."""
+        return _of(cls, fields)
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
         return {
@@ -290,6 +297,13 @@ class Stability:
     rear_support: Point | None
     front_support: Point | None
     tipping_direction: str
+
+    @classmethod
+    def of(cls, **fields: Any) -> Stability:
+        """The stability with these fields, every one given, as the constructor makes it but
+        without the frozen dataclass's set of each field in turn (one per station). A missing
+        or unknown field raises TypeError."""
+        return _of(cls, fields)
 
 
 @dataclass(frozen=True)
@@ -398,18 +412,25 @@ class ReportedArrays:
         without the frozen dataclass's set of each of its 43 fields in turn (measured 24 Dec:
         34 us a record on the shared machine, this 2 us; the solver makes one per solve). A
         missing or unknown field raises TypeError, as the constructor does."""
-        names = _record_fields(cls)
-        if fields.keys() != names:
-            missing, unknown = sorted(names - fields.keys()), sorted(fields.keys() - names)
-            raise TypeError(f"{cls.__name__}: missing fields {missing}, unknown {unknown}")
-        obj = object.__new__(cls)
-        obj.__dict__.update(fields)
-        return obj
+        return _of(cls, fields)
 
 
 @functools.cache
 def _record_fields(cls) -> frozenset[str]:
     return frozenset(f.name for f in dataclasses.fields(cls))
+
+
+def _of(cls, fields: dict[str, Any]):
+    """An instance of the frozen dataclass ``cls`` (one without ``__post_init__``) with
+    ``fields``, every one given: as its constructor makes it, without the set of each field
+    in turn. A missing or unknown field raises TypeError, as the constructor does."""
+    names = _record_fields(cls)
+    if fields.keys() != names:
+        missing, unknown = sorted(names - fields.keys()), sorted(fields.keys() - names)
+        raise TypeError(f"{cls.__name__}: missing fields {missing}, unknown {unknown}")
+    obj = object.__new__(cls)
+    obj.__dict__.update(fields)
+    return obj
 
 
 @functools.cache

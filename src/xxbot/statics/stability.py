@@ -32,27 +32,34 @@ def stability(eq: Equilibrium) -> Stability:
 def stability_of(reported: ReportedArrays, cog) -> Stability:
     """:func:`stability` from a station's :class:`~xxbot.statics.result.ReportedArrays` and its
     centre of gravity ``cog``."""
-    contact = reported.wheel_contact.tolist()
     normal = reported.wheel_normal.tolist()
-    pts = [contact[i] for i, has in enumerate(reported.wheel_has_contact.tolist())
-           if has and normal[i] > LOADED_N]
-    pts += [p for p, n in zip(reported.edge_point.tolist(), reported.edge_normal.tolist(),
-                              strict=True) if n > LOADED_N]
+    pts = [p for p, has, n in zip(reported.wheel_contact.tolist(),
+                                  reported.wheel_has_contact.tolist(), normal, strict=True)
+           if has and n > LOADED_N]
+    edge_normal = reported.edge_normal.tolist()
+    if edge_normal:
+        pts += [p for p, n in zip(reported.edge_point.tolist(), edge_normal, strict=True)
+                if n > LOADED_N]
     gx, gz = cog
     if not pts:
         # nothing loaded (no equilibrium): the lowest points of the ground wheels stand in
         center, radius = reported.wheel_center.tolist(), reported.wheel_radius.tolist()
         pts = [(c[0], c[1] - r) for c, r in zip(center[2:], radius[2:], strict=True)]
-    # the first of equals, as numpy's argmin and argmax
-    r = min(pts, key=lambda p: p[0])
-    f = max(pts, key=lambda p: p[0])
+    # the first of equals, as numpy's argmin and argmax (and Python's min and max by X: the
+    # first point, then each one below (above) the one kept)
+    r = f = pts[0]
+    for p in pts:
+        if p[0] < r[0]:
+            r = p
+        if p[0] > f[0]:
+            f = p
     rx, rz, fx, fz = float(r[0]), float(r[1]), float(f[0]), float(f[1])
     mb = float(gx - rx)
     mf = float(fx - gx)
     ab = math.atan2(gx - rx, gz - rz)
     af = math.atan2(fx - gx, gz - fz)
     direction = "backward" if mb <= mf else "forward"
-    return Stability(
+    return Stability.of(
         margin=min(mb, mf), margin_backward=mb, margin_forward=mf,
         tipping_angle_margin=min(ab, af), tipping_angle_backward=ab, tipping_angle_forward=af,
         rear_support=(rx, rz), front_support=(fx, fz), tipping_direction=direction,
