@@ -121,10 +121,11 @@ class _Tables:
     (:func:`_tables`): the weight ``W`` and the tolerances made from it, the nominal track
     length, per arm and spring what the audit checks them against, the terrain's corners
     ``(k, 2)`` and its compiled distance tables (None for a terrain that is not a profile), a
-    memo of the hinges' and springs' rows, and the rows of the last record's names."""
+    memo of the hinges' and springs' rows, and the rows of the last record's names and the
+    element ids of its spans' ends."""
 
     __slots__ = ("W", "ftol", "mtol", "wtol", "zero_fails", "L_nom", "hinges", "springs",
-                 "corners", "distance_tables", "rows", "names", "static")
+                 "corners", "distance_tables", "rows", "names", "static", "spans", "span_ids")
 
     def __init__(self, robot: Robot, terrain) -> None:
         W = robot.weight
@@ -149,6 +150,8 @@ class _Tables:
         self.rows: dict = {}
         self.names: tuple = ()
         self.static: tuple = ()
+        self.spans: tuple = ()
+        self.span_ids: tuple = ()
 
 
 _TABLES: dict[tuple[int, int], tuple[Robot, object, _Tables]] = {}
@@ -172,11 +175,10 @@ def _static_rows(tab: _Tables, rep: ReportedArrays) -> tuple:
     """The rows of ``rep``'s bodies, wheels' bodies, springs' bodies, hinges and springs
     (what :func:`xxbot.statics.audit_kernels.checks` takes of them) and which wheels turn
     freely: kept with the name tuples they were taken from, so that a record with the very
-    same tuples (the solver's, every station) finds them at once."""
+    same tuples (the solver's, every station) or equal ones finds them at once."""
     names = (rep.body_name, rep.wheel_name, rep.spring_body_a, rep.spring_body_b,
              rep.hinge_name, rep.spring_name)
-    last = tab.names
-    if last and all(a is b for a, b in zip(names, last, strict=True)):
+    if names == tab.names:  # the same tuples: compared by identity first
         return tab.static
     body_name, wheel_name, body_a, body_b, hinge_name, spring_name = names
     rows = tab.rows
@@ -220,8 +222,13 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     radii = c(rep.wheel_radius, dtype=float)
     starts = c(rep.span_start, dtype=float)
     ends = c(rep.span_end, dtype=float)
-    start_of = _element_ids(rep.span_start_of, wheel_names)
-    end_of = _element_ids(rep.span_end_of, wheel_names)
+    spans = (rep.span_start_of, rep.span_end_of, wheel_names)
+    if spans == tab.spans:  # the same loop as the last station's (its tuples: by identity)
+        start_of, end_of = tab.span_ids
+    else:
+        start_of = _element_ids(spans[0], wheel_names)
+        end_of = _element_ids(spans[1], wheel_names)
+        tab.spans, tab.span_ids = spans, (start_of, end_of)
     (body_rows, wheel_body_rows, body_a_rows, body_b_rows, hinge, hinge_body_rows, spring,
      free) = _static_rows(tab, rep)
     # one distance query for the wheel centres and the span samples

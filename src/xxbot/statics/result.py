@@ -688,10 +688,11 @@ class Equilibrium:
         for name, factory in factories:
             if name not in fields:
                 d[name] = factory()
-        for name in _REPORTED_FIELDS:  # as the fields' descriptors store them
-            value = fields.pop(name, FROM_REPORTED)
-            if value is not FROM_REPORTED:
-                d["_" + name] = value
+        if not fields.keys().isdisjoint(_REPORTED_FIELDS):  # the solver gives none of them
+            for name in _REPORTED_FIELDS:  # as the fields' descriptors store them
+                value = fields.pop(name, FROM_REPORTED)
+                if value is not FROM_REPORTED:
+                    d["_" + name] = value
         d.update(fields)
         d["reported"] = reported
         return eq
@@ -921,6 +922,9 @@ def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float) -
     -------
     bool or numpy.ndarray of bool
     """
+    if (type(success) is bool and type(margin) is float and type(friction) is float
+            and type(mu_static) is float):  # one station: the same comparisons, unwrapped
+        return success and margin > 0 and not friction > mu_static
     ok = (np.asarray(success, dtype=bool) & (np.asarray(margin, dtype=float) > 0)
           & ~(np.asarray(friction, dtype=float) > mu_static))
     return bool(ok) if ok.ndim == 0 else ok
