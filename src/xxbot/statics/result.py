@@ -499,16 +499,23 @@ def reported_arrays(eq: Equilibrium) -> ReportedArrays:
     )
 
 
+# The wheels, springs and hinges (nine, nine and seven fields) are made by :func:`_of`, each
+# field given, without the frozen dataclass's set of each field in turn; the smaller objects
+# by their constructors (positional: faster for them than a dictionary of their fields).
+
+
 def _wheels_of(r: ReportedArrays) -> tuple[WheelState, ...]:
     c, g, cp = r.wheel_center.tolist(), r.wheel_ground.tolist(), r.wheel_contact.tolist()
     has, touched = r.wheel_has_contact.tolist(), r.wheel_touched.tolist()
     radius, normal, clear = (r.wheel_radius.tolist(), r.wheel_normal.tolist(),
                              r.wheel_clearance.tolist())
+    body = r.wheel_body
     return tuple(
-        WheelState(name=name, body=r.wheel_body[i], center=tuple(c[i]), radius=radius[i],
-                   ground_force=tuple(g[i]), normal_force=normal[i],
-                   contact_point=tuple(cp[i]) if has[i] else None, touched=touched[i],
-                   clearance=clear[i])
+        _of(WheelState, {"name": name, "body": body[i], "center": tuple(c[i]),
+                         "radius": radius[i], "ground_force": tuple(g[i]),
+                         "normal_force": normal[i],
+                         "contact_point": tuple(cp[i]) if has[i] else None,
+                         "touched": touched[i], "clearance": clear[i]})
         for i, name in enumerate(r.wheel_name))
 
 
@@ -523,20 +530,23 @@ def _springs_of(r: ReportedArrays) -> tuple[SpringState, ...]:
     a, b = r.spring_anchor_a.tolist(), r.spring_anchor_b.tolist()
     length, force, stop = (r.spring_length.tolist(), r.spring_force.tolist(),
                            r.spring_stop_force.tolist())
+    body_a, body_b, state = r.spring_body_a, r.spring_body_b, r.spring_state
     return tuple(
-        SpringState(name=name, length=length[k], force=force[k], anchor_a=tuple(a[k]),
-                    anchor_b=tuple(b[k]), body_a=r.spring_body_a[k], body_b=r.spring_body_b[k],
-                    state=r.spring_state[k], stop_force=stop[k])
+        _of(SpringState, {"name": name, "length": length[k], "force": force[k],
+                          "anchor_a": tuple(a[k]), "anchor_b": tuple(b[k]),
+                          "body_a": body_a[k], "body_b": body_b[k], "state": state[k],
+                          "stop_force": stop[k]})
         for k, name in enumerate(r.spring_name))
 
 
 def _hinges_of(r: ReportedArrays) -> tuple[HingeState, ...]:
     rot, moment, pivot = (r.hinge_rotation.tolist(), r.hinge_stop_moment.tolist(),
                           r.hinge_pivot.tolist())
+    ranges, state = r.hinge_range, r.hinge_state
     return tuple(
-        HingeState(name=name, rotation=rot[a], rotation_range=r.hinge_range[a],
-                   state=r.hinge_state[a], stop_moment=moment[a],
-                   stop_moment_magnitude=abs(moment[a]), pivot=tuple(pivot[a]))
+        _of(HingeState, {"name": name, "rotation": rot[a], "rotation_range": ranges[a],
+                         "state": state[a], "stop_moment": moment[a],
+                         "stop_moment_magnitude": abs(moment[a]), "pivot": tuple(pivot[a])})
         for a, name in enumerate(r.hinge_name))
 
 
