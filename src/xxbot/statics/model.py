@@ -90,6 +90,8 @@ ON_CORNER_TOL = 1e-9
 #: pinch (:func:`fixed_loop`) [m].
 PINCH_GAP = 2e-3
 _PERP = np.array([-1.0, 1.0])
+_FLOAT = np.dtype(float)
+_Q_SHAPE = (N_DOF,)
 
 BODY_INDEX = {b: i for i, b in enumerate(BODY_NAMES)}
 WHEEL_BODY_INDEX = np.array([BODY_INDEX[WHEEL_BODY[w]] for w in WHEEL_NAMES], dtype=np.int64)
@@ -580,6 +582,7 @@ class StaticsModel:
         self._gap_tables = (c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n),
                             c(self.seg_len), float(BAND_DEPTH))
         self._frame_memo: dict[bytes, Frame] = {}
+        self._i_A = int(self.i_ref[0])  # A's row in Frame.pos
         #: the terrain's segments and vertices as the subframe's clearance takes them
         #: (:func:`xxbot.statics.kernels.clearance_at`)
         self.clearance_tables = (c(self.seg_a), c(self.seg_b), c(self.seg_u), c(self.seg_n),
@@ -599,29 +602,39 @@ class StaticsModel:
         The last :data:`FRAME_MEMO` frames are remembered by the bits of ``q`` (a solve asks
         for its start pose's frame twice: for its candidate set and for its first loop); a
         frame is not modified by its users."""
-        q = np.array(q, dtype=float)
-        if q.shape != (N_DOF,):
-            raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
-        key = q.tobytes()
         memo = self._frame_memo
-        fr = memo.get(key)
-        if fr is None:
-            fr = memo[key] = self._frame(q)
-            if len(memo) > FRAME_MEMO:
-                del memo[next(iter(memo))]
+        if type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == _Q_SHAPE:
+            # the common case: looked up by its bits before it is copied (the copy's bits)
+            key = q.tobytes()
+            fr = memo.get(key)
+            if fr is not None:
+                return fr
+            q = q.copy()
+        else:
+            q = np.array(q, dtype=float)
+            if q.shape != (N_DOF,):
+                raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
+            key = q.tobytes()
+            fr = memo.get(key)
+            if fr is not None:
+                return fr
+        fr = memo[key] = self._frame(q)
+        if len(memo) > FRAME_MEMO:
+            del memo[next(iter(memo))]
         return fr
 
     def _frame(self, q: np.ndarray) -> Frame:
         """:meth:`frame` without the memo (``q``: a C-contiguous float array of its own)."""
-        pos, wheel_pos, E, L, cgap, cnormal, cclosest, cinterior = kernels.frame_values(
-            q, *self._frame_tables)
-        return Frame(q, pos, pos[self.i_ref[0]], wheel_pos, E, L,
-                     (cgap, cnormal, cclosest, cinterior), self._frame_tables)
+        # (pos, wheel_pos, E, L, then the chain gaps: gap, normal, closest, interior)
+        t = kernels.frame_values(q, *self._frame_tables)
+        pos = t[0]
+        return Frame(q, pos, pos[self._i_A], t[1], t[2], t[3], t[4:], self._frame_tables)
 
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
         their gradients are the constant rows of ``rot_grad`` (Hessian zero)."""
-        q = np.asarray(q, dtype=float)
+        if not (type(q) is np.ndarray and q.dtype is _FLOAT):
+            q = np.asarray(q, dtype=float)
         if q.ndim != 1:
             return arm_rotations(self.kin, q)
         # forward.arm_rotations (q[arm dof] - theta1 - design angle), its index arrays built once
