@@ -202,7 +202,7 @@ class Loop:
     topo: _Topology | None = field(default=None, repr=False, compare=False)
 
     def pinch_spans(self) -> dict[int, tuple[int, int]]:
-        """Span index -> its (wheel 0..7, corner) pinch."""
+        """Span index -> its (wheel 0..7, corner) pinch (a new dict)."""
         if self.pinch is None:
             return {}
         if self.topo is not None:
@@ -213,22 +213,32 @@ class Loop:
     @property
     def pinched(self) -> frozenset[tuple[int, int]]:
         """The pinches as (wheel 0..7, corner) pairs."""
+        if self.pinch is None:
+            return frozenset()
+        if self.topo is not None:
+            return self.topo.pinched
         return frozenset(self.pinch_spans().values())
 
     @property
     def topology(self) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]]]:
         """Hashable topology with its pinches: what :func:`fixed_loop` takes."""
+        if self.topo is not None and self.pinch is not None:
+            return self.topo.topology
         return self.signature, self.pinched
 
     @property
     def names(self) -> list[str]:
         """Element names: ``W1..W8`` or ``E<k>`` (k = convex corner index)."""
+        if self.topo is not None:
+            return list(self.topo.names)
         return [f"W{i + 1}" if k == "W" else f"E{i}" for k, i in zip(self.kind, self.index,
                                                                     strict=True)]
 
     @property
     def signature(self) -> tuple[tuple[str, int], ...]:
         """Hashable topology."""
+        if self.topo is not None:
+            return self.topo.signature
         return tuple(zip(self.kind, self.index, strict=True))
 
     def element_position(self, kind: str, index: int) -> int:
@@ -243,14 +253,20 @@ class Loop:
 
 class _Topology:
     """Index arrays of one loop topology (signature and pinches), built once and shared by
-    every :class:`Loop` of it: the evaluation of a Newton iterate holds its topology fixed."""
+    every :class:`Loop` of it: the evaluation of a Newton iterate holds its topology fixed.
+    A loop of it answers its signature, names, pinches and element positions from here (its
+    ``kind`` and ``index`` lists are its own copies)."""
 
     def __init__(self, signature: tuple[tuple[str, int], ...],
                  pinch: frozenset[tuple[int, int]]) -> None:
         n = len(signature)
+        self.signature = signature
         self.kind = [k for k, _ in signature]
         self.index = [i for _, i in signature]
         self.n = n
+        #: the element names (:attr:`Loop.names`) and the wheels in the loop
+        self.names = tuple(f"W{i + 1}" if k == "W" else f"E{i}" for k, i in signature)
+        self.wheels = frozenset(i for k, i in signature if k == "W")
         is_w = np.array([k == "W" for k in self.kind], dtype=bool)
         idx = np.asarray(self.index, dtype=np.int64)
         #: first position of each element
@@ -268,6 +284,9 @@ class _Topology:
                     self.pin_pairs.append((j, pair))
         self.pinch_spans = {int(j): wheel_edge_pair(signature, int(j))
                             for j in np.nonzero(self.pin)[0]}
+        #: :attr:`Loop.pinched` and :attr:`Loop.topology` of its loops
+        self.pinched = frozenset(self.pinch_spans.values())
+        self.topology = (signature, self.pinched)
         #: the pinches' wheels and corners, as arrays (the pairs sorted)
         pairs = sorted(set(self.pinch_spans.values()))
         self.pinch_rows = (np.array([w for w, _ in pairs], dtype=np.int64),
