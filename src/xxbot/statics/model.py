@@ -622,7 +622,7 @@ class StaticsModel:
         for its start pose's frame twice: for its candidate set and for its first loop); a
         frame is not modified by its users."""
         memo = self._frame_memo
-        if type(q) is np.ndarray and q.dtype is _FLOAT and q.shape == _Q_SHAPE:
+        if type(q) is np.ndarray and q.dtype == _FLOAT and q.shape == _Q_SHAPE:
             # the common case: looked up by its bits before it is copied (the copy's bits)
             key = q.tobytes()
             fr = memo.get(key)
@@ -652,7 +652,7 @@ class StaticsModel:
     def arm_rotations(self, q: np.ndarray) -> np.ndarray:
         """Arm rotations relative to SF from the design pose (6,) [rad], ARM_NAMES order;
         their gradients are the constant rows of ``rot_grad`` (Hessian zero)."""
-        if not (type(q) is np.ndarray and q.dtype is _FLOAT):
+        if not (type(q) is np.ndarray and q.dtype == _FLOAT):
             q = np.asarray(q, dtype=float)
         if q.ndim != 1:
             return arm_rotations(self.kin, q)
