@@ -306,7 +306,10 @@ def loop_topology(signature: tuple[tuple[str, int], ...],
                   pinch: frozenset[tuple[int, int]]) -> _Topology:
     """The index arrays of a loop topology (its elements and pinches), built once and shared
     by every loop and solve of it."""
-    key = (tuple(signature), frozenset(pinch))
+    if type(signature) is tuple and type(pinch) is frozenset:
+        key = (signature, pinch)
+    else:
+        key = (tuple(signature), frozenset(pinch))
     topo = _TOPOLOGIES.get(key)
     if topo is None:
         if len(_TOPOLOGIES) > 100000:
@@ -338,6 +341,10 @@ def taut_path_rows(keep: frozenset[int] = frozenset(), force: frozenset[int] = f
                    exclude: frozenset[int] = frozenset()
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`_taut_path_rows` of the three sets (any iterables of wheel numbers)."""
+    if type(keep) is frozenset and type(force) is frozenset and type(exclude) is frozenset:
+        if not (keep or force or exclude):
+            return _NO_ROWS
+        return _taut_path_rows(keep, force, exclude)
     return _taut_path_rows(frozenset(keep), frozenset(force), frozenset(exclude))
 
 
@@ -364,8 +371,14 @@ def _taut_path_rows(keep: frozenset[int], force: frozenset[int], exclude: frozen
     return lo_row, hi_row, excluded
 
 
+#: The rows of the taut path with no wheel kept, forced or excluded (:func:`taut_path_rows`).
+_NO_ROWS = _taut_path_rows(frozenset(), frozenset(), frozenset())
+
 #: The loop signatures met so far, by the bytes of the taut path's element arrays.
 _SIGNATURES: dict[bytes, tuple[tuple[str, int], ...]] = {}
+#: What :func:`taut_topology` returned, by the bytes of the taut path's element arrays and of
+#: its pinched spans (None: without pinches).
+_TAUT_TOPOLOGIES: dict[tuple[bytes, bytes | None], tuple] = {}
 
 
 def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
@@ -375,22 +388,32 @@ def taut_topology(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
     """The topology of :func:`belt_loop`'s path (its :attr:`Loop.topology`: the elements in
     order and the pinches), without its geometry; ``pinches`` False: the elements only (None
     for the pinches)."""
-    centers = np.ascontiguousarray(wheel_centers, dtype=float)
-    radii = np.ascontiguousarray(wheel_radii, dtype=float)
-    corners = np.ascontiguousarray(corners, dtype=float).reshape(-1, 2)
-    lo_row, hi_row, excluded = taut_path_rows(keep, force, exclude)
-    is_w, idx, pinched = kernels.taut_path(centers, radii, corners, lo_row, hi_row, excluded,
-                                           CORNER_RIM_TOL, CROSS_TOL, PINCH_GAP, pinches)
-    key = is_w.tobytes() + idx.tobytes()
-    sig = _SIGNATURES.get(key)
-    if sig is None:
-        if len(_SIGNATURES) > 100000:
-            _SIGNATURES.clear()
-        sig = _SIGNATURES[key] = tuple(
-            ("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(), strict=True))
-    if not pinches:
-        return sig, None
-    return sig, _pinch_pairs(sig, pinched)
+    return _taut_topology(np.ascontiguousarray(wheel_centers, dtype=float),
+                          np.ascontiguousarray(wheel_radii, dtype=float),
+                          np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
+                          taut_path_rows(keep, force, exclude), pinches)
+
+
+def _taut_topology(centers: np.ndarray, radii: np.ndarray, corners: np.ndarray, rows: tuple,
+                   pinches: bool) -> tuple:
+    """:func:`taut_topology` of C-contiguous float arrays (``corners`` (m, 2)) and the
+    :func:`taut_path_rows` of its wheels (an immutable tuple, met before or built once)."""
+    is_w, idx, pinched = kernels.taut_path(centers, radii, corners, *rows, CORNER_RIM_TOL,
+                                           CROSS_TOL, PINCH_GAP, pinches)
+    sig_key = is_w.tobytes() + idx.tobytes()
+    key = (sig_key, pinched.tobytes() if pinches else None)
+    out = _TAUT_TOPOLOGIES.get(key)
+    if out is None:
+        sig = _SIGNATURES.get(sig_key)
+        if sig is None:
+            if len(_SIGNATURES) > 100000:
+                _SIGNATURES.clear()
+            sig = _SIGNATURES[sig_key] = tuple(
+                ("W" if w else "E", i) for w, i in zip(is_w.tolist(), idx.tolist(), strict=True))
+        if len(_TAUT_TOPOLOGIES) > 100000:
+            _TAUT_TOPOLOGIES.clear()
+        out = _TAUT_TOPOLOGIES[key] = (sig, _pinch_pairs(sig, pinched) if pinches else None)
+    return out
 
 
 def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
@@ -474,16 +497,24 @@ def fixed_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.n
     an unbounded curvature there, on which Newton stalls: a wheel pressing a nosing that the
     track wraps). ``y = 0`` is the wheel pressing the edge through the track.
     """
-    tp = loop_topology(topology, pinch)
+    return _fixed_loop(np.ascontiguousarray(wheel_centers, dtype=float),
+                       np.ascontiguousarray(wheel_radii, dtype=float),
+                       np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
+                       loop_topology(topology, pinch), lift)
+
+
+def _fixed_loop(centers: np.ndarray, radii: np.ndarray, corners: np.ndarray, tp: _Topology,
+                lift: dict | None) -> Loop:
+    """:func:`fixed_loop` of C-contiguous float arrays (``corners`` (m, 2)) and the loop's
+    :func:`loop_topology`."""
     pin = tp.pin.copy()
     y = np.zeros(tp.n)
-    for j, pair in tp.pin_pairs:
-        y[j] = float(lift.get(pair, 0.0)) if lift else 0.0
+    if lift:
+        for j, pair in tp.pin_pairs:
+            y[j] = float(lift.get(pair, 0.0))
     _, is_w, idx, _ = tp.kernel_rows
     c, rho, d, ell, start, end, wrap, dist, length = kernels.loop_geometry(
-        np.ascontiguousarray(wheel_centers, dtype=float),
-        np.ascontiguousarray(wheel_radii, dtype=float),
-        np.ascontiguousarray(corners, dtype=float).reshape(-1, 2), is_w, idx, pin, y)
+        centers, radii, corners, is_w, idx, pin, y)
     return Loop(list(tp.kind), list(tp.index), c, rho, d, ell, start, end, wrap, length, pin,
                 dist, y, tp)
 
@@ -601,6 +632,9 @@ class StaticsModel:
         self._gap_tables = (c(self.radii), c(self.seg_a), c(self.seg_u), c(self.seg_n),
                             c(self.seg_len), float(BAND_DEPTH))
         self._frame_memo: dict[bytes, Frame] = {}
+        #: the wheels' radii and the convex corners as the belt's functions take them
+        #: (:func:`_taut_topology`, :func:`_fixed_loop`)
+        self._belt_tables = (c(self.radii), c(self.corners).reshape(-1, 2))
         self._i_A = int(self.i_ref[0])  # A's row in Frame.pos
         #: the terrain's segments and vertices as the subframe's clearance takes them
         #: (:func:`xxbot.statics.kernels.clearance_at`)
@@ -683,14 +717,15 @@ class StaticsModel:
         exactly those elements, the pinches at their ``lift`` angles."""
         if topology is not None:
             sig, pinch = topology
-            return fixed_loop(fr.wheel_pos, self.radii, self.corners, sig, pinch, lift)
+            return _fixed_loop(fr.wheel_pos, *self._belt_tables, loop_topology(sig, pinch),
+                               lift)
         return belt_loop(fr.wheel_pos, self.radii, self.corners, keep)
 
     def taut_topology(self, fr: Frame, keep: frozenset[int] = frozenset()
                       ) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]]]:
         """The :attr:`Loop.topology` of :meth:`loop` ``(fr, keep)`` (:func:`taut_topology`),
         without the path's geometry."""
-        return taut_topology(fr.wheel_pos, self.radii, self.corners, keep)
+        return _taut_topology(fr.wheel_pos, *self._belt_tables, taut_path_rows(keep), True)
 
     def topology_defects(self, fr: Frame, lp: Loop, tol: float = KEEP_TOL) -> list[str]:
         """Why a given loop is not the track's taut path at ``fr`` (empty when it is, within
