@@ -37,6 +37,7 @@ d_out`` and ``dd/dD = m m^T / l``.
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -433,6 +434,11 @@ def belt_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray,
     return fixed_loop(wheel_centers, wheel_radii, corners, sig, pinch)
 
 
+#: The element arrays of the signatures :func:`near_pinches` met (whether each element is a
+#: wheel, its index), handed to no one but the compiled kernel, which only reads them.
+_SIGNATURE_ROWS: dict[tuple[tuple[str, int], ...], tuple[np.ndarray, np.ndarray]] = {}
+
+
 def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarray,
                  wheel_radii: np.ndarray, corners: np.ndarray,
                  gap: float = None) -> frozenset[tuple[int, int]]:
@@ -443,8 +449,15 @@ def near_pinches(signature: tuple[tuple[str, int], ...], wheel_centers: np.ndarr
     n = len(signature)
     if n < 2 or len(corners) == 0:
         return frozenset()
-    is_w = np.array([k == "W" for k, _ in signature], dtype=bool)
-    idx = np.array([i for _, i in signature], dtype=np.int64)
+    key = tuple(signature)
+    rows = _SIGNATURE_ROWS.get(key)
+    if rows is None:
+        is_w = np.array([k == "W" for k, _ in key], dtype=bool)
+        idx = np.array([i for _, i in key], dtype=np.int64)
+        if len(_SIGNATURE_ROWS) > 100000:
+            _SIGNATURE_ROWS.clear()
+        rows = _SIGNATURE_ROWS[key] = (is_w, idx)
+    is_w, idx = rows
     pin = kernels.near_pinch_spans(is_w, idx, np.ascontiguousarray(wheel_centers, dtype=float),
                                    np.ascontiguousarray(wheel_radii, dtype=float),
                                    np.ascontiguousarray(corners, dtype=float).reshape(-1, 2),
@@ -467,14 +480,15 @@ def wheel_crossings(lp: Loop, wheel_centers: np.ndarray, wheel_radii: np.ndarray
     A wheel the track does not wrap must lie inside the loop (the track passes round it); one
     that pokes through a span would stretch the track. Returns ``(wheel, span, depth)`` for each
     such wheel (its deepest crossing; depth in m)."""
-    present = {i for k, i in zip(lp.kind, lp.index, strict=True) if k == "W"}
+    present = (lp.topo.wheels if lp.topo is not None
+               else {i for k, i in zip(lp.kind, lp.index, strict=True) if k == "W"})
     out = []
-    for w in range(len(wheel_centers)):
+    centers = np.asarray(wheel_centers, dtype=float).tolist()
+    radii = np.asarray(wheel_radii, dtype=float).tolist()
+    for w, (cx, cz) in enumerate(centers):
         if w in present:
             continue
-        j, depth = kernels.deepest_crossing(float(wheel_centers[w][0]),
-                                            float(wheel_centers[w][1]), float(wheel_radii[w]),
-                                            lp.start, lp.d, lp.ell)
+        j, depth = kernels.deepest_crossing(cx, cz, radii[w], lp.start, lp.d, lp.ell)
         if depth > tol:
             out.append((w, j, float(depth)))
     return out
@@ -732,21 +746,20 @@ class StaticsModel:
         ``tol`` of wrap): a wheel wrapped the wrong way, an edge the track no longer presses,
         a terrain corner inside the loop, a wheel outside it."""
         out = []
-        for k, (kind, i) in enumerate(zip(lp.kind, lp.index, strict=True)):
-            if kind == "W" and i != 0 and lp.wrap[k] < -tol:
+        for kind, i, wrap in zip(lp.kind, lp.index, lp.wrap.tolist(), strict=True):
+            if kind == "W" and i != 0 and wrap < -tol:
                 out.append(f"W{i + 1} wrapped the wrong way")
-            if kind == "E" and lp.wrap[k] > tol:
+            if kind == "E" and wrap > tol:
                 out.append(f"edge {i} released")
         # the deepest cut of every wheel outside the loop into one of its spans
-        depth = {w: d for w, _, d in wheel_crossings(lp, fr.pos[self.i_wheel], self.radii,
-                                                     -1.0)}
+        depth = {w: d for w, _, d in wheel_crossings(lp, fr.wheel_pos, self.radii, -1.0)}
         for w, d in depth.items():
             if d > CROSS_ACCEPT_TOL:
                 out.append(f"W{w + 1} crosses the track by {d:.3g} m")
         for w, e in self.pinches_off_corner(fr, lp):
             out.append(f"pinch W{w + 1}-E{e} off its corner")
-        free, _ = taut_topology(fr.wheel_pos, self.radii, self.corners, pinches=False)
-        present = set(lp.signature)
+        free, _ = _taut_topology(fr.wheel_pos, *self._belt_tables, _NO_ROWS, False)
+        present = lp.topo.position if lp.topo is not None else set(lp.signature)
         for kind, i in free:
             # a wheel that only touches a span (within CROSS_ACCEPT_TOL) may be left out
             if (kind, i) not in present and not (kind == "W" and depth.get(i, 1.0)
@@ -770,7 +783,9 @@ class StaticsModel:
 
     def corner_gap(self, fr: Frame, w: int, e: int) -> float:
         """Gap between wheel ``w`` and convex corner ``e`` [m]."""
-        return float(np.linalg.norm(self.corners[e] - fr.pos[self.i_wheel[w]]) - self.radii[w])
+        v = self.corners[e] - fr.wheel_pos[w]
+        # np.linalg.norm of a vector: the square root of its dot product with itself
+        return float(math.sqrt(v.dot(v)) - self.radii[w])
 
     def on_corner(self, fr: Frame, gap: np.ndarray, w: int, e: int,
                   tol: float = ON_CORNER_TOL) -> bool:
@@ -781,8 +796,11 @@ class StaticsModel:
     def pinches_off_corner(self, fr: Frame, lp: Loop) -> list[tuple[int, int]]:
         """Pinches whose wheel is nearer another point of the corner's chain than the corner
         (the wheel moved onto a tread or riser: the lift no longer measures its gap)."""
+        pinched = lp.pinched
+        if not pinched:
+            return []
         gap = self.chain_gaps(fr)[0]
-        return [(w, e) for w, e in sorted(lp.pinched) if not self.on_corner(fr, gap, w, e)]
+        return [(w, e) for w, e in sorted(pinched) if not self.on_corner(fr, gap, w, e)]
 
     def pinch_terms(self, fr: Frame, lp: Loop, j: int):
         """For the pinch on span ``j``: ``-grad_q`` of the loop length at fixed lift (9,), its
