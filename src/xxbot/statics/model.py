@@ -180,6 +180,8 @@ class Loop:
 
     ``kind[i]`` is ``"W"`` (wheel ``index[i]`` 0..7) or ``"E"`` (terrain corner ``index[i]``,
     an index into the model's convex corners); spans go from element ``i`` to ``i+1`` (cyclic).
+    A loop with its ``topo`` (every loop :func:`fixed_loop` builds) answers its signature,
+    names, pinches and element positions from that shared topology, built once.
     """
 
     kind: list[str]
