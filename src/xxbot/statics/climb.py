@@ -52,6 +52,7 @@ from xxbot.statics.equilibrium import (
     solve_other_paths,
     solver_solve,
 )
+from xxbot.statics.heap import fewer_collections
 from xxbot.statics.model import N_DOF, taut_topology
 from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump, first_extreme
 
@@ -1446,9 +1447,25 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
             raise InputError("s_range", f"must be two finite numbers, start < end, got {s_range}")
     n = int(math.floor((s1 - s0) / step + 1e-9)) + 1
     stations_s = s1 - step * np.arange(n) if rear_first else s0 + step * np.arange(n)
+    t0 = time.perf_counter()
+    with fewer_collections():  # statics.heap: no result depends on it
+        out = _sweep(robot, terrain, mu_static, stations_s, step, reuse_period, progress)
+    wall = time.perf_counter() - t0
+    summary = summarize(out, direction)
+    msg = str(summary)
+    return ClimbResult(robot=robot, terrain=terrain, direction=direction, step=step,
+                       stations=tuple(out), success=summary.climbed, message=msg,
+                       summary=summary, terrain_polyline=np.asarray(terrain.polyline).copy(),
+                       wall_time=wall, mu_static=mu_static, rear_first=rear_first)
+
+
+def _sweep(robot: Robot, terrain, mu_static: float, stations_s: np.ndarray, step: float,
+           reuse_period: bool, progress: Callable[[int, int, Equilibrium], None] | None
+           ) -> list[Equilibrium]:
+    """:func:`climb`'s stations: the sweep over ``stations_s`` and its passes after it."""
+    n = len(stations_s)
     solver = get_solver(robot, terrain, mu_static)
     period = _terrain_period(solver)
-    t0 = time.perf_counter()
     out: list[Equilibrium] = []
     prev: Equilibrium | None = None
     n_failed = 0
@@ -1499,13 +1516,7 @@ def climb(robot: Robot, terrain=None, direction: str = "ascend", step: float = 0
     _fill_from_landings(solver, out, landings, step)
     _fill_back(solver, out, step)
     _annotate_falls(solver, out)
-    wall = time.perf_counter() - t0
-    summary = summarize(out, direction)
-    msg = str(summary)
-    return ClimbResult(robot=robot, terrain=terrain, direction=direction, step=step,
-                       stations=tuple(out), success=summary.climbed, message=msg,
-                       summary=summary, terrain_polyline=np.asarray(terrain.polyline).copy(),
-                       wall_time=wall, mu_static=mu_static, rear_first=rear_first)
+    return out
 
 
 #: The sweep step [m] of :func:`settle`.
