@@ -319,13 +319,20 @@ def test_a_cold_start_tries_the_other_track_paths_before_lowering_the_robot_stra
     assert eqm._cold_solve(FakeSolver(), 1.0, True, True) is winner
     assert calls == [("lowered", False), "newton", "newton", "other paths"]
 
-    # a landing's cold start: full Newton steps only from every start, and nothing (not the
-    # first failed attempt, which a quick run does not evaluate) where none converges
+    # the whole cold start goes on to the robot lowered straight down where nothing verified
     calls.clear()
     monkeypatch.setattr(eqm, "solve_other_paths", lambda *a, **k: calls.append("other paths"))
+    monkeypatch.setattr(eqm, "build_equilibrium", lambda *a, **k: ("built", a[-1]))
+    assert eqm._cold_solve(FakeSolver(), 1.0, True, True) == ("built", "fallback")
+    assert calls == [("lowered", False), "newton", "newton", "other paths",
+                     ("lowered", True), "newton", "newton"]
+
+    # a landing's cold start: full Newton steps only, from the pose lowered onto the nearest
+    # terrain only (since 25 Dec, session 26), and nothing (not the first failed attempt,
+    # which a quick run does not evaluate) where none converges
+    calls.clear()
     assert eqm.quick_cold_solve(FakeSolver(), 1.0) is None
-    assert calls == [("lowered", False), "quick newton", "quick newton", "other paths",
-                     ("lowered", True), "quick newton", "quick newton"]
+    assert calls == [("lowered", False), "quick newton", "quick newton", "other paths"]
 
 
 def test_a_stalled_newton_iterate_that_the_audit_verifies_is_an_equilibrium():

@@ -643,9 +643,10 @@ def _land(solver: StationSolver, end: Equilibrium, before: Equilibrium | None,
     4. full Newton steps from the energy minimum SLSQP reaches from the last pose (with the
        solver's starting multipliers, then with the last pose's), and from the last pose
        pitched by :data:`LANDING_PITCH_KICKS` (:func:`_minimum_from`);
-    5. a cold start at ``s`` (the energy minimum from the design pose lowered onto the terrain,
-       full Newton steps only: :func:`~xxbot.statics.equilibrium.quick_cold_solve`; the whole
-       solve until 24 Dec, session 22).
+    5. a cold start at ``s`` (the energy minimum from the design pose lowered onto the nearest
+       terrain, full Newton steps only: :func:`~xxbot.statics.equilibrium.quick_cold_solve`;
+       the whole solve until 24 Dec, session 22, and also from the pose lowered straight down
+       until 25 Dec, session 26).
 
     A snap-through falls to a lower state: among the verified candidates whose potential
     energy is below the old branch's at the same station (:func:`_compared`) the first one with

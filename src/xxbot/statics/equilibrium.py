@@ -1262,15 +1262,26 @@ def solve_other_paths(solver: StationSolver, s: float, warm: WarmStart,
 
 def quick_cold_solve(solver: StationSolver, s: float) -> Equilibrium | None:
     """:func:`_cold_solve` with full Newton steps only from each start (no damped or smoothed
-    iteration after a failed full-step run): a landing's last candidate
-    (:func:`xxbot.statics.climb._land`), one among many. None when no start converges.
-    Measured 24 Dec (session 22) in eight 3-step grid climbs: the whole solve's damped and
-    smoothed iterations ran 194 times there and converged 5 times."""
-    return _cold_solve(solver, s, allow_fallback=True, audit=True, quick=True)
+    iteration after a failed full-step run) and from the design pose lowered onto the nearest
+    terrain only (its energy minimum and itself, then the other track paths; not lowered
+    straight down): a landing's last candidate (:func:`xxbot.statics.climb._land`), one
+    among many. None when no start converges. Measured 24 Dec (session 22) in eight 3-step grid
+    climbs: the whole solve's damped and smoothed iterations ran 194 times there and converged
+    5 times. Measured 25 Dec (session 26) in the eight 3-step grid climbs of
+    ``tools/where_time_goes.py``: of 44 such cold starts 20 verified from the pose lowered onto
+    the nearest terrain, 1 from the pose lowered straight down and 23 from neither (12.5 ms
+    each, 5 % of the climbs' time). Without the straight-down pose (against it):
+    ``tools/step_agreement.py`` agrees at the same stations of its eight flights (3002) and of
+    eight more (2809), at 6122 instead of 6121 of 18 grid flights; 1.7 % fewer residual and
+    11 % fewer energy evaluations in the eight grid climbs; the verdicts of 35 grid staircases
+    at 5 and 1 mm the same; ``xxbot climb`` and ``--descend`` byte-identical files."""
+    return _cold_solve(solver, s, allow_fallback=True, audit=True, quick=True,
+                       straight_down=False)
 
 
 def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
-                audit: bool, quick: bool = False) -> Equilibrium | None:
+                audit: bool, quick: bool = False, straight_down: bool = True
+                ) -> Equilibrium | None:
     """A station without a warm start: the energy minimum (SLSQP) reached from the design pose
     lowered onto the terrain, so that the branch is the one the robot settles on naturally,
     polished by Newton; then Newton from the lowered pose itself. The design pose is lowered
@@ -1279,12 +1290,13 @@ def _cold_solve(solver: StationSolver, s: float, allow_fallback: bool,
     the design pose lowered straight down onto the profile below (with the front wheel beside
     a riser the first leaves the robot in the air on the nosing), the same two starts. The
     first verified solution is taken. ``quick``: each start with full Newton steps only, and
-    None (not the first failed attempt) when none converges."""
+    None (not the first failed attempt) when none converges; ``straight_down`` False: not the
+    pose lowered straight down."""
     converged = None  # the first converged but not verified solution
     first = None  # the first attempt, reported when nothing converges
     iters = 0
     cold_starts: list[np.ndarray] = []
-    for vertical in (False, True):
+    for vertical in (False, True) if straight_down else (False,):
         lowered = solver.initial_guess(s, vertical=vertical)
         starts = []
         if allow_fallback:
