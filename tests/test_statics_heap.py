@@ -49,11 +49,12 @@ def test_nested_blocks_restore_at_the_outermost_and_after_an_error(collector):
 
 
 def test_a_heap_frozen_before_stays_frozen(collector):
+    # (a frozen object can still be freed by its reference count: the count is not exact)
     gc.freeze()
-    frozen = gc.get_freeze_count()
+    assert gc.get_freeze_count() > 0
     with fewer_collections():
-        assert gc.get_freeze_count() >= frozen
-    assert gc.get_freeze_count() == frozen
+        assert gc.get_threshold()[0] == max(collector[0], YOUNG_THRESHOLD)
+    assert gc.get_freeze_count() > 0  # not unfrozen by the block
     assert gc.get_threshold() == collector
 
 
