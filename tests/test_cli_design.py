@@ -144,3 +144,19 @@ def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
     assert data["improvement"] == pytest.approx(
         data["best"]["objective"] - data["start"]["objective"])
     assert (tmp_path / "o" / "before_after.png").is_file()
+
+
+@pytest.mark.timeout(2400)
+def test_a_descent_envelope_says_descended(capsys, tmp_path):
+    """The console and the figures of a descent's envelope name its direction of travel."""
+    pytest.importorskip("xxbot.statics.climb", reason="the quasi-static solver")
+    out = tmp_path / "env"
+    code, stdout, err = _run(capsys, "envelope", "--rise-mm", "140", "--run-mm", "250",
+                             "--steps", "1", "--step-mm", "50", "--descend", "--out", str(out),
+                             "--no-progress", "--no-figures", "--jobs", "1")
+    assert code == 0, err
+    row = next(csv.DictReader((out / "envelope.csv").open()))
+    assert "staircases descended (descend, rear first)" in stdout
+    assert "climb" not in stdout.split("verdicts:")[1].split("\n")[0]
+    passed = "descends" if row["climbs"] == "true" else "does NOT descend"
+    assert f"paper's staircase 140 x 250 mm: {passed}" in stdout

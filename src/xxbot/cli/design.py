@@ -151,9 +151,12 @@ def _check_sweep(res: Any) -> None:
 
 
 def _print_envelope(res: Any) -> None:
+    # a row's ``climbs`` is its verdict whichever the direction: a descent "descends"
+    descent = res.settings.get("direction") == "descend"
+    passed, verb = ("descends", "descend") if descent else ("climbs", "climb")
     counts: dict[str, int] = {}
     for r in res.rows:
-        key = "climbs" if r.get("climbs") else str(r.get("outcome"))
+        key = passed if r.get("climbs") else str(r.get("outcome"))
         counts[key] = counts.get(key, 0) + 1
     click.echo(res.message)
     click.echo("verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
@@ -161,7 +164,7 @@ def _print_envelope(res: Any) -> None:
         p = res.row(140.0, 250.0)
     except KeyError:
         return
-    v = "climbs" if p.get("climbs") else f"does NOT climb: {p.get('reason')}"
+    v = passed if p.get("climbs") else f"does NOT {verb}: {p.get('reason')}"
     click.echo(f"paper's staircase 140 x 250 mm: {v}; worst margin "
                f"{p.get('worst_margin_mm', math.nan):.1f} mm, peak spring "
                f"{p.get('peak_spring', '')} {p.get('peak_spring_N', math.nan):.0f} N "

@@ -361,7 +361,8 @@ def envelope(
     )
     n_ok = sum(bool(r.get("climbs")) for r in sweep.rows)
     travel = "rear first" if st["rear_first"] else "front first"
-    msg = f"{n_ok}/{len(tasks)} staircases climbed ({st['direction']}, {travel}); {sweep.message}"
+    done = "descended" if st["direction"] == "descend" else "climbed"
+    msg = f"{n_ok}/{len(tasks)} staircases {done} ({st['direction']}, {travel}); {sweep.message}"
     return EnvelopeResult(success=sweep.success, message=msg, rises_mm=rises, runs_mm=runs,
                           rows=sweep.rows, settings=st, sweep=sweep)
 
