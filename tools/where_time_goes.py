@@ -11,6 +11,9 @@ changed: the climbs' results are the same as without them) and it prints
   time and time each;
 * every landing candidate of :func:`xxbot.statics.climb._land`: calls, time, and how often
   its result was the landing taken (below the old branch or, where none was, the nearest);
+* the landings by what they found (a state below the old branch or the branch going on, only
+  states not lower, nothing verified): count and time, and in each the candidates' calls, time
+  and verified results;
 * the compiled Newton runs (:func:`xxbot.statics.kernels.newton`) by where they ran (the main
   line, a follow of the branch towards its end, a landing and its candidate), full-step and
   damped apart: runs and residual evaluations that converged and that failed.
@@ -74,8 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     stack: list[str] = []  # the counted calls the running code is inside, outermost first
     calls: collections.Counter = collections.Counter()
     spent: collections.Counter = collections.Counter()
-    returned: list[tuple[str, object]] = []  # (candidate, result) of the running landing
+    returned: list[tuple[str, object, float]] = []  # (candidate, result, time): the landing's
     taken: collections.Counter = collections.Counter()
+    # by what the landing found: landings and their time, its candidates' calls, time, verified
+    by_outcome: collections.Counter = collections.Counter()
+
+    def spent_now(t0: float) -> float:
+        return time.perf_counter() - t0
 
     def counted(module, name: str, label: str) -> None:
         func = getattr(module, name)
@@ -102,12 +110,22 @@ def main(argv: list[str] | None = None) -> int:
             spent[key] += time.perf_counter() - t0
             result = out[0] if isinstance(out, tuple) else out
             if candidate:
-                returned.append((key, result))
+                returned.append((key, result, time.perf_counter() - t0))
             elif label == "land":
                 landing, note = out[0], out[1]
                 kind = "lower" if note == "" else "not lower"
-                source = next((c for c, r in returned if r is landing), "land>near or tip")
+                source = next((c for c, r, _ in returned if r is landing), "land>near or tip")
                 taken[(source, kind)] += 1
+                found = ("lower" if note == "" else "nothing verified"
+                         if note.startswith(climb_mod.NOT_VERIFIED) else "not lower")
+                by_outcome[(found, "landings")] += 1
+                by_outcome[(found, "time")] += spent_now(t0)
+                for c, r, dt in returned:
+                    by_outcome[(found, c, "calls")] += 1
+                    by_outcome[(found, c, "time")] += dt
+                    by_outcome[(found, c, "verified")] += bool(
+                        r is not None and getattr(r, "audit", None) is not None
+                        and r.audit.success)
             return out
 
         setattr(module, name, wrapper)
@@ -193,6 +211,17 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {key[5:]:>18}: {calls[key]:5d} calls {spent[key]:7.2f} s "
               f"({100 * spent[key] / t_all:4.1f} %); taken {taken[(key, 'lower')]} / "
               f"{taken[(key, 'not lower')]}")
+    print("\nlandings by what they found (lower: below the old branch, or the branch goes on; "
+          "the candidates they ran: calls, time, verified results)")
+    for found in ("lower", "not lower", "nothing verified"):
+        n, t = by_outcome[(found, "landings")], by_outcome[(found, "time")]
+        print(f"  {found:>18}: {n:5d} landings {t:7.2f} s ({100 * t / t_all:4.1f} %)")
+        cands = sorted({k[1] for k in by_outcome if len(k) == 3 and k[0] == found},
+                       key=lambda c: -by_outcome[(found, c, "time")])
+        for c in cands:
+            print(f"  {c[5:]:>26}: {by_outcome[(found, c, 'calls')]:5d} calls "
+                  f"{by_outcome[(found, c, 'time')]:7.2f} s, "
+                  f"{by_outcome[(found, c, 'verified')]} verified")
     print("\ncompiled Newton runs: converged runs (evaluations) | failed runs (evaluations)")
     total = sum(v for k, v in runs.items() if k[3] == "evaluations")
     places = sorted({k[:2] for k in runs},
