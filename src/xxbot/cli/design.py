@@ -151,9 +151,10 @@ def _check_sweep(res: Any) -> None:
 
 
 def _print_envelope(res: Any) -> None:
-    # a row's ``climbs`` is its verdict whichever the direction: a descent "descends"
-    descent = res.settings.get("direction") == "descend"
-    passed, verb = ("descends", "descend") if descent else ("climbs", "climb")
+    from xxbot.design.envelope import verdict_words
+
+    words = verdict_words(res.settings.get("direction", "ascend"))
+    passed, verb = words["passes"], words["verb"]
     counts: dict[str, int] = {}
     for r in res.rows:
         key = passed if r.get("climbs") else str(r.get("outcome"))

@@ -35,6 +35,23 @@ EVALUATION = "xxbot.design.envelope:evaluate_staircase"
 #: verdicts and peaks are the same to the resolution a grid shows; see docs/design.md).
 DEFAULT_SETTINGS: dict[str, Any] = {"step_m": 0.005, "count": 3, "direction": "ascend"}
 
+#: What the envelope calls a staircase by its verdict, per direction of travel
+#: (:func:`verdict_words`).
+_VERDICT_WORDS = {
+    "ascend": {"passes": "climbs", "passed": "climbed", "failed": "not climbed", "verb": "climb"},
+    "descend": {"passes": "descends", "passed": "descended", "failed": "not descended",
+                "verb": "descend"},
+}
+
+
+def verdict_words(direction: str) -> dict[str, str]:
+    """The words for a row's verdict (its ``climbs`` column, whichever the direction) on an
+    envelope of ``direction``: ``passes`` ("climbs" / "descends"), ``passed`` ("climbed" /
+    "descended"), ``failed`` ("not climbed" / "not descended") and ``verb`` ("climb" /
+    "descend")."""
+    return _VERDICT_WORDS["descend" if direction == "descend" else "ascend"]
+
+
 #: Wall-time limit of one staircase's climb [s] (a safety net against a solver that hangs);
 #: the environment variable ``XXBOT_TASK_TIMEOUT_S`` overrides it (0: no limit). It is not part
 #: of the settings, so changing it never invalidates stored rows.
@@ -361,7 +378,7 @@ def envelope(
     )
     n_ok = sum(bool(r.get("climbs")) for r in sweep.rows)
     travel = "rear first" if st["rear_first"] else "front first"
-    done = "descended" if st["direction"] == "descend" else "climbed"
+    done = verdict_words(st["direction"])["passed"]
     msg = f"{n_ok}/{len(tasks)} staircases {done} ({st['direction']}, {travel}); {sweep.message}"
     return EnvelopeResult(success=sweep.success, message=msg, rises_mm=rises, runs_mm=runs,
                           rows=sweep.rows, settings=st, sweep=sweep)

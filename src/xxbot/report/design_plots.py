@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.design.codes import BLONDEL_STRIDE_MM, BUILDING_CODES
+from xxbot.design.envelope import verdict_words
 from xxbot.design.sweep import atomic_savefig
 
 #: The paper's staircase (Section 4): rise, run [mm].
@@ -93,16 +94,6 @@ def _grid(rows: Sequence[Mapping[str, Any]], rises: Sequence[float], runs: Seque
     return z
 
 
-def _passed_label(direction: str) -> str:
-    """What the legend calls a staircase the robot got over: an envelope row's ``climbs``."""
-    return "descends" if direction == "descend" else "climbs"
-
-
-def _failed_label(direction: str) -> str:
-    """What the legend calls a staircase the robot did not get over."""
-    return "not descended" if direction == "descend" else "not climbed"
-
-
 def plot_envelope_metric(rows: Sequence[Mapping[str, Any]], rises: Sequence[float],
                          runs: Sequence[float], column: str, label: str, unit: str,
                          path: str | Path, title: str = "", direction: str = "ascend") -> Path:
@@ -123,14 +114,14 @@ def plot_envelope_metric(rows: Sequence[Mapping[str, Any]], rises: Sequence[floa
     climbs = _grid(rows, rises, runs, "climbs")
     G, R = np.meshgrid(runs_a, rises_a)
     bad = ~(climbs > 0.5)
+    failed = verdict_words(direction)["failed"]
     if bad.any():
-        ax.plot(G[bad], R[bad], "kx", ms=5, ls="none", label=_failed_label(direction))
+        ax.plot(G[bad], R[bad], "kx", ms=5, ls="none", label=failed)
     handles = _codes_overlay(ax, runs_a, rises_a)
     if bad.any():
         from matplotlib.lines import Line2D
 
-        handles.append(Line2D([], [], color="k", marker="x", ls="none",
-                              label=_failed_label(direction)))
+        handles.append(Line2D([], [], color="k", marker="x", ls="none", label=failed))
     fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
     ax.set_xlabel("run (going) [mm]")
     ax.set_ylabel("rise [mm]")
@@ -164,7 +155,7 @@ def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[flo
                   shading="flat")
     present = sorted({int(v) for v in z[np.isfinite(z)]})
     handles = [Patch(color=OUTCOME_COLORS[names[k]],
-                     label=(_passed_label(direction) if names[k] == "ok"
+                     label=(verdict_words(direction)["passes"] if names[k] == "ok"
                             else names[k].replace("_", " ")))
                for k in present]
     handles += _codes_overlay(ax, np.asarray(runs, float), np.asarray(rises, float))
