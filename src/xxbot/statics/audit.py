@@ -124,7 +124,7 @@ class _Tables:
     memo of the hinges' and springs' rows, and the rows of the last record's names and the
     element ids of its spans' ends."""
 
-    __slots__ = ("W", "ftol", "mtol", "wtol", "zero_fails", "L_nom", "hinges", "springs",
+    __slots__ = ("W", "ftol", "mtol", "wtol", "L_nom", "hinges", "springs",
                  "corners", "distance_tables", "rows", "names", "static", "spans", "span_ids")
 
     def __init__(self, robot: Robot, terrain) -> None:
@@ -133,9 +133,6 @@ class _Tables:
         self.ftol = FORCE_REL_TOL * W
         self.mtol = FORCE_REL_TOL * W * 1.0
         self.wtol = 1e-9 * W
-        #: A zero force residual fails (a weight below zero): the bodies other than SF then
-        #: each fail, so every body's residual is checked in turn.
-        self.zero_fails = math.hypot(0.0, 0.0) > self.ftol
         self.L_nom = robot.track.nominal_length
         self.hinges = {b.name: (BODY_DOF[b.name], b.design_angle, b.rotation_range)
                        for b in robot.bodies if b.name in BODY_DOF}
@@ -270,20 +267,11 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     # after a NaN, Python's max keeps the NaN)
     worst_f = math.hypot(fx, fz)
     worst_m = max(map(abs, m_list))
-    if tab.zero_fails:
-        for b in BODY_NAMES:
-            if math.hypot(*fres[b]) > ftol:
-                failures.append(f"{b}: force residual {math.hypot(*fres[b]):.3g} N")
-            if abs(mres[b]) > mtol:
-                failures.append(f"{b}: moment residual {mres[b]:.3g} N m")
-    else:
-        if worst_f > ftol:
-            failures.append(f"SF: force residual {worst_f:.3g} N")
-        # each body's in turn, in BODY_NAMES order, unless none is above (not after a NaN
-        # first: Python's max keeps it, and a later residual may still be above)
-        if not worst_m <= mtol:
-            failures += [f"{b}: moment residual {m:.3g} N m"
-                         for b, m in zip(BODY_NAMES, m_list, strict=True) if abs(m) > mtol]
+    # (the weight is positive, so the other bodies' zero force residuals never fail)
+    if worst_f > ftol:
+        failures.append(f"SF: force residual {worst_f:.3g} N")
+    failures += [f"{b}: moment residual {m:.3g} N m"
+                 for b, m in zip(BODY_NAMES, m_list, strict=True) if abs(m) > mtol]
     rel = max(worst_f / W, worst_m / (W * 1.0))
     if found:
         failures += [words(*f) for f in found
