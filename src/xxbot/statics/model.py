@@ -671,25 +671,18 @@ class StaticsModel:
         The last :data:`FRAME_MEMO` frames are remembered by the bits of ``q`` (a solve asks
         for its start pose's frame twice: for its candidate set and for its first loop); a
         frame is not modified by its users."""
-        memo = self._frame_memo
-        if type(q) is np.ndarray and q.dtype == _FLOAT and q.shape == _Q_SHAPE:
-            # the common case: looked up by its bits before it is copied (the copy's bits)
-            key = q.tobytes()
-            fr = memo.get(key)
-            if fr is not None:
-                return fr
-            q = q.copy()
-        else:
-            q = np.array(q, dtype=float)
-            if q.shape != (N_DOF,):
+        if not (type(q) is np.ndarray and q.dtype == _FLOAT and q.shape == _Q_SHAPE):
+            q = np.asarray(q, dtype=float)
+            if q.shape != _Q_SHAPE:
                 raise ValueError(f"q must have shape ({N_DOF},), not {q.shape}")
-            key = q.tobytes()
-            fr = memo.get(key)
-            if fr is not None:
-                return fr
-        fr = memo[key] = self._frame(q)
-        if len(memo) > FRAME_MEMO:
-            del memo[next(iter(memo))]
+        # looked up by its bits, copied only on a miss (the frame keeps a C-contiguous copy)
+        key = q.tobytes()
+        memo = self._frame_memo
+        fr = memo.get(key)
+        if fr is None:
+            fr = memo[key] = self._frame(q.copy())
+            if len(memo) > FRAME_MEMO:
+                del memo[next(iter(memo))]
         return fr
 
     def _frame(self, q: np.ndarray) -> Frame:
