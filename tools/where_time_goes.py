@@ -82,9 +82,6 @@ def main(argv: list[str] | None = None) -> int:
     # by what the landing found: landings and their time, its candidates' calls, time, verified
     by_outcome: collections.Counter = collections.Counter()
 
-    def spent_now(t0: float) -> float:
-        return time.perf_counter() - t0
-
     def counted(module, name: str, label: str) -> None:
         func = getattr(module, name)
 
@@ -106,11 +103,12 @@ def main(argv: list[str] | None = None) -> int:
                 out = func(*a, **k)
             finally:
                 stack.pop()
+            took = time.perf_counter() - t0
             calls[key] += 1
-            spent[key] += time.perf_counter() - t0
+            spent[key] += took
             result = out[0] if isinstance(out, tuple) else out
             if candidate:
-                returned.append((key, result, time.perf_counter() - t0))
+                returned.append((key, result, took))
             elif label == "land":
                 landing, note = out[0], out[1]
                 kind = "lower" if note == "" else "not lower"
@@ -119,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
                 found = ("lower" if note == "" else "nothing verified"
                          if note.startswith(climb_mod.NOT_VERIFIED) else "not lower")
                 by_outcome[(found, "landings")] += 1
-                by_outcome[(found, "time")] += spent_now(t0)
+                by_outcome[(found, "time")] += took
                 for c, r, dt in returned:
                     by_outcome[(found, c, "calls")] += 1
                     by_outcome[(found, c, "time")] += dt
