@@ -31,6 +31,7 @@ the last verified station, recorded and compared in energy as a landing.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import time
@@ -828,13 +829,11 @@ def _periodic_source(out: list[Equilibrium], s: float, period: tuple[np.ndarray,
     sign = 1.0 if out[-1].s > out[0].s else -1.0
     k = 1 if sign * dx > 0 else -1
     target = s - k * dx
-    # the stations are evenly spaced in the sweep's order: search from the end
-    for i in range(len(out) - 1, -1, -1):
-        d = sign * (out[i].s - target)
-        if abs(d) < 1e-9:
-            return i, k
-        if d < 0:
-            return None
+    # the stations go one way in the sweep's order, so their signed offsets from the target
+    # grow with the index: the last one short of 1e-9 past it is the only one that can match
+    i = bisect.bisect_left(out, 1e-9, key=lambda e: sign * (e.s - target)) - 1
+    if i >= 0 and abs(sign * (out[i].s - target)) < 1e-9:
+        return i, k
     return None
 
 
