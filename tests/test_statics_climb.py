@@ -11,7 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as hst
 
 import xxbot.statics.climb as climb_module
@@ -521,6 +521,7 @@ def test_the_summary_reads_the_records_as_the_objects_say():
 
 
 @given(hst.lists(hst.floats(-1e6, 1e6), min_size=1, max_size=30), hst.booleans())
+@example([-2.349e-275, 1e-09], True)
 def test_an_extreme_is_reported_at_its_first_station(values, largest):
     """A sweep's extremes (statics.result.first_extreme): the first value within EXTREME_TIE
     of the largest (smallest), so that copies of one state one step of a regular flight apart, equal
@@ -528,8 +529,12 @@ def test_an_extreme_is_reported_at_its_first_station(values, largest):
     k = first_extreme(values, largest)
     best = max(values) if largest else min(values)
     tie = EXTREME_TIE * max(1.0, abs(best))
-    assert abs(values[k] - best) <= tie
-    assert all(abs(v - best) > tie for v in values[:k])
+    # a value on the edge of the tie may fall either side by the rounding of ``best - tie``
+    # against that of ``v - best`` (hypothesis found [-2.349e-275, 1e-09]: |v - best| rounds
+    # to the tie, v lies below best - tie = 0): the edge is a few ulps of best wide
+    edge = 1e-6 * tie
+    assert abs(values[k] - best) <= tie + edge
+    assert all(abs(v - best) > tie - edge for v in values[:k])
     # a later copy of the extreme, beyond it by round-off, does not move it (unless a value
     # lies on the edge of the tie, which the copy's last digits then decide)
     bumped = [*values, best + (1e-15 * max(1.0, abs(best)) if largest
