@@ -374,29 +374,32 @@ class StationSolver:
         (the loaded wheels kept), its pinches at zero lift without lift unknowns.
         ``hessian`` is kept for the callers: the Jacobian is always computed (the residual
         does not depend on it). ``residual``: ``(F, J)`` at ``x`` when the caller has them
-        from that kernel (a converged full-step iteration), not evaluated again. ``pull``:
+        from that kernel (a converged full-step iteration), not evaluated again (nor its
+        tables looked up). ``pull``:
         ``(c, q_ref)``, the viscous force ``-c (q - q_ref)`` added to the generalised forces
         of z_A and the angles (:func:`xxbot.statics.kernels.newton`), None for none."""
         m = self.model
         x = np.ascontiguousarray(x, dtype=float)
-        q = x[:N_DOF]
-        fr = m.frame(q)
+        fr = m.frame(x[:N_DOF])
         nc = act.n
         if act.topology is not None:
             pinches = act.pinches
-            ys = x[N_DOF + nc + 1:N_DOF + nc + 1 + len(pinches)]
-            lp = m.loop(fr, topology=act.topology, lift=dict(zip(pinches, ys, strict=True)))
-            tables = self._solve_tables(act)
+            lift = (dict(zip(pinches, x[N_DOF + nc + 1:N_DOF + nc + 1 + len(pinches)].tolist(),
+                             strict=True)) if pinches else None)
+            lp = m.loop(fr, topology=act.topology, lift=lift)
         else:
             # loaded wheels touch the track's line: keep them in the loop (no flicker of the
             # tension steps between equivalent topologies)
             lam = x[N_DOF:N_DOF + nc]
             lp = m.loop(fr, keep=frozenset(w for (w, _), v in zip(act.contacts, lam[1:],
                                                                   strict=False) if v > 0))
-            tables = self._solve_tables(act, lp.topology, lifts=False)
         if residual is not None:
             F, J = residual
         else:
+            if act.topology is not None:
+                tables = self._solve_tables(act)
+            else:
+                tables = self._solve_tables(act, lp.topology, lifts=False)
             *_, F, J = kernels.newton(
                 x, float(s), 0, False, float(smoothing), FORCE_TOL, KINK_RES, LINE_SEARCH_MIN,
                 STALL_STEP, STALL_ITERATIONS, SMOOTH_STALL_ITERATIONS, SMOOTH_STALL_DECREASE,
