@@ -117,7 +117,7 @@ class Frame:
     derivatives, from a second call of the same kernel at the same ``q`` (the same values)."""
 
     __slots__ = ("q", "pos", "A", "wheel_pos", "energy_value", "spring_lengths", "chain_gaps",
-                 "_tables", "_terms")
+                 "_tables", "_terms", "_taut_topologies")
 
     def __init__(self, q: np.ndarray, pos: np.ndarray, A: np.ndarray, wheel_pos: np.ndarray,
                  energy_value: float, spring_lengths: np.ndarray, chain_gaps: tuple,
@@ -135,6 +135,9 @@ class Frame:
         self.chain_gaps = chain_gaps
         self._tables = tables
         self._terms = None
+        #: the taut paths' topologies found at this configuration, by the wheels kept and
+        #: whether the pinches were asked for (:meth:`StaticsModel.taut_topology`)
+        self._taut_topologies: dict = {}
 
     def _all(self) -> tuple:
         if self._terms is None:
@@ -730,11 +733,20 @@ class StaticsModel:
                                lift)
         return belt_loop(fr.wheel_pos, self.radii, self.corners, keep)
 
-    def taut_topology(self, fr: Frame, keep: frozenset[int] = frozenset()
-                      ) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]]]:
+    def taut_topology(self, fr: Frame, keep: frozenset[int] = frozenset(), pinches: bool = True
+                      ) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]] | None]:
         """The :attr:`Loop.topology` of :meth:`loop` ``(fr, keep)`` (:func:`taut_topology`),
-        without the path's geometry."""
-        return _taut_topology(fr.wheel_pos, *self._belt_tables, taut_path_rows(keep), True)
+        without the path's geometry; ``pinches`` False: the elements only (None for the
+        pinches). Found once per frame and set of wheels (a solve asks again at a pose it has
+        met: its start pose when a quick try failed, a round's solution in the next)."""
+        if type(keep) is not frozenset:
+            keep = frozenset(keep)
+        key = (keep, pinches)
+        out = fr._taut_topologies.get(key)
+        if out is None:
+            out = fr._taut_topologies[key] = _taut_topology(
+                fr.wheel_pos, *self._belt_tables, taut_path_rows(keep), pinches)
+        return out
 
     def topology_defects(self, fr: Frame, lp: Loop, tol: float = KEEP_TOL) -> list[str]:
         """Why a given loop is not the track's taut path at ``fr`` (empty when it is, within
@@ -753,7 +765,7 @@ class StaticsModel:
                 out.append(f"W{w + 1} crosses the track by {d:.3g} m")
         for w, e in self.pinches_off_corner(fr, lp):
             out.append(f"pinch W{w + 1}-E{e} off its corner")
-        free, _ = _taut_topology(fr.wheel_pos, *self._belt_tables, _NO_ROWS, False)
+        free, _ = self.taut_topology(fr, pinches=False)
         present = lp.topo.position if lp.topo is not None else set(lp.signature)
         for kind, i in free:
             # a wheel that only touches a span (within CROSS_ACCEPT_TOL) may be left out
