@@ -538,8 +538,11 @@ def _fixed_loop(centers: np.ndarray, radii: np.ndarray, corners: np.ndarray, tp:
                 dist, y, tp)
 
 
-#: Frames a :class:`StaticsModel` remembers (:meth:`StaticsModel.frame`).
-FRAME_MEMO = 4
+#: Frames a :class:`StaticsModel` remembers (:meth:`StaticsModel.frame`). Measured in the
+#: eight 3-step grid climbs of ``tools/where_time_goes.py``: of 13060 frames built with 4
+#: remembered, 533 were of a pose met before, 453 of them within the last 16 frames built;
+#: with 16, 12628 frames are built.
+FRAME_MEMO = 16
 
 
 class StaticsModel:
