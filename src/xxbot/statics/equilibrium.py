@@ -265,12 +265,15 @@ class StationSolver:
         self._pinch_rows: dict = {}
         self._no_pinches = tuple(np.zeros(0, dtype=np.int64) for _ in range(4))
         self._tables_memo: dict = {}
-        self._candidate_masks: dict = {}
-        self._multiplier_keys: dict = {}
+        self._round_rows_memo: dict = {}
+        self._unknown_rows_memo: dict = {}
         self._all_stops = (tuple((k, side) for k in range(4) for side in ("max", "min")),
                            tuple((a, side) for a in self.model.hinge_arms
                                  for side in ("max", "min")))
         self._names_memo: dict = {}
+        m = self.model
+        #: the terrain's rows :func:`xxbot.statics.kernels.round_clean` takes
+        self._terrain_rows = (m.radii, m.corners, m.corner_chains)
         #: the last SOLVE_MEMO solves (and the last few fallbacks) by their exact inputs
         self._solve_memo: OrderedDict = OrderedDict()
         self._fallback_memo: OrderedDict = OrderedDict()
@@ -663,30 +666,40 @@ class StationSolver:
     def _keys(self, act: ActiveSet) -> tuple:
         """The keys of :meth:`multipliers`' first ``act.n`` entries, in the order of the
         unknowns (the track's, the contacts', the stops', the hinges'; built once per set)."""
+        return self._unknown_rows(act)[0]
+
+    def _unknown_rows(self, act: ActiveSet) -> tuple[tuple, tuple]:
+        """:meth:`_keys` and the start value of each of those unknowns when no multiplier is
+        given (:meth:`pack`), built once per set."""
         set_key = (tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
-        keys = self._multiplier_keys.get(set_key)
-        if keys is None:
+        rows = self._unknown_rows_memo.get(set_key)
+        if rows is None:
             keys = ((("track",),) + tuple(("contact", ws) for ws in act.contacts)
                     + tuple(("stop", st) for st in act.stops)
                     + tuple(("hinge", hs) for hs in act.hinges))
-            if len(self._multiplier_keys) > 4096:
-                self._multiplier_keys.clear()
-            self._multiplier_keys[set_key] = keys
-        return keys
+            nc = len(act.contacts)
+            # a contact without a multiplier starts carrying a share of the weight: with all of
+            # them at zero the traction's column of the Jacobian (sum of N_k G_k) would vanish
+            share = self.W / max(1, nc)
+            starts = (0.4 * self.W,) + (share,) * nc + (0.0,) * (len(keys) - 1 - nc)
+            if len(self._unknown_rows_memo) > 4096:
+                self._unknown_rows_memo.clear()
+            rows = self._unknown_rows_memo[set_key] = (keys, starts)
+        return rows
 
     def pack(self, q: np.ndarray, act: ActiveSet, lam: dict | None = None) -> np.ndarray:
-        """Unknown vector from a pose, candidates and (partial) multipliers."""
-        get = (lam or {}).get
-        keys = self._keys(act)
-        nc = len(act.contacts)
-        vals = [get(keys[0], 0.4 * self.W)]
-        # a contact without a multiplier starts carrying a share of the weight: with all of them
-        # at zero the traction's column of the Jacobian (sum of N_k G_k) would vanish
-        share = self.W / max(1, nc)
-        vals += [get(key, share) for key in keys[1:1 + nc]]
-        vals += [get(key, 0.0) for key in keys[1 + nc:]]  # the stops', then the hinges'
+        """Unknown vector from a pose, candidates and (partial) multipliers: the track's
+        tension starts at 0.4 weights, a contact at its share of the weight, the stops,
+        hinges, the traction coefficient and the lifts at 0, where ``lam`` has no value."""
+        keys, starts = self._unknown_rows(act)
+        pinches = act.pinches
+        if not lam:
+            return np.concatenate([q, starts, np.zeros(1 + len(pinches))])
+        get = lam.get
+        vals = [get(key, start) for key, start in zip(keys, starts, strict=True)]
         vals.append(get("Ft", 0.0))
-        vals += [get(("lift", p), 0.0) for p in act.pinches]
+        if pinches:
+            vals += [get(("lift", p), 0.0) for p in pinches]
         return np.concatenate([q, vals])
 
     def candidates(self, fr: Frame, act: ActiveSet | None, window: float = WINDOW) -> ActiveSet:
@@ -883,34 +896,42 @@ class StationSolver:
         lp, fr = ev.loop, ev.fr
         if lp.topo is None:
             return False
-        m = self.model
         key = (tuple(act.contacts), tuple(act.stops), tuple(act.hinges))
-        masks = self._candidate_masks.get(key)
-        if masks is None:
-            contact = np.zeros(ev.gaps[0].shape, dtype=bool)
-            for w, ch in act.contacts:
-                contact[w, ch] = True
-            stop = np.zeros((4, 2), dtype=bool)
-            for k, side in act.stops:
-                stop[k, 0 if side == "max" else 1] = True
-            hinge = np.zeros((len(m.rot_hi), 2), dtype=bool)
-            for a, side in act.hinges:
-                hinge[a, 0 if side == "max" else 1] = True
-            if len(self._candidate_masks) > 4096:
-                self._candidate_masks.clear()
-            masks = self._candidate_masks[key] = (contact, stop, hinge,
-                                                  np.array(m.hinge_arms, dtype=np.int64))
-        contact, stop, hinge, hinge_arms = masks
-        c_wheel, c_chain = self._contact_arrays(act.contacts)
+        rows = self._round_rows_memo.get(key)
+        if rows is None:
+            rows = self._round_rows(act, ev.gaps[0].shape)
+            if len(self._round_rows_memo) > 4096:
+                self._round_rows_memo.clear()
+            self._round_rows_memo[key] = rows
+        contact_rows, contact, stop_rows, hinge_rows = rows
         _, el_is_w, el_idx, _ = lp.topo.kernel_rows
         gap, _, _, interior = ev.gaps
         return bool(kernels.round_clean(
             el_is_w, el_idx, lp.wrap, lp.start, lp.d, lp.ell, *lp.topo.pinch_rows,
-            fr.wheel_pos, m.radii, m.corners, m.corner_chains, gap, interior, c_wheel, c_chain,
-            x[N_DOF + 1:N_DOF + 1 + len(act.contacts)], contact, fr.spring_lengths, m.Lmax,
-            m.Lmin, stop, fr.q, m._arm_dof, m._arm_design, hinge_arms, m.rot_lo, m.rot_hi,
-            hinge, *taut_path_rows(), KEEP_TOL, CROSS_ACCEPT_TOL, FEAS_TOL, CORNER_RIM_TOL,
-            CROSS_TOL, ON_CORNER_TOL, ON_CORNER_MARGIN))
+            fr.wheel_pos, *self._terrain_rows, gap, interior, *contact_rows,
+            x[N_DOF + 1:N_DOF + 1 + len(act.contacts)], contact, fr.spring_lengths,
+            *stop_rows, fr.q, *hinge_rows))
+
+    def _round_rows(self, act: ActiveSet, gap_shape: tuple) -> tuple:
+        """What :func:`xxbot.statics.kernels.round_clean` takes for the candidates of ``act``
+        besides the round's own arrays, grouped as :meth:`_consistent` hands them on: the
+        contacts' wheels and chains, their mask (``gap_shape``), the springs' bounds with the
+        stops' mask, then the arms' tables with the hinges' mask and the rest of the kernel's
+        constants (built once per set)."""
+        m = self.model
+        contact = np.zeros(gap_shape, dtype=bool)
+        for w, ch in act.contacts:
+            contact[w, ch] = True
+        stop = np.zeros((4, 2), dtype=bool)
+        for k, side in act.stops:
+            stop[k, 0 if side == "max" else 1] = True
+        hinge = np.zeros((len(m.rot_hi), 2), dtype=bool)
+        for a, side in act.hinges:
+            hinge[a, 0 if side == "max" else 1] = True
+        return (self._contact_arrays(act.contacts), contact, (m.Lmax, m.Lmin, stop),
+                (m._arm_dof, m._arm_design, np.array(m.hinge_arms, dtype=np.int64), m.rot_lo,
+                 m.rot_hi, hinge, *taut_path_rows(), KEEP_TOL, CROSS_ACCEPT_TOL, FEAS_TOL,
+                 CORNER_RIM_TOL, CROSS_TOL, ON_CORNER_TOL, ON_CORNER_MARGIN))
 
     def solve_alternatives(self, q0: np.ndarray, act: ActiveSet, s: float,
                            lam0: dict | None = None, max_tries: int = OTHER_PATH_TRIES):
