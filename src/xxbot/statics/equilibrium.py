@@ -378,9 +378,9 @@ class StationSolver:
         ``hessian`` is kept for the callers: the Jacobian is always computed (the residual
         does not depend on it). ``residual``: ``(F, J)`` at ``x`` when the caller has them
         from that kernel (a converged full-step iteration), not evaluated again (nor its
-        tables looked up). ``pull``:
-        ``(c, q_ref)``, the viscous force ``-c (q - q_ref)`` added to the generalised forces
-        of z_A and the angles (:func:`xxbot.statics.kernels.newton`), None for none."""
+        tables looked up). ``pull``: ``(c, q_ref)``, the viscous force ``-c (q - q_ref)``
+        added to the generalised forces of z_A and the angles
+        (:func:`xxbot.statics.kernels.newton`), None for none."""
         m = self.model
         x = np.ascontiguousarray(x, dtype=float)
         fr = m.frame(x[:N_DOF])
