@@ -280,6 +280,40 @@ def test_the_audit_s_sample_distances_are_the_terrain_s_bit_for_bit(data):
 
 @settings(max_examples=150, deadline=None)
 @given(data=st.data())
+def test_the_audit_s_sample_depth_is_the_full_samples_penetration(data):
+    """The audit's compiled depth of the spans' samples (``audit_kernels.sample_depth``, a
+    span clear of the terrain measured at its first sample only) gives the wheel centres'
+    distances and the penetration of the full samples (``sample_distances``, then
+    ``penetration``) bit for bit: for spans crossing the profile, lying on it (from vertex to
+    vertex), clear above it or below it, rounded nosings included."""
+    from xxbot.statics import audit_kernels as ak
+
+    g = data.draw(geometries())
+    pts = np.array([points_near(bounds(g), data.draw) for _ in range(12)])
+    v = g.vertices
+    i = data.draw(st.integers(0, len(v) - 2))
+    lift = data.draw(st.sampled_from([0.0, 1e-12, -1e-12, 0.3, -0.3]))
+    on = np.array([v[i], v[i + 1]]) + (0.0, lift)
+    centers = pts[:4]
+    starts = np.concatenate((pts[4:8], on[:1], pts[8:9] + (0.0, 2.0)))
+    ends = np.concatenate((pts[8:12], on[1:], pts[9:10] + (0.0, 2.0)))
+    dist, finite = ak.sample_distances(centers, starts, ends, 65, *g.distance_tables)
+    center_dist, depth, finite_too = ak.sample_depth(centers, starts, ends, 65,
+                                                     *g.distance_tables)
+    assert finite and finite_too and center_dist.tobytes() == dist[:4].tobytes()
+    samples_depth = float(np.max(-dist[4:]))
+    assert (np.float64(depth).tobytes() == np.float64(samples_depth).tobytes()
+            if samples_depth > 0.0 else depth <= 0.0)
+    radii = np.array([data.draw(st.floats(0.0, 0.2)) for _ in range(4)])
+    deepest = data.draw(st.floats(0.0, 0.01))
+    assert (np.float64(ak._penetration(radii, center_dist, depth, deepest)).tobytes()
+            == np.float64(ak.penetration(radii, dist, deepest)).tobytes())
+    ends[1, 0] = np.nan
+    assert not ak.sample_depth(centers, starts, ends, 65, *g.distance_tables)[2]
+
+
+@settings(max_examples=150, deadline=None)
+@given(data=st.data())
 def test_distance_values_are_the_full_query_s_distances_bit_for_bit(data):
     """``signed_distance_values`` (the distances alone, what the statics audit samples) gives
     the distances of the full query bit for bit, rounded nosings included, for points near the

@@ -205,7 +205,9 @@ _ZERO_FORCES = {b: (0.0, 0.0) for b in BODY_NAMES}
 def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Audit:
     """:func:`audit` of the station with DOFs ``q``, pivots ``pivots`` (A, D, F, V, E) and
     the wheels, spans, edges, springs, hinges and bodies of ``rep``: the per-element checks
-    compiled (:func:`xxbot.statics.audit_kernels.checks`), their failures worded here."""
+    compiled (:func:`xxbot.statics.audit_kernels.checks`; on a profile terrain with the
+    terrain distances and the penetration in the same call,
+    :func:`~xxbot.statics.audit_kernels.checks_on_profile`), their failures worded here."""
     tab = _tables(robot, terrain)
     W, ftol, mtol = tab.W, tab.ftol, tab.mtol
     failures: list[str] = []
@@ -228,29 +230,31 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
         tab.spans, tab.span_ids = spans, (start_of, end_of)
     (body_rows, wheel_body_rows, body_a_rows, body_b_rows, hinge, hinge_body_rows, spring,
      free) = _static_rows(tab, rep)
-    # one distance query for the wheel centres and the span samples
-    dist = None
-    if tab.distance_tables is not None:
-        dist, finite = ak.sample_distances(centers, starts, ends, SPAN_SAMPLES,
-                                           *tab.distance_tables)
-        if not finite:
-            dist = None
-    if dist is None:
-        dist = _sample_distances(terrain, centers, starts, ends)
-    center_dist = c(dist[:len(centers)])
     pivot_arr = np.array(_PIVOT_KEYS(pivots), dtype=float)
-    mres_arr, fres_sf, length, deepest, codes, index, v1, v2 = ak.checks(
-        weights, c(rep.body_cog, dtype=float), body_rows, centers, radii, wheel_body_rows,
-        c(rep.wheel_ground, dtype=float), c(rep.wheel_contact, dtype=float),
-        c(rep.wheel_has_contact, dtype=bool), starts, ends, c(rep.span_tension, dtype=float),
-        start_of, end_of, c(rep.spring_anchor_a, dtype=float),
-        c(rep.spring_anchor_b, dtype=float), c(rep.spring_force, dtype=float), body_a_rows,
-        body_b_rows, pivot_arr, c(rep.edge_force, dtype=float).reshape(-1, 2),
-        c(q, dtype=float), *hinge, c(rep.hinge_rotation, dtype=float),
-        c(rep.hinge_stop_moment, dtype=float), hinge_body_rows,
-        c(rep.spring_length, dtype=float), *spring, free, c(rep.wheel_normal, dtype=float),
-        center_dist, tab.corners, c(rep.edge_point, dtype=float).reshape(-1, 2),
-        ftol, mtol, ANGLE_TOL, LENGTH_TOL, 1e-7, PENETRATION_TOL, WRAP_TOL, PINCH_LENGTH)
+    common = (weights, c(rep.body_cog, dtype=float), body_rows, centers, radii, wheel_body_rows,
+              c(rep.wheel_ground, dtype=float), c(rep.wheel_contact, dtype=float),
+              c(rep.wheel_has_contact, dtype=bool), starts, ends,
+              c(rep.span_tension, dtype=float), start_of, end_of,
+              c(rep.spring_anchor_a, dtype=float), c(rep.spring_anchor_b, dtype=float),
+              c(rep.spring_force, dtype=float), body_a_rows, body_b_rows, pivot_arr,
+              c(rep.edge_force, dtype=float).reshape(-1, 2), c(q, dtype=float), *hinge,
+              c(rep.hinge_rotation, dtype=float), c(rep.hinge_stop_moment, dtype=float),
+              hinge_body_rows, c(rep.spring_length, dtype=float), *spring, free,
+              c(rep.wheel_normal, dtype=float))
+    tail = (tab.corners, c(rep.edge_point, dtype=float).reshape(-1, 2), ftol, mtol, ANGLE_TOL,
+            LENGTH_TOL, 1e-7, PENETRATION_TOL, WRAP_TOL, PINCH_LENGTH)
+    # on a profile, the distances of the wheel centres and the span samples, the checks and
+    # the penetration in one compiled call
+    finite = False
+    if tab.distance_tables is not None:
+        mres_arr, fres_sf, length, pen, codes, index, v1, v2, finite = ak.checks_on_profile(
+            *common, *tail, SPAN_SAMPLES, *tab.distance_tables)
+    if not finite:
+        dist = _sample_distances(terrain, centers, starts, ends)
+        mres_arr, fres_sf, length, deepest, codes, index, v1, v2 = ak.checks(
+            *common, c(dist[:len(centers)]), *tail)
+        pen = ak.penetration(radii, dist, float(deepest))
+    pen = float(pen)
     if len(codes):
         found = list(zip(codes.tolist(), index.tolist(), v1.tolist(), v2.tolist(),
                          strict=True))
@@ -287,7 +291,6 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     if abs(length - rep.track_length) > LENGTH_TOL:
         failures.append("reported track length differs from its spans")
     # penetration: wheels, sampled spans, terrain corners inside the track loop
-    pen = float(ak.penetration(radii, dist, float(deepest)))
     if pen > PENETRATION_TOL:
         failures.append(f"penetration {pen:.3g} m")
     # wheels through the track (a wheel the track does not wrap lies inside the loop), loaded

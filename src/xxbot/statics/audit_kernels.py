@@ -264,11 +264,23 @@ def span_samples(starts: np.ndarray, ends: np.ndarray, n_samples: int) -> np.nda
     n = starts.shape[0]
     out = np.empty((n * n_samples, 2))
     for j in range(n):
-        for i in range(n_samples):
-            t = i / (n_samples - 1)
-            for c in range(2):
-                out[j * n_samples + i, c] = starts[j, c] + t * (ends[j, c] - starts[j, c])
+        _put_samples(starts, ends, j, n_samples, n_samples, out, j * n_samples)
     return out
+
+
+@numba.njit(cache=True)
+def _put_samples(starts: np.ndarray, ends: np.ndarray, j: int, n_samples: int, count: int,
+                 out: np.ndarray, at: int) -> bool:
+    """The first ``count`` of span ``j``'s :func:`span_samples` into ``out[at:at + count]``;
+    whether they are all finite."""
+    finite = True
+    for i in range(count):
+        t = i / (n_samples - 1)
+        for c in range(2):
+            v = starts[j, c] + t * (ends[j, c] - starts[j, c])
+            out[at + i, c] = v
+            finite = finite and math.isfinite(v)
+    return finite
 
 
 @numba.njit(cache=True)
@@ -292,6 +304,95 @@ def sample_distances(centers, starts, ends, n_samples, z_a, z_u, z_uconj, seg_le
                         z_bisconj, arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box), True
 
 
+#: A span whose every point lies farther than the square root of this [m^2] from every piece
+#: of a profile without rounding arcs is clear of the terrain: its signed distance keeps one
+#: sign along it (far above the round-off of the distances' signs).
+CLEAR_SQUARED = 1e-18
+#: Spans with a coordinate beyond this [m] (a diverged iterate) are measured all along.
+CLEAR_WITHIN = 1e100
+
+
+@numba.njit(cache=True)
+def _span_clear(sx: float, sz: float, ex: float, ez: float, seg_box: np.ndarray) -> bool:
+    """Whether the span ``s -> e`` (its box, padded for the samples' round-off) is farther
+    than ``sqrt(CLEAR_SQUARED)`` from the bounding box ``seg_box`` of every piece."""
+    size = max(abs(sx), abs(sz), abs(ex), abs(ez))
+    if not size <= CLEAR_WITHIN:
+        return False
+    pad = 1e-9 * (1.0 + size)
+    x0, x1 = min(sx, ex) - pad, max(sx, ex) + pad
+    z0, z1 = min(sz, ez) - pad, max(sz, ez) + pad
+    for s in range(seg_box.shape[0]):
+        gx = max(seg_box[s, 0] - x1, x0 - seg_box[s, 1], 0.0)
+        gz = max(seg_box[s, 2] - z1, z0 - seg_box[s, 3], 0.0)
+        if not gx * gx + gz * gz > CLEAR_SQUARED:
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def sample_depth(centers, starts, ends, n_samples, z_a, z_u, z_uconj, seg_len, z_pn,
+                 seg_index, z_vertex, z_c, z_bisconj, arc_cos_half, arc_r, arc_vertex,
+                 normal_eps, seg_box):
+    """The terrain's signed distances of the wheel centres ``(8,)``, and the deepest
+    penetration of the track's :func:`span_samples` into the terrain, for a profile (its
+    :attr:`~xxbot.geometry.polyline.PolylineGeometry.distance_tables` after ``n_samples``):
+    what :func:`penetration` takes of :func:`sample_distances`, in one compiled call.
+
+    The depth is ``max(-distance)`` over the samples, NaN where a distance is, bit for bit
+    wherever it is positive (a sample below the terrain); where none is, any value not above
+    0. On a profile without rounding arcs, a span clear of every piece (:func:`_span_clear`)
+    whose first sample lies above the terrain lies above it all along (its signed distance
+    keeps its sign), so its other samples are not measured. False and nothing else where a
+    point is not finite (the terrain's own query then says so)."""
+    n_w, n = centers.shape[0], starts.shape[0]
+    for i in range(n_w):
+        if not (math.isfinite(centers[i, 0]) and math.isfinite(centers[i, 1])):
+            return np.empty(0), 0.0, False
+    for j in range(n):
+        for c in range(2):
+            if not (math.isfinite(starts[j, c]) and math.isfinite(ends[j, c])):
+                return np.empty(0), 0.0, False
+    # the wheel centres, then the first sample of each clear span (a clear span's ends are
+    # within CLEAR_WITHIN: its samples are finite)
+    clear = np.zeros(n, dtype=np.bool_)
+    first = np.empty((n_w + n, 2))
+    first[:n_w] = centers
+    m = n_w
+    for j in range(n):
+        if z_c.shape[0] == 0 and _span_clear(starts[j, 0], starts[j, 1], ends[j, 0],
+                                             ends[j, 1], seg_box):
+            clear[j] = True
+            _put_samples(starts, ends, j, n_samples, 1, first, m)
+            m += 1
+    # the other spans all along
+    rest = np.empty((n * n_samples, 2))
+    k = 0
+    for j in range(n):
+        if not clear[j]:
+            if not _put_samples(starts, ends, j, n_samples, n_samples, rest, k):
+                return np.empty(0), 0.0, False
+            k += n_samples
+    dist = distances_xy(first[:m], z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex,
+                        z_c, z_bisconj, arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box)
+    i = n_w
+    for j in range(n):
+        if clear[j]:
+            i += 1
+            if not dist[i - 1] > 0.0:  # measured all along after all
+                _put_samples(starts, ends, j, n_samples, n_samples, rest, k)
+                k += n_samples
+    m = k
+    depth = -math.inf
+    for v in distances_xy(rest[:m], z_a, z_u, z_uconj, seg_len, z_pn, seg_index, z_vertex,
+                          z_c, z_bisconj, arc_cos_half, arc_r, arc_vertex, normal_eps, seg_box):
+        if math.isnan(v):
+            return dist[:n_w], v, True
+        if -v > depth:
+            depth = -v
+    return dist[:n_w], depth, True
+
+
 @numba.njit(cache=True)
 def penetration(radii: np.ndarray, dist: np.ndarray, deepest: float) -> float:
     """The deepest penetration into the terrain [m], 0 for none: of a wheel (its radius
@@ -301,22 +402,30 @@ def penetration(radii: np.ndarray, dist: np.ndarray, deepest: float) -> float:
     maxima and then Python's ``max``: a NaN maximum leaves the value before it."""
     n_w = radii.shape[0]
     top = -math.inf
-    for w in range(n_w):
-        v = radii[w] - dist[w]
-        if math.isnan(v) or v > top:
-            top = v
-            if math.isnan(v):
-                break
-    pen = top if top > 0.0 else 0.0
-    top = -math.inf
     for k in range(n_w, dist.shape[0]):
         v = -dist[k]
         if math.isnan(v) or v > top:
             top = v
             if math.isnan(v):
                 break
-    if top > pen:
-        pen = top
+    return _penetration(radii, dist[:n_w], top, deepest)
+
+
+@numba.njit(cache=True)
+def _penetration(radii: np.ndarray, center_dist: np.ndarray, depth: float,
+                 deepest: float) -> float:
+    """:func:`penetration` from the wheel centres' distances, the samples' maximum
+    ``depth`` of ``-distance`` (NaN where one is NaN) and ``deepest``."""
+    top = -math.inf
+    for w in range(radii.shape[0]):
+        v = radii[w] - center_dist[w]
+        if math.isnan(v) or v > top:
+            top = v
+            if math.isnan(v):
+                break
+    pen = top if top > 0.0 else 0.0
+    if depth > pen:
+        pen = depth
     if deepest > pen:
         pen = deepest
     return pen
@@ -533,3 +642,38 @@ def checks(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact,
             code[k], index[k], v1[k], v2[k] = WHEEL_OFF_TERRAIN, i, off, 0.0
             k += 1
     return mres, fres, length, deepest, code[:k], index[:k], v1[:k], v2[:k]
+
+
+@numba.njit(cache=True)
+def checks_on_profile(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact,
+                      has_contact, starts, ends, tensions, start_of, end_of, anchor_a,
+                      anchor_b, spring_force, spring_body_a, spring_body_b, pivots, edge_force,
+                      q, hinge_dof, hinge_design, hinge_has_range, hinge_lo, hinge_hi,
+                      hinge_rotation, hinge_moment, hinge_body, spring_length, spring_min,
+                      spring_max, spring_preload, spring_stiffness, wheel_free, wheel_normal,
+                      corners, edge_points, ftol, mtol, angle_tol, length_tol, tangent_tol,
+                      penetration_tol, wrap_tol, pinch_length, n_samples, z_a, z_u, z_uconj,
+                      seg_len, z_pn, seg_index, z_vertex, z_c, z_bisconj, arc_cos_half, arc_r,
+                      arc_vertex, normal_eps, seg_box):
+    """:func:`checks` on a profile terrain (its distance tables after ``n_samples``) with the
+    wheel centres' distances and the spans' samples measured here (:func:`sample_depth`), and
+    the :func:`penetration`: ``checks``' results with the penetration in place of the
+    deepest corner, and True; False (and empty results) where a point is not finite."""
+    center_dist, depth, finite = sample_depth(centers, starts, ends, n_samples, z_a, z_u,
+                                              z_uconj, seg_len, z_pn, seg_index, z_vertex, z_c,
+                                              z_bisconj, arc_cos_half, arc_r, arc_vertex,
+                                              normal_eps, seg_box)
+    if not finite:
+        none = np.empty(0, dtype=np.int64)
+        return (np.empty(0), np.empty(0), 0.0, 0.0, none, none, np.empty(0), np.empty(0),
+                False)
+    mres, fres, length, deepest, code, index, v1, v2 = checks(
+        weights, cogs, cog_body, centers, radii, wheel_body, ground, contact, has_contact,
+        starts, ends, tensions, start_of, end_of, anchor_a, anchor_b, spring_force,
+        spring_body_a, spring_body_b, pivots, edge_force, q, hinge_dof, hinge_design,
+        hinge_has_range, hinge_lo, hinge_hi, hinge_rotation, hinge_moment, hinge_body,
+        spring_length, spring_min, spring_max, spring_preload, spring_stiffness, wheel_free,
+        wheel_normal, center_dist, corners, edge_points, ftol, mtol, angle_tol, length_tol,
+        tangent_tol, penetration_tol, wrap_tol, pinch_length)
+    return (mres, fres, length, _penetration(radii, center_dist, depth, deepest), code, index,
+            v1, v2, True)
