@@ -406,6 +406,33 @@ def test_compiled_newton_converges_to_the_climbs_solutions(one_step_climb):
         assert converged >= 1, st_.s
 
 
+def test_the_records_compiled_arrays_are_the_numpy_expressions(one_step_climb):
+    """What ``build_equilibrium`` takes of ``kernels.station_record`` besides the forces (the
+    wheel centres, spring anchors and forces, arm rotations, hinges, centres of gravity, the
+    subframe's clearance) is, bit for bit, the numpy expressions and ``body_clearance``."""
+    from xxbot.statics.equilibrium import body_clearance, get_solver
+
+    solver = get_solver(ROBOT, one_step_climb.terrain)
+    m = solver.model
+    recorded = [st_ for st_ in one_step_climb.stations if st_.reported is not None]
+    assert len(recorded) > 10
+    for st_ in recorded:
+        rep, fr = st_.reported, m.frame(st_.q)
+        anchors = fr.pos[m.i_spring]
+        stop_force = rep.spring_stop_force
+        expected = {
+            "wheel_center": fr.pos[m.i_wheel], "spring_anchor_a": anchors[:, 0],
+            "spring_anchor_b": anchors[:, 1], "hinge_rotation": m.arm_rotations(st_.q),
+            "spring_force": (m.Fpre + m.kspring * (m.Lmax - fr.spring_lengths)) + stop_force,
+            "hinge_pivot": fr.pos[solver.hinge_rows[1]], "body_cog": fr.pos[m.i_cog]}
+        for name, value in expected.items():
+            got = getattr(rep, name)
+            assert got.dtype == value.dtype and got.tobytes() == np.ascontiguousarray(
+                value).tobytes(), (st_.s, name)
+        assert st_.clearance == body_clearance(m, fr)
+        assert type(st_.clearance) is float
+
+
 # ---------------------------------------------------------------- the body's clearance
 def _plain_body_clearance(m, fr) -> float:
     """body_clearance written with numpy, as before its kernel."""

@@ -1452,12 +1452,17 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     # converge the normal forces weighting that point may sum to zero or less (a step edge
     # pulling the track: measured on the front-first descent of one 140 x 250 mm step at
     # 50 mm, -3074 N and -291183 N), the sum is clamped to 1e-300 and the point overflows to
-    # infinity: reported as such (the station has no equilibrium)
+    # infinity: reported as such (the station has no equilibrium). In the same compiled call
+    # (kernels.station_record) the record's positions, the springs' forces, the arms'
+    # rotations and the subframe's clearance (body_clearance)
+    stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
+                                        ("preload stop", "bump stop"))
     (ground, normal_mag, tension, carries, cpoint, has_cpoint, edge_at, edge_force, edge_normal,
-     edge_carries, traction_vec, has_point, traction_pt) = kernels.station_forces(
+     edge_carries, traction_vec, has_point, traction_pt, wheel_center, edge_point, anchor_a,
+     anchor_b, spring_force, rotation, pivot_pos, cogs, clearance) = kernels.station_record(
         c_wheel, c_chain, N_c, mu, T_up, normal, closest, m.radii, el_is_w, el_idx, lp.wrap,
         int(p1), m.corner_chains, m.corners, fr.wheel_pos, CAPSTAN_DEN_MIN, lp.d, lp.centers,
-        thr)
+        thr, fr.pos, fr.q, fr.spring_lengths, stop_force, *_record_tables(solver))
     traction_contacts = [WHEEL_NAMES[w] for (w, _), c in zip(act.contacts, carries.tolist(),
                                                             strict=True) if c]
     traction_contacts += [name for name, c in zip(names.edge_name, edge_carries.tolist(),
@@ -1469,30 +1474,24 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     else:
         traction_pt = fr.A.copy()
         contact_name = "none"
-    L = fr.spring_lengths
-    stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
-                                        ("preload stop", "bump stop"))
-    anchors = fr.pos[m.i_spring]
     # hinge stops: moment on the arm (counter-clockwise positive), -moment on SF
     h_moment, h_state = _stop_reactions(lam, "hinge", act.hinges, len(ARM_NAMES), "free",
                                         ("upper stop", "lower stop"))
-    ranges, i_pivots = solver.hinge_rows
-    pivot_pos = fr.pos[i_pivots]
-    cogs = fr.pos[m.i_cog]
+    ranges = solver.hinge_rows[0]
     reported = ReportedArrays.of(
-        wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=fr.pos[m.i_wheel],
+        wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=wheel_center,
         wheel_radius=m.radii, wheel_ground=ground, wheel_normal=normal_mag,
         wheel_contact=cpoint, wheel_has_contact=has_cpoint, wheel_touched=names.touched,
         wheel_clearance=gap.min(axis=1), span_start_of=names.span_start_of,
         span_end_of=names.span_end_of, span_start=lp.start, span_end=lp.end,
-        span_tension=tension, edge_point=lp.centers[edge_at], edge_force=edge_force,
+        span_tension=tension, edge_point=edge_point, edge_force=edge_force,
         edge_normal=edge_normal, edge_corner=names.edge_corner,
         spring_name=SPRING_NAMES, spring_body_a=solver.spring_bodies[0],
         spring_body_b=solver.spring_bodies[1], spring_state=tuple(state),
-        spring_length=L, spring_force=(m.Fpre + m.kspring * (m.Lmax - L)) + stop_force,
-        spring_stop_force=stop_force, spring_anchor_a=anchors[:, 0],
-        spring_anchor_b=anchors[:, 1], hinge_name=ARM_NAMES, hinge_state=tuple(h_state),
-        hinge_range=ranges, hinge_rotation=m.arm_rotations(q), hinge_stop_moment=h_moment,
+        spring_length=fr.spring_lengths, spring_force=spring_force,
+        spring_stop_force=stop_force, spring_anchor_a=anchor_a,
+        spring_anchor_b=anchor_b, hinge_name=ARM_NAMES, hinge_state=tuple(h_state),
+        hinge_range=ranges, hinge_rotation=rotation, hinge_stop_moment=h_moment,
         hinge_pivot=pivot_pos, body_name=BODY_NAMES, body_weight=m._w_grav,
         body_cog=cogs, track_length=lp.length, track_nominal_length=m.L_nom,
         tension_up=T_upspan, tension_down=T_down, taut=T_up > 0)
@@ -1504,7 +1503,6 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         pivots[ARM_PIVOT_NAME[arm]] = tuple(pivot_l[ARM_NAMES.index(arm)])
     # every loaded wheel contact supplies the same fraction |mu| of its normal force
     fric = abs(mu) if traction_contacts else 0.0
-    clearance = body_clearance(m, fr)
     E = fr.energy_value
     drive_torque = float(m.radii[0] * (T_down - T_upspan))
     residual_norm = float(kernels.scaled_max(ev.F, solver.W))  # max |F / W|, as numpy's
@@ -1520,6 +1518,26 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         audit=au if au is not None else _no_audit(), stability=stab, iterations=iters,
         solver=used, active=_names(act, lam), residual_norm=residual_norm,
         extras={"warm": WarmStart(q.copy(), act.copy(), dict(lam))})
+
+
+def _record_tables(solver: StationSolver) -> tuple:
+    """What :func:`xxbot.statics.kernels.station_record` takes of ``solver``'s model after the
+    station's own arrays (taken once per solver): the rows of the wheel centres, the springs'
+    anchors, the hinges and the centres of gravity, the arms' DOFs and design angles, the
+    spring laws and the subframe outline's tables (whether it has one, its points', the
+    terrain's; :func:`body_clearance`)."""
+    tables = getattr(solver, "_record_tables_cache", None)
+    if tables is None:
+        m = solver.model
+        rows = [np.ascontiguousarray(a, dtype=np.int64)
+                for a in (m.i_wheel, m.i_spring[:, 0], m.i_spring[:, 1], solver.hinge_rows[1],
+                          m.i_cog, m._arm_dof)]
+        laws = [np.ascontiguousarray(a, dtype=float)
+                for a in (m._arm_design, m.Fpre, m.kspring, m.Lmax)]
+        tables = solver._record_tables_cache = (
+            *rows, *laws, len(m.kin.outlines["SF"][1]) >= 2, *m.kin._outline_tables["SF"],
+            *m.clearance_tables)
+    return tables
 
 
 def _same_lifts(lp, lift: dict) -> bool:

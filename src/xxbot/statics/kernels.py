@@ -1878,3 +1878,51 @@ def clearance_at(q, dof_of_body, design_angle, point_body, point_loc, point_piv,
     poly, _ = points_and_jacobian(q, dof_of_body, design_angle, point_body, point_loc,
                                   point_piv)
     return outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts)
+
+
+@numba.njit(cache=True)
+def station_record(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx, wrap,
+                   p1, corner_chains, corners, wheel_pos, den_min, d, centers, thr, pos, q,
+                   spring_length, stop_force, i_wheel, i_anchor_a, i_anchor_b, i_pivot, i_cog,
+                   arm_dof, arm_design, preload, stiffness, max_length, has_outline,
+                   dof_of_body, design_angle, point_body, point_loc, point_piv, seg_a, seg_b,
+                   seg_u, seg_n, seg_len, verts):
+    """:func:`station_forces`, then what else the result records of the station
+    (:func:`xxbot.statics.equilibrium.build_equilibrium`), in one call: the rows ``i_wheel``
+    of the points ``pos`` (the wheel centres), the step edges' points (rows of the loop's
+    ``centers``), the springs' anchors (rows ``i_anchor_a``, ``i_anchor_b``), their forces
+    (eq. 10 at ``spring_length`` plus the stops' ``stop_force``), the arms' rotations from
+    ``q`` (:meth:`~xxbot.statics.model.StaticsModel.arm_rotations`), the hinges (rows
+    ``i_pivot``), the centres of gravity (rows ``i_cog``) and, with ``has_outline``, the
+    subframe's clearance (:func:`clearance_at`; inf without). The same values as numpy's."""
+    forces = station_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w,
+                            el_idx, wrap, p1, corner_chains, corners, wheel_pos, den_min, d,
+                            centers, thr)
+    edge_at = forces[6]
+    edge_point = np.empty((edge_at.shape[0], 2))
+    for e in range(edge_at.shape[0]):
+        edge_point[e, 0], edge_point[e, 1] = centers[edge_at[e], 0], centers[edge_at[e], 1]
+    n_s = spring_length.shape[0]
+    spring_force = np.empty(n_s)
+    for s in range(n_s):
+        spring_force[s] = (preload[s] + stiffness[s] * (max_length[s] - spring_length[s])
+                           + stop_force[s])
+    rotation = np.empty(arm_dof.shape[0])
+    for a in range(arm_dof.shape[0]):
+        rotation[a] = q[arm_dof[a]] - q[2] - arm_design[a]
+    clearance = math.inf
+    if has_outline:
+        clearance = clearance_at(q, dof_of_body, design_angle, point_body, point_loc,
+                                 point_piv, seg_a, seg_b, seg_u, seg_n, seg_len, verts)
+    return forces + (_rows_of(pos, i_wheel), edge_point, _rows_of(pos, i_anchor_a),
+                     _rows_of(pos, i_anchor_b), spring_force, rotation, _rows_of(pos, i_pivot),
+                     _rows_of(pos, i_cog), clearance)
+
+
+@numba.njit(cache=True)
+def _rows_of(a, rows):
+    """``a[rows]`` of a ``(n, 2)`` array."""
+    out = np.empty((rows.shape[0], 2))
+    for i in range(rows.shape[0]):
+        out[i, 0], out[i, 1] = a[rows[i], 0], a[rows[i], 1]
+    return out
