@@ -433,6 +433,22 @@ def test_the_records_compiled_arrays_are_the_numpy_expressions(one_step_climb):
         assert type(st_.clearance) is float
 
 
+def test_the_multipliers_hold_the_sets_keys_first_in_order(one_step_climb):
+    """``build_equilibrium`` reads the multipliers of a set with distinct keys in the order of
+    the solver's keys (``StationSolver._keys``: the track's, the contacts', the stops', the
+    hinges'): the multipliers' dictionary holds them first, in that order."""
+    from xxbot.statics.equilibrium import get_solver
+
+    solver = get_solver(ROBOT, one_step_climb.terrain)
+    for st_ in one_step_climb.stations[::5]:
+        act = st_.extras["warm"].active
+        keys = solver._keys(act)
+        x = solver.pack(st_.q, act, st_.extras["warm"].lam)
+        for zero_below in (None, 1e-9 * solver.W):
+            lam = solver.multipliers(x, act, zero_below=zero_below)
+            assert tuple(lam)[:len(keys)] == keys
+
+
 # ---------------------------------------------------------------- the body's clearance
 def _plain_body_clearance(m, fr) -> float:
     """body_clearance written with numpy, as before its kernel."""

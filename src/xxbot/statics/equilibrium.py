@@ -1427,6 +1427,13 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     thr = 1e-9 * solver.W
     lam = solver.multipliers(x, act, zero_below=thr)
     lift = {p: lam[("lift", p)] for p in act.pinches}
+    # the multipliers of the solver's keys of the set (the track's, the contacts', the stops',
+    # the hinges'), in that order, and the constraints' names
+    keys = solver._keys(act)
+    key_names, distinct = _key_names(keys)
+    # (lam holds distinct keys in their order first: StationSolver.multipliers)
+    values = list(lam.values()) if distinct else [lam[key] for key in keys]
+    n_c, n_s = len(act.contacts), len(act.stops)
     if act.topology is None:
         loaded = frozenset(w for i, (w, _) in enumerate(act.contacts) if x[N_DOF + 1 + i] > 0)
         lp = m.loop(fr, keep=loaded)
@@ -1444,7 +1451,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     # traction mu N_k at every loaded contact of a wrapped wheel other than the sprocket; the
     # tension steps up by it across the wheel, going round the loop from W1 (eq. 18)
     c_wheel, c_chain = solver._contact_arrays(act.contacts)
-    N_c = np.array([lam[("contact", ws)] for ws in act.contacts], dtype=float)
+    N_c = np.array(values[1:1 + n_c], dtype=float)
     _, el_is_w, el_idx, _ = lp.topo.kernel_rows
     # with each wheel's force point (the rim point where its terrain force acts), then the
     # step edges' reactions (their friction joins the traction) and the traction's point
@@ -1455,7 +1462,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     # infinity: reported as such (the station has no equilibrium). In the same compiled call
     # (kernels.station_record) the record's positions, the springs' forces, the arms'
     # rotations and the subframe's clearance (body_clearance)
-    stop_force, state = _stop_reactions(lam, "stop", act.stops, 4, "elastic",
+    stop_force, state = _stop_reactions(values[1 + n_c:1 + n_c + n_s], act.stops, 4, "elastic",
                                         ("preload stop", "bump stop"))
     (ground, normal_mag, tension, carries, cpoint, has_cpoint, edge_at, edge_force, edge_normal,
      edge_carries, traction_vec, has_point, traction_pt, wheel_center, edge_point, anchor_a,
@@ -1475,8 +1482,8 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         traction_pt = fr.A.copy()
         contact_name = "none"
     # hinge stops: moment on the arm (counter-clockwise positive), -moment on SF
-    h_moment, h_state = _stop_reactions(lam, "hinge", act.hinges, len(ARM_NAMES), "free",
-                                        ("upper stop", "lower stop"))
+    h_moment, h_state = _stop_reactions(values[1 + n_c + n_s:len(keys)], act.hinges,
+                                        len(ARM_NAMES), "free", ("upper stop", "lower stop"))
     ranges = solver.hinge_rows[0]
     reported = ReportedArrays.of(
         wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=wheel_center,
@@ -1496,7 +1503,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         body_cog=cogs, track_length=lp.length, track_nominal_length=m.L_nom,
         tension_up=T_upspan, tension_down=T_down, taut=T_up > 0)
     traction = Traction(force=tuple(traction_vec), point=tuple(traction_pt), contact=contact_name)
-    cog = tuple((m.masses @ cogs / m.masses.sum()).tolist())
+    cog = tuple((m.masses @ cogs / _total_mass(solver)).tolist())
     pivot_l = pivot_pos.tolist()
     pivots = {"A": tuple(fr.A.tolist())}
     for arm in ("FSA", "BFF", "BRR", "RSA"):  # the hinges D, F, V, E
@@ -1516,7 +1523,7 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
         friction_required=float(fric) if math.isfinite(fric) else 1e9,
         friction_exceeded=bool(fric > solver.mu_static), clearance=clearance, energy=E,
         audit=au if au is not None else _no_audit(), stability=stab, iterations=iters,
-        solver=used, active=_names(act, lam), residual_norm=residual_norm,
+        solver=used, active=_names(key_names, values), residual_norm=residual_norm,
         extras={"warm": WarmStart(q.copy(), act.copy(), dict(lam))})
 
 
@@ -1545,16 +1552,16 @@ def _same_lifts(lp, lift: dict) -> bool:
     return all(float(lp.lift[j]) == float(lift.get(pair, 0.0)) for j, pair in lp.topo.pin_pairs)
 
 
-def _stop_reactions(lam: dict, kind: str, keys, n: int, free: str,
+def _stop_reactions(values: list, keys, n: int, free: str,
                     labels: tuple[str, str]) -> tuple[np.ndarray, list[str]]:
-    """Signed reaction of each of ``n`` stops (springs or hinges) from the multipliers of its
-    ``(index, "max"/"min")`` candidates: ``-lambda`` on the upper end, ``+lambda`` on the lower,
-    and its state (``free`` or ``labels[0]`` / ``labels[1]`` for the upper / lower end)."""
+    """Signed reaction of each of ``n`` stops (springs or hinges) from the multipliers
+    ``values`` of its ``(index, "max"/"min")`` candidates ``keys``: ``-lambda`` on the upper
+    end, ``+lambda`` on the lower, and its state (``free`` or ``labels[0]`` / ``labels[1]`` for
+    the upper / lower end)."""
     value = np.zeros(n)
     state = [free] * n
-    for key in keys:
-        i, side = key
-        v = float(lam[(kind, key)])
+    for (i, side), v in zip(keys, values, strict=True):
+        v = float(v)
         if v == 0.0:
             continue
         value[i] += -v if side == "max" else v
@@ -1562,13 +1569,49 @@ def _stop_reactions(lam: dict, kind: str, keys, n: int, free: str,
     return value, state
 
 
-def _names(act: ActiveSet, lam: dict) -> tuple[str, ...]:
-    out = ["track"] if lam[("track",)] > 0 else []
-    out += [f"{WHEEL_NAMES[w]}@chain{c}" for w, c in act.contacts if lam[("contact", (w, c))] > 0]
-    out += [f"{SPRING_NAMES[k]}:{side}" for k, side in act.stops if lam[("stop", (k, side))] > 0]
-    out += [f"{ARM_NAMES[a]}:hinge-{side}" for a, side in act.hinges
-            if lam[("hinge", (a, side))] > 0]
-    return tuple(out)
+def _names(names: tuple[str, ...], values: list) -> tuple[str, ...]:
+    """The names of the active constraints (multiplier above 0) among ``names`` (the track,
+    then the contacts, the spring stops and the hinge stops of a set, :func:`_key_names`),
+    their multipliers ``values`` in the same order (going on past them: the traction's, the
+    lifts')."""
+    return tuple(name for name, v in zip(names, values, strict=False) if v > 0)
+
+
+def _key_name(key: tuple) -> str:
+    """The name :func:`_names` gives the constraint of a multiplier's key."""
+    if key == ("track",):
+        return "track"
+    kind, (i, j) = key
+    if kind == "contact":
+        return f"{WHEEL_NAMES[i]}@chain{j}"
+    if kind == "stop":
+        return f"{SPRING_NAMES[i]}:{j}"
+    return f"{ARM_NAMES[i]}:hinge-{j}"
+
+
+_KEY_NAMES: dict[int, tuple[tuple, tuple[tuple[str, ...], bool]]] = {}
+
+
+def _key_names(keys: tuple) -> tuple[tuple[str, ...], bool]:
+    """:func:`_key_name` of each of ``keys`` (a solver's keys of one candidate set: the same
+    tuple every time, so kept by its identity, with the tuple itself), and whether the keys
+    are distinct."""
+    hit = _KEY_NAMES.get(id(keys))
+    if hit is not None and hit[0] is keys:
+        return hit[1]
+    names = (tuple(_key_name(key) for key in keys), len(set(keys)) == len(keys))
+    if len(_KEY_NAMES) > 4096:
+        _KEY_NAMES.clear()
+    _KEY_NAMES[id(keys)] = (keys, names)
+    return names
+
+
+def _total_mass(solver: StationSolver) -> float:
+    """The sum of ``solver``'s model's body masses (numpy's, taken once)."""
+    total = getattr(solver, "_total_mass_cache", None)
+    if total is None:
+        total = solver._total_mass_cache = solver.model.masses.sum()
+    return total
 
 
 def _no_audit():
