@@ -255,6 +255,19 @@ def test_the_solver_s_records_are_what_the_constructors_make(flat_eq):
         Equilibrium.from_reported(rec, **given, colour="red")
 
 
+def test_the_solver_s_records_hold_what_the_checked_constructors_hold():
+    """The solver's unchecked constructors (``ReportedArrays.of_fields``,
+    ``Equilibrium.from_fields``) leave the fields that ``ReportedArrays.of`` and
+    ``Equilibrium.from_reported`` leave, in the same order."""
+    from xxbot.statics.result import Equilibrium, ReportedArrays
+
+    eq = solve_station(ROBOT, STAIRS, 1.1)  # its components not built yet
+    rec = eq.reported
+    assert list(vars(ReportedArrays.of(**vars(rec)))) == list(vars(rec))
+    given = {k: v for k, v in vars(eq).items() if k != "reported"}
+    assert list(vars(Equilibrium.from_reported(rec, **given))) == list(vars(eq))
+
+
 def test_result_exports(flat_eq):
     d = flat_eq.to_dict()
     assert d["s_m"] == pytest.approx(1.0)

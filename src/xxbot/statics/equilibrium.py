@@ -1485,23 +1485,25 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     h_moment, h_state = _stop_reactions(values[1 + n_c + n_s:len(keys)], act.hinges,
                                         len(ARM_NAMES), "free", ("upper stop", "lower stop"))
     ranges = solver.hinge_rows[0]
-    reported = ReportedArrays.of(
-        wheel_name=WHEEL_NAMES, wheel_body=_WHEEL_BODIES, wheel_center=wheel_center,
-        wheel_radius=m.radii, wheel_ground=ground, wheel_normal=normal_mag,
-        wheel_contact=cpoint, wheel_has_contact=has_cpoint, wheel_touched=names.touched,
-        wheel_clearance=gap.min(axis=1), span_start_of=names.span_start_of,
-        span_end_of=names.span_end_of, span_start=lp.start, span_end=lp.end,
-        span_tension=tension, edge_point=edge_point, edge_force=edge_force,
-        edge_normal=edge_normal, edge_corner=names.edge_corner,
-        spring_name=SPRING_NAMES, spring_body_a=solver.spring_bodies[0],
-        spring_body_b=solver.spring_bodies[1], spring_state=tuple(state),
-        spring_length=fr.spring_lengths, spring_force=spring_force,
-        spring_stop_force=stop_force, spring_anchor_a=anchor_a,
-        spring_anchor_b=anchor_b, hinge_name=ARM_NAMES, hinge_state=tuple(h_state),
-        hinge_range=ranges, hinge_rotation=rotation, hinge_stop_moment=h_moment,
-        hinge_pivot=pivot_pos, body_name=BODY_NAMES, body_weight=m._w_grav,
-        body_cog=cogs, track_length=lp.length, track_nominal_length=m.L_nom,
-        tension_up=T_upspan, tension_down=T_down, taut=T_up > 0)
+    # (every field: a test holds the solver's records to ReportedArrays.of's)
+    reported = ReportedArrays.of_fields({
+        "wheel_name": WHEEL_NAMES, "wheel_body": _WHEEL_BODIES, "wheel_center": wheel_center,
+        "wheel_radius": m.radii, "wheel_ground": ground, "wheel_normal": normal_mag,
+        "wheel_contact": cpoint, "wheel_has_contact": has_cpoint,
+        "wheel_touched": names.touched, "wheel_clearance": gap.min(axis=1),
+        "span_start_of": names.span_start_of, "span_end_of": names.span_end_of,
+        "span_start": lp.start, "span_end": lp.end, "span_tension": tension,
+        "edge_point": edge_point, "edge_force": edge_force, "edge_normal": edge_normal,
+        "edge_corner": names.edge_corner, "spring_name": SPRING_NAMES,
+        "spring_body_a": solver.spring_bodies[0], "spring_body_b": solver.spring_bodies[1],
+        "spring_state": tuple(state), "spring_length": fr.spring_lengths,
+        "spring_force": spring_force, "spring_stop_force": stop_force,
+        "spring_anchor_a": anchor_a, "spring_anchor_b": anchor_b, "hinge_name": ARM_NAMES,
+        "hinge_state": tuple(h_state), "hinge_range": ranges, "hinge_rotation": rotation,
+        "hinge_stop_moment": h_moment, "hinge_pivot": pivot_pos, "body_name": BODY_NAMES,
+        "body_weight": m._w_grav, "body_cog": cogs, "track_length": lp.length,
+        "track_nominal_length": m.L_nom, "tension_up": T_upspan, "tension_down": T_down,
+        "taut": T_up > 0})
     traction = Traction(force=tuple(traction_vec), point=tuple(traction_pt), contact=contact_name)
     cog = tuple((m.masses @ cogs / _total_mass(solver)).tolist())
     pivot_l = pivot_pos.tolist()
@@ -1517,14 +1519,17 @@ def build_equilibrium(solver: StationSolver, s: float, x: np.ndarray, act: Activ
     au = audit_reported(robot, solver.terrain, q, pivots, reported) if audit else None
     outcome, message, success = _outcome(solver, reported, clearance, residual_norm, au, stab,
                                          converged, msg)
-    return Equilibrium.from_reported(
-        reported, s=s, success=success, outcome=outcome, message=message, q=q, pivots=pivots,
-        cog=cog, traction=traction, drive_torque=drive_torque,
-        friction_required=float(fric) if math.isfinite(fric) else 1e9,
-        friction_exceeded=bool(fric > solver.mu_static), clearance=clearance, energy=E,
-        audit=au if au is not None else _no_audit(), stability=stab, iterations=iters,
-        solver=used, active=_names(key_names, values), residual_norm=residual_norm,
-        extras={"warm": WarmStart(q.copy(), act.copy(), dict(lam))})
+    # (every field but the components, the defaults too, in the order from_reported leaves
+    # them: a test holds them to its)
+    return Equilibrium.from_fields(reported, {
+        "iterations": iters, "solver": used, "active": _names(key_names, values),
+        "jump": None, "residual_norm": residual_norm, "s": s, "success": success,
+        "outcome": outcome, "message": message, "q": q, "pivots": pivots, "cog": cog,
+        "traction": traction, "drive_torque": drive_torque,
+        "friction_required": float(fric) if math.isfinite(fric) else 1e9,
+        "friction_exceeded": bool(fric > solver.mu_static), "clearance": clearance,
+        "energy": E, "audit": au if au is not None else _no_audit(), "stability": stab,
+        "extras": {"warm": WarmStart(q.copy(), act.copy(), dict(lam))}})
 
 
 def _record_tables(solver: StationSolver) -> tuple:

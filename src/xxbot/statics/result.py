@@ -414,6 +414,15 @@ class ReportedArrays:
         missing or unknown field raises TypeError, as the constructor does."""
         return _of(cls, fields)
 
+    @classmethod
+    def of_fields(cls, fields: dict[str, Any]) -> ReportedArrays:
+        """:meth:`of` from a dictionary of every field, unchecked and taken as the record's
+        own (the solver's, whose fields are fixed: a test holds them to :meth:`of`'s; about
+        half the time of the call with 43 keywords)."""
+        obj = object.__new__(cls)
+        obj.__dict__.update(fields)
+        return obj
+
 
 @functools.cache
 def _record_fields(cls) -> frozenset[str]:
@@ -703,6 +712,17 @@ class Equilibrium:
                 value = fields.pop(name, FROM_REPORTED)
                 if value is not FROM_REPORTED:
                     d["_" + name] = value
+        d.update(fields)
+        d["reported"] = reported
+        return eq
+
+    @classmethod
+    def from_fields(cls, reported: ReportedArrays, fields: dict[str, Any]) -> Equilibrium:
+        """:meth:`from_reported` from a dictionary of every field but the component ones,
+        defaults included, unchecked (the solver's, whose fields are fixed: a test holds them
+        to :meth:`from_reported`'s)."""
+        eq = object.__new__(cls)
+        d = eq.__dict__
         d.update(fields)
         d["reported"] = reported
         return eq
