@@ -212,15 +212,15 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     W, ftol, mtol = tab.W, tab.ftol, tab.mtol
     failures: list[str] = []
     wheel_names = rep.wheel_name
-    weights = np.ascontiguousarray(rep.body_weight, dtype=float)
+    weights = np.ascontiguousarray(rep.body_weight, float)
     wsum = sum(weights.tolist())
     if abs(wsum - W) > tab.wtol:
         failures.append(f"body weights add up to {wsum:.6f} N, not {W:.6f} N")
     c = np.ascontiguousarray
-    centers = c(rep.wheel_center, dtype=float)
-    radii = c(rep.wheel_radius, dtype=float)
-    starts = c(rep.span_start, dtype=float)
-    ends = c(rep.span_end, dtype=float)
+    centers = c(rep.wheel_center, float)
+    radii = c(rep.wheel_radius, float)
+    starts = c(rep.span_start, float)
+    ends = c(rep.span_end, float)
     spans = (rep.span_start_of, rep.span_end_of, wheel_names)
     if spans == tab.spans:  # the same loop as the last station's (its tuples: by identity)
         start_of, end_of = tab.span_ids
@@ -231,17 +231,17 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     (body_rows, wheel_body_rows, body_a_rows, body_b_rows, hinge, hinge_body_rows, spring,
      free) = _static_rows(tab, rep)
     pivot_arr = np.array(_PIVOT_KEYS(pivots), dtype=float)
-    common = (weights, c(rep.body_cog, dtype=float), body_rows, centers, radii, wheel_body_rows,
-              c(rep.wheel_ground, dtype=float), c(rep.wheel_contact, dtype=float),
-              c(rep.wheel_has_contact, dtype=bool), starts, ends,
-              c(rep.span_tension, dtype=float), start_of, end_of,
-              c(rep.spring_anchor_a, dtype=float), c(rep.spring_anchor_b, dtype=float),
-              c(rep.spring_force, dtype=float), body_a_rows, body_b_rows, pivot_arr,
-              c(rep.edge_force, dtype=float).reshape(-1, 2), c(q, dtype=float), *hinge,
-              c(rep.hinge_rotation, dtype=float), c(rep.hinge_stop_moment, dtype=float),
-              hinge_body_rows, c(rep.spring_length, dtype=float), *spring, free,
-              c(rep.wheel_normal, dtype=float))
-    tail = (tab.corners, c(rep.edge_point, dtype=float).reshape(-1, 2), ftol, mtol, ANGLE_TOL,
+    common = (weights, c(rep.body_cog, float), body_rows, centers, radii, wheel_body_rows,
+              c(rep.wheel_ground, float), c(rep.wheel_contact, float),
+              c(rep.wheel_has_contact, bool), starts, ends,
+              c(rep.span_tension, float), start_of, end_of,
+              c(rep.spring_anchor_a, float), c(rep.spring_anchor_b, float),
+              c(rep.spring_force, float), body_a_rows, body_b_rows, pivot_arr,
+              c(rep.edge_force, float).reshape(-1, 2), c(q, float), *hinge,
+              c(rep.hinge_rotation, float), c(rep.hinge_stop_moment, float),
+              hinge_body_rows, c(rep.spring_length, float), *spring, free,
+              c(rep.wheel_normal, float))
+    tail = (tab.corners, c(rep.edge_point, float).reshape(-1, 2), ftol, mtol, ANGLE_TOL,
             LENGTH_TOL, 1e-7, PENETRATION_TOL, WRAP_TOL, PINCH_LENGTH)
     # on a profile, the distances of the wheel centres and the span samples, the checks and
     # the penetration in one compiled call
@@ -274,8 +274,9 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
     # (the weight is positive, so the other bodies' zero force residuals never fail)
     if worst_f > ftol:
         failures.append(f"SF: force residual {worst_f:.3g} N")
-    failures += [f"{b}: moment residual {m:.3g} N m"
-                 for b, m in zip(BODY_NAMES, m_list, strict=True) if abs(m) > mtol]
+    if not worst_m <= mtol:  # (every |m| is at most worst_m unless a NaN came first)
+        failures += [f"{b}: moment residual {m:.3g} N m"
+                     for b, m in zip(BODY_NAMES, m_list, strict=True) if abs(m) > mtol]
     rel = max(worst_f / W, worst_m / (W * 1.0))
     if found:
         failures += [words(*f) for f in found
