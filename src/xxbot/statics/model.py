@@ -729,12 +729,13 @@ class StaticsModel:
              lift: dict | None = None) -> Loop:
         """The track path at this configuration (``keep``: see :func:`belt_loop`); with a
         ``topology`` (a :attr:`Loop.topology`: signature and pinches) the path goes round
-        exactly those elements, the pinches at their ``lift`` angles."""
-        if topology is not None:
-            sig, pinch = topology
-            return _fixed_loop(fr.wheel_pos, *self._belt_tables, loop_topology(sig, pinch),
-                               lift)
-        return belt_loop(fr.wheel_pos, self.radii, self.corners, keep)
+        exactly those elements, the pinches at their ``lift`` angles. Without one, the path
+        is :func:`belt_loop`'s, its elements and pinches those :meth:`taut_topology` found
+        at this frame (traced once per frame and ``keep``)."""
+        if topology is None:
+            topology, lift = self.taut_topology(fr, keep), None
+        sig, pinch = topology
+        return _fixed_loop(fr.wheel_pos, *self._belt_tables, loop_topology(sig, pinch), lift)
 
     def taut_topology(self, fr: Frame, keep: frozenset[int] = frozenset(), pinches: bool = True
                       ) -> tuple[tuple[tuple[str, int], ...], frozenset[tuple[int, int]] | None]:
