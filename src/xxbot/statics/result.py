@@ -419,9 +419,7 @@ class ReportedArrays:
         """:meth:`of` from a dictionary of every field, unchecked and taken as the record's
         own (the solver's, whose fields are fixed: a test holds them to :meth:`of`'s; about
         half the time of the call with 43 keywords)."""
-        obj = object.__new__(cls)
-        obj.__dict__.update(fields)
-        return obj
+        return _made(cls, fields)
 
 
 @functools.cache
@@ -437,6 +435,13 @@ def _of(cls, fields: dict[str, Any]):
     if fields.keys() != names:
         missing, unknown = sorted(names - fields.keys()), sorted(fields.keys() - names)
         raise TypeError(f"{cls.__name__}: missing fields {missing}, unknown {unknown}")
+    return _made(cls, fields)
+
+
+def _made(cls, fields: dict[str, Any]):
+    """An instance of the frozen dataclass ``cls`` holding ``fields`` as they are, in their
+    order, unchecked: its ``__dict__`` filled at once instead of the constructor's set of each
+    field in turn."""
     obj = object.__new__(cls)
     obj.__dict__.update(fields)
     return obj
@@ -721,10 +726,8 @@ class Equilibrium:
         """:meth:`from_reported` from a dictionary of every field but the component ones,
         defaults included, unchecked (the solver's, whose fields are fixed: a test holds them
         to :meth:`from_reported`'s)."""
-        eq = object.__new__(cls)
-        d = eq.__dict__
-        d.update(fields)
-        d["reported"] = reported
+        eq = _made(cls, fields)
+        eq.__dict__["reported"] = reported
         return eq
 
     # -- convenience ----------------------------------------------------------------------
