@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from xxbot.description.io import default_robot
@@ -183,6 +183,13 @@ def _paper_t(dofs):
 
 @settings(max_examples=60, deadline=None)
 @given(geometries(), dofs_st)
+@example(  # hypothesis found it: S1's anchors 1.45e-6 m apart, its direction to 6.1e-11 rad
+    geo=(dict(BASE, alpha1=1.1709081323401895, alpha2=-0.40491638646268446,
+              alpha3=-3.141592653589793, alpha4=-4.3319072034499255),
+         {"theta2": 2.663372438543347, "theta3": -0.6946410422937431,
+          "theta4": 1.9757127132575811, "theta5": 1.5707963267948966,
+          "theta6": -0.6946410422937431, "theta7": 2.663372438543347}),
+    dofs=(0.0, 0.0, 0.0, 0.82421875, -1.146484375, 0.0, 0.0, 0.0, 0.0))
 def test_kinematics_reproduce_A1_A12_A28_A43(geo, dofs):
     d, angles = geo
     robot = build(d, angles)
@@ -204,7 +211,10 @@ def test_kinematics_reproduce_A1_A12_A28_A43(geo, dofs):
     L, beta = lengths_and_betas(d, t)
     assert np.allclose(kin.spring_lengths(q), L, atol=1e-12, rtol=0)
     ours = paper_spring_angles(kin.spring_angles(q))
-    assert np.allclose(np.angle(np.exp(1j * (ours - beta))), 0.0, atol=1e-12)
+    # a spring's direction is known to the round-off of its anchors' coordinates (about
+    # 1e-15 m) over its length: 1e-12 rad, and more for a spring that is almost a point
+    tol = 1e-12 + 1e-15 / L
+    assert np.all(np.abs(np.angle(np.exp(1j * (ours - beta)))) <= tol)
 
 
 @settings(max_examples=40, deadline=None)
