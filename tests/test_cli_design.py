@@ -40,6 +40,12 @@ def _run(capsys, *argv):
         (["optimize", "--param", "springs.S2.stiffness_N_per_mm=10"], "LO:HI"),
         (["optimize", "--param", "springs.S2.stiffness_N_per_mm=10:20",
           "--constraint", "mass_kg=<3"], "constraint"),
+        # a malformed scheduler address: named before any client starts (a client made from
+        # it raised a traceback from its thread and left the process hanging)
+        (["envelope", "--rise-mm", "140", "--run-mm", "250", "--scheduler", "notanaddress"],
+         "scheduler"),
+        (["study", "--param", "springs.S2.preload_N=100:200:50", "--scheduler", "foo://x:1"],
+         "scheduler"),
     ],
 )
 def test_bad_input_is_one_line_error(capsys, tmp_path, argv, needle):

@@ -181,6 +181,23 @@ def test_bad_input(tmp_path, ctx):
         run_sweep("xxbot.design.evaluate:nope", _grid(), ctx)
     with ResultStore(tmp_path / "s.jsonl"), pytest.raises(InputError, match="another sweep"):
         ResultStore(tmp_path / "s.jsonl")
+    for address in ("notanaddress", "tcp://:", "foo://x:1", 8786):
+        with pytest.raises(InputError, match="scheduler"):
+            run_sweep(GEOM, _grid(), ctx, scheduler=address, progress=False)
+
+
+def test_no_scheduler_at_the_address_is_an_input_error(ctx):
+    """A well-formed address where no scheduler answers: an error naming ``scheduler`` once
+    the client gives up connecting (dask's connect timeout, shortened here), not a traceback."""
+    dask = pytest.importorskip("dask")
+    import socket
+
+    with socket.socket() as sock:  # a port nothing listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    with (dask.config.set({"distributed.comm.timeouts.connect": "1s"}),
+          pytest.raises(InputError, match="no Dask scheduler answers")):
+        run_sweep(GEOM, _grid(), ctx, scheduler=f"tcp://127.0.0.1:{port}", progress=False)
 
 
 def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):

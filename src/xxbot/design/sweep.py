@@ -458,6 +458,8 @@ def run_sweep(
         raise InputError("tasks", "the sweep has no tasks")
     if jobs is not None and int(jobs) < 1:
         raise InputError("jobs", f"must be >= 1, got {jobs}")
+    if scheduler is not None:
+        _check_scheduler_address(scheduler)
     fn = resolve(evaluation)  # fail early, in this process, on a bad path
     version = getattr(fn, "row_version", None)
     t0 = time.perf_counter()
@@ -467,6 +469,7 @@ def run_sweep(
 
     store_obj = ResultStore(store) if store is not None else None
     done: dict[str, dict[str, Any]] = {}
+    bar = None
     try:
         if store_obj is not None:
             done = {k: store_obj.rows[k] for k in keys if k in store_obj.rows}
@@ -504,8 +507,9 @@ def run_sweep(
                         accept(*_run_task(evaluation, tasks[i], context, i))
             else:
                 _run_pool(evaluation, tasks, context, todo, n, accept)
-        bar.close()
     finally:
+        if bar is not None:  # before an error is reported, not at exit
+            bar.close()
         if store_obj is not None:
             store_obj.close()
 
@@ -567,13 +571,40 @@ def _run_pool(evaluation: str, tasks: list[dict[str, Any]], context: dict[str, A
             raise
 
 
+def _check_scheduler_address(scheduler: Any) -> None:
+    """Raise :class:`~xxbot.errors.InputError` where ``scheduler`` (an address, or a
+    ``distributed.Client``) is not an address a Dask client can connect to (checked before
+    anything starts: a client made from a malformed address raises from its background
+    thread and leaves the process hanging)."""
+    from distributed import Client
+    from distributed.comm import resolve_address
+
+    if isinstance(scheduler, Client):
+        return
+    if not isinstance(scheduler, str):
+        raise InputError("scheduler", "expected an address such as tcp://host:8786 or a "
+                         f"distributed.Client, got {type(scheduler).__name__}")
+    try:
+        resolve_address(scheduler)
+    except ValueError as exc:
+        raise InputError("scheduler", f"not a scheduler address ({exc}); expected "
+                         f"tcp://HOST:PORT or HOST:PORT, got {scheduler!r}") from None
+
+
 def _run_dask(evaluation: str, tasks: list[dict[str, Any]], context: dict[str, Any],
               todo: list[int], scheduler: Any,
               accept: Callable[[int, dict[str, Any], float], None]) -> None:
     from distributed import Client, as_completed
 
     own = not isinstance(scheduler, Client)
-    client = Client(scheduler, set_as_default=False) if own else scheduler
+    if own:
+        try:
+            client = Client(scheduler, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            raise InputError("scheduler", f"no Dask scheduler answers at {scheduler!r} "
+                             f"({exc})") from None
+    else:
+        client = scheduler
     try:
         ctx = client.scatter(context, broadcast=True, hash=False)
         futs = [client.submit(_run_task_dask, evaluation, tasks[i], ctx, i, pure=False)
