@@ -175,3 +175,26 @@ def test_summary_line_counts_ok_and_verified_apart() -> None:
                         climbed=False, mu_s=0.9).to_text()
     assert "Stations: 135/202 ok (181 verified equilibria)." in text.splitlines()
     assert "67 station(s) not ok" in text
+
+
+@pytest.mark.parametrize("argv", [
+    ["climb"],
+    ["envelope", "--rise-mm", "140", "--run-mm", "250"],
+    ["study", "--param", "springs.S2.preload_N=100:200:50"],
+    ["optimize", "--param", "springs.S2.preload_N=100:200"],
+    ["simulate"],
+    ["export-mjcf"],
+])
+def test_an_output_folder_that_cannot_be_written_is_named(
+        argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``--out`` under a plain file: the folder cannot be made, and the command says so in one
+    line naming ``--out`` before it computes anything (it raised ``NotADirectoryError`` from
+    ``mkdir`` until 25 Dec, session 28)."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    out = blocker / ("model.xml" if argv[0] == "export-mjcf" else "out")
+    rc = main([*argv, "--out", str(out)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert err.startswith("Error: --out: cannot write in the folder") and "Traceback" not in err
+    assert len(err.splitlines()) == 1, err

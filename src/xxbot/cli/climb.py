@@ -29,6 +29,7 @@ from xxbot.cli.common import (
     check_stairs_mm,
     get_robot,
     one_blas_thread,
+    output_folder,
     robot_option,
     stairs_option,
 )
@@ -135,7 +136,7 @@ def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bo
     if rear_first is None:
         rear_first = default_rear_first(direction)
     terrain = Terrain.staircase(rise, run, count, direction="down" if descend else "up")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    output_folder(out_dir)
     click.echo(f"xxbot climb: {robot.name} {'down' if descend else 'up'} {count} step(s) of "
                f"{rise * 1e3:g} mm rise x {run * 1e3:g} mm run, "
                f"{'rear' if rear_first else 'front'} first, step {step_mm:g} mm", err=True)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
+import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -73,6 +74,26 @@ def one_blas_thread(command: Callable[..., Any]) -> Callable[..., Any]:
             return command(*args, **kwargs)
 
     return run
+
+
+def output_folder(path: Path, option: str = "--out") -> Path:
+    """Create the output folder ``path`` (with its parents) and check that a file can be
+    written in it, before a command computes anything.
+
+    Raises
+    ------
+    InputError
+        Naming ``option``, where the folder cannot be made or written in (a file in the way,
+        no permission, a read-only file system).
+    """
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise InputError(option, f"cannot write in the folder {path}: "
+                         f"{exc.strerror or exc}") from None
+    return path
 
 
 def get_robot(robot_file: Path | None) -> Robot:

@@ -14,7 +14,7 @@ from typing import Any
 
 import click
 
-from xxbot.cli.common import get_robot, one_blas_thread, robot_option
+from xxbot.cli.common import get_robot, one_blas_thread, output_folder, robot_option
 from xxbot.errors import InputError
 
 MM = 1e-3
@@ -107,6 +107,7 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
     rises = parse_range(rise_mm, "--rise-mm")
     runs = parse_range(run_mm, "--run-mm")
     settings = _settings(count, step_mm, descend, rear_first)
+    output_folder(out_dir)
     click.echo(f"xxbot envelope: {robot.name}, {len(rises)} rises x {len(runs)} runs, "
                f"{settings['count']} steps each, {settings['direction']} "
                f"{'rear' if settings['rear_first'] else 'front'} first, step "
@@ -209,6 +210,7 @@ def study(robot_file: Path | None, params: tuple[str, ...],
     col, _ = metric_info(metric)
     settings = _settings(count, step_mm, descend, rear_first)
     st = _stairs(stairs)
+    output_folder(out_dir)
     click.echo(f"xxbot study: {robot.name}, {len(values)} parameter(s), {len(st)} staircase(s), "
                f"metric {col} -> {out_dir}")
     res = run_study(robot, values, st, metric=col, settings=settings, rel_step=rel_step,
@@ -289,6 +291,7 @@ def optimize(robot_file: Path | None, objective: str, params: tuple[str, ...],
     cons = [Constraint.parse(c) for c in constraints]
     settings = _settings(count, step_mm, descend, rear_first)
     st = _stairs(stairs)
+    output_folder(out_dir)
     click.echo(f"xxbot optimize: {robot.name}, {col} over {len(st)} staircase(s), "
                f"{len(bounds)} parameter(s), {method} -> {out_dir}")
     res = run_optimize(robot, bounds, objective=col, stairs=st, constraints=cons,

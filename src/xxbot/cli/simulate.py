@@ -21,7 +21,13 @@ from pathlib import Path
 
 import click
 
-from xxbot.cli.common import check_stairs_mm, get_robot, one_blas_thread, robot_option
+from xxbot.cli.common import (
+    check_stairs_mm,
+    get_robot,
+    one_blas_thread,
+    output_folder,
+    robot_option,
+)
 from xxbot.dynamics.model import SimConfig
 from xxbot.errors import InputError
 
@@ -119,7 +125,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
         raise InputError("--duration", f"must be a positive number of seconds, got {duration:g}")
     cfg = _config(links, timestep_ms, chain_segments, max_torque_nm)
     _check_links(robot, cfg)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    output_folder(out_dir)
     # model.xml keeps the visual outlines (for MuJoCo's viewer); simulate() builds its own
     # model without them and takes no prebuilt one, so the model is built twice (the second
     # build 0.05 s: most of the first one's 0.47 s is importing scipy.optimize, once)
@@ -194,8 +200,8 @@ def export_mjcf(robot_file: Path | None, stairs: tuple[float, float, int] | None
     terrain = _stairs(stairs)
     cfg = _config(links, None, None, None)
     _check_links(robot, cfg)
+    output_folder(out_file.parent)
     xml, info = build_model(robot, terrain, cfg)
     compile_model(xml)  # fail here, not in the user's viewer
-    out_file.parent.mkdir(parents=True, exist_ok=True)
     out_file.write_text(xml, encoding="utf-8")
     click.echo(f"wrote {out_file} ({cfg.n_links} links, chain {info.layout.length:.4f} m)")
