@@ -135,6 +135,35 @@ def test_study_bad_input(robot):
 
 
 # ------------------------------------------------------------------------------- optimise
+@pytest.mark.parametrize(("settings", "field"), [
+    ({"stepz": 0.005}, "settings"),  # misspelt: was ignored, the default step used
+    ({"step_mm": 5}, "settings"),
+    ({"step_m": "abc"}, "step_m"),  # was a ValueError from float()
+    ({"step_m": 0.5}, "step_mm"),
+    ({"count": "3"}, "steps"),  # was accepted through int()
+    ({"count": float("nan")}, "steps"),
+    ({"count": 2.5}, "steps"),
+    ({"count": True}, "steps"),
+    ({"direction": "up"}, "direction"),
+    ({"rear_first": "yes"}, "rear_first"),
+])
+def test_climb_settings_are_checked_by_key_and_type(settings, field):
+    from xxbot.design.envelope import check_settings
+
+    with pytest.raises(InputError) as exc:
+        check_settings(settings)
+    assert exc.value.field == field
+
+
+def test_climb_settings_take_numpy_numbers():
+    import numpy as np
+
+    from xxbot.design.envelope import check_settings
+
+    st = check_settings({"count": np.int64(2), "step_m": np.float64(0.01)})
+    assert st["count"] == 2 and type(st["count"]) is int and st["step_m"] == 0.01
+
+
 def test_constraint_parse():
     c = Constraint.parse("overall_length_mm<=1150")
     assert (c.name, c.op, c.limit) == ("overall_length_mm", "<=", 1150.0)

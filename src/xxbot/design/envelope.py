@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import numbers
 import os
 import signal
 import threading
@@ -31,9 +32,11 @@ from .sweep import SweepResult, run_sweep
 
 EVALUATION = "xxbot.design.envelope:evaluate_staircase"
 
-#: Default settings of an envelope climb (coarser than ``xxbot climb``'s 5 mm: the envelope's
-#: verdicts and peaks are the same to the resolution a grid shows; see docs/design.md).
+#: Default settings of an envelope climb: ``xxbot climb``'s 5 mm sweep (10 mm until 20 Dec: a
+#: coarser sweep may land on other branches, docs/design.md) on 3 steps (``xxbot climb``: 4).
 DEFAULT_SETTINGS: dict[str, Any] = {"step_m": 0.005, "count": 3, "direction": "ascend"}
+#: Every key the settings may have: the defaults' and ``rear_first``.
+SETTING_KEYS = (*DEFAULT_SETTINGS, "rear_first")
 
 #: What the envelope calls a staircase by its verdict, per direction of travel
 #: (:func:`verdict_words`).
@@ -307,13 +310,23 @@ class EnvelopeResult:
 
 
 def check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
-    """Validate envelope/study climb settings (InputError naming the field)."""
+    """Validate envelope/study climb settings (InputError naming the field): only the keys of
+    :data:`SETTING_KEYS` (a misspelt one would otherwise be ignored and the climb run with the
+    default), each of its type and range."""
+    unknown = sorted(str(k) for k in settings if k not in SETTING_KEYS)
+    if unknown:
+        raise InputError("settings", f"unknown key(s) {', '.join(map(repr, unknown))}; "
+                         f"expected {', '.join(SETTING_KEYS)}")
     out = {**DEFAULT_SETTINGS, **dict(settings)}
-    step = float(out["step_m"])
+    step = out["step_m"]
+    if isinstance(step, bool) or not isinstance(step, numbers.Real):
+        raise InputError("step_m", f"must be a number of m, got {step!r}")
+    step = float(step)
     if not (math.isfinite(step) and 1e-4 <= step <= 0.1):
         raise InputError("step_mm", f"must be between 0.1 and 100 mm, got {step / MM:g}")
     count = out["count"]
-    if isinstance(count, bool) or int(count) != count or int(count) < 1 or int(count) > 50:
+    if (isinstance(count, bool) or not isinstance(count, numbers.Real)
+            or not math.isfinite(count) or int(count) != count or not 1 <= int(count) <= 50):
         raise InputError("steps", f"must be an integer from 1 to 50, got {count!r}")
     if out["direction"] not in ("ascend", "descend"):
         raise InputError("direction", f"must be 'ascend' or 'descend', got {out['direction']!r}")
