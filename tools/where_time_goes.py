@@ -18,6 +18,11 @@ changed: the climbs' results are the same as without them) and it prints
   line, a follow of the branch towards its end, a landing and its candidate), full-step and
   damped apart: runs and residual evaluations that converged and that failed.
 
+``--each`` also lists every landing as it happens: where the branch ended and the station it
+lands at, what it found, the candidate taken and the energy released, then each candidate it
+ran in order with its time and result (nothing, not verified, or its outcome, its energy
+against the branch end and its pitch): the table to read before changing the landing's rules.
+
 ``--setup FILE`` runs a Python file first (a trial change of the sweep's rules, as
 ``tools/step_agreement.py --setup`` takes it), so that the counters are those of the changed
 sweep.
@@ -38,6 +43,7 @@ for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
 import argparse  # noqa: E402
 import collections  # noqa: E402
 import functools  # noqa: E402
+import math  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 
@@ -47,10 +53,12 @@ DEFAULT_FLIGHTS = tuple(f"ascend:{r}:{g}:3" for r, g in (
     (100, 250), (150, 260), (195, 290), (120, 300), (170, 220), (130, 340), (180, 240),
     (110, 210)))
 #: The landing candidates counted (climb.py's functions that ``_land`` calls, and the cold
-#: start of equilibrium.py). The tipping poses (``_tip_candidates``, a generator the landing
-#: draws from) are not timed apart: their solves count as the landing's own.
-CANDIDATES = ("quick_solve", "_follow", "solve_other_paths", "_relaxed", "_minimum_from",
-              "_cold_solve")
+#: start of equilibrium.py), with the energy comparisons of its verified candidates
+#: (``_compared``: the new branch followed back towards the old one's end). ``solver_solve``
+#: called by the landing itself is Newton from the last pose (the first candidate) or, inside
+#: the tipping poses' generator (``_tip_candidates``, not timed apart), a solve there.
+CANDIDATES = ("solver_solve", "quick_solve", "_follow", "solve_other_paths", "_relaxed",
+              "_minimum_from", "_cold_solve", "_compared")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,6 +66,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("flights", nargs="*", type=parse_flight, default=None,
                     help="DIRECTION:RISE_MM:RUN_MM:COUNT (default: eight 3-step ascents)")
     ap.add_argument("--step-mm", type=float, default=5.0, help="sweep step [mm]")
+    ap.add_argument("--each", action="store_true",
+                    help="list every landing and its candidates as it happens")
     ap.add_argument("--setup", metavar="FILE", default=None,
                     help="Python file run before the climbs (a trial change of the sweep's "
                          "rules, as tools/step_agreement.py --setup takes it)")
@@ -112,12 +122,18 @@ def main(argv: list[str] | None = None) -> int:
             elif label == "land":
                 landing, note = out[0], out[1]
                 kind = "lower" if note == "" else "not lower"
-                source = next((c for c, r, _ in returned if r is landing), "land>near or tip")
+                source = next((c for c, r, _ in returned if r is landing), "land>the old branch")
                 taken[(source, kind)] += 1
                 found = ("lower" if note == "" else "nothing verified"
                          if note.startswith(climb_mod.NOT_VERIFIED) else "not lower")
                 by_outcome[(found, "landings")] += 1
                 by_outcome[(found, "time")] += took
+                if args.each:
+                    end, s_land = a[1], a[3]
+                    print(f"  landing at s = {s_land:.4f} m, the branch ended at {end.s:.4f} m: "
+                          f"{found}, taken {source[5:]}, released {out[2]:.3g} J")
+                    for c, r, dt in returned:
+                        print(f"    {c[5:]:>18} {1e3 * dt:7.1f} ms  {_candidate(r, end)}")
                 for c, r, dt in returned:
                     by_outcome[(found, c, "calls")] += 1
                     by_outcome[(found, c, "time")] += dt
@@ -179,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
     step_time.clear()
     t_all = 0.0
     for direction, rise, run, count in flights:
+        if args.each:
+            print(f"{direction} {rise * 1e3:g} x {run * 1e3:g} mm x {count}:")
         terrain = staircase_terrain(rise, run, count, direction)
         land_before = spent["land"]
         t0 = time.perf_counter()
@@ -202,7 +220,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  {'the rest':>18}: {rest:7.2f} s ({100 * rest / t_all:4.1f} %): recoveries after "
           "failed stations, the period's copies, the passes after the sweep")
     print("\nlanding candidates: calls, time, taken as the landing (lower / not lower; "
-          "near or tip: Newton from the last pose, before the candidates, or a tipping pose)")
+          "solver_solve: Newton from the last pose, or at a tipping pose; the old branch: "
+          "a tipping station kept as it is; _compared: the energy comparisons)")
     keys = sorted({k for k in calls if k.startswith("land>")} | {k for k, _ in taken},
                   key=lambda k: -spent[k])
     for key in keys:
@@ -232,6 +251,19 @@ def main(argv: list[str] | None = None) -> int:
               f"{runs[(where, kind, 'failed', 'runs')]:5d} ({runs[(where, kind, 'failed', 'evaluations')]:6d})"  # noqa: E501
               f"  {100 * ev / max(total, 1):4.1f} % of the evaluations")
     return 0
+
+
+def _candidate(result, end) -> str:
+    """What a landing candidate gave: nothing, a state that is not verified, or a verified
+    one's outcome, its potential energy against the branch end ``end`` and its pitch."""
+    if result is None:
+        return "nothing"
+    if isinstance(result, float):  # an energy comparison (_compared)
+        return f"{result:+.3f} J below the old branch"
+    if not result.audit.success:
+        return f"not verified ({result.outcome})"
+    return (f"{result.outcome}, E {result.energy - end.energy:+.3f} J against the branch end, "
+            f"pitch {math.degrees(result.pitch):+.2f} deg")
 
 
 if __name__ == "__main__":
