@@ -18,8 +18,9 @@ from hypothesis import strategies as st
 
 from xxbot.description.io import default_robot
 from xxbot.design.evaluate import geometry, robot_context, staircase_geometry
-from xxbot.design.sweep import ResultStore, atomic_write, parse_range, run_sweep
+from xxbot.design.sweep import ResultStore, parse_range, run_sweep
 from xxbot.errors import InputError
+from xxbot.files import atomic_write
 
 TESTS = Path(__file__).resolve().parent
 GEOM = "xxbot.design.evaluate:geometry"
@@ -208,6 +209,22 @@ def test_atomic_write_leaves_the_old_file_on_failure(tmp_path):
         raise RuntimeError("killed")
     assert target.read_text() == "old\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["x.csv"]
+
+
+@pytest.mark.parametrize("mode", ["w", "wb"])
+def test_atomic_write_gives_an_ordinary_new_file(tmp_path, mode):
+    """The CSV, JSON and figures of a sweep get the permissions of any new file (0666 less the
+    umask): until 25 Dec (session 28) they kept mkstemp's owner-only 0600, where the climb's
+    files (written by another copy of this function) did not."""
+    target = tmp_path / "sub" / "x.out"
+    with atomic_write(target, mode) as fh:
+        fh.write("é\n" if mode == "w" else b"\x00\x01")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert target.stat().st_mode & 0o777 == 0o666 & ~mask
+    assert target.read_bytes() == ("é\n".encode() if mode == "w" else b"\x00\x01")
+    with pytest.raises(ValueError, match="mode"), atomic_write(target, "a"):
+        pass
 
 
 def test_parse_range():

@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 from xxbot.cli.climb import check_stairs, check_step
 from xxbot.description.terrain import Terrain
 from xxbot.errors import InputError
+from xxbot.files import atomic_write_text
 from xxbot.report.paper_compare import (
     EVENTS,
     QUANTITIES,
@@ -24,7 +25,6 @@ from xxbot.report.paper_compare import (
     treads,
 )
 from xxbot.statics.output import (
-    atomic_write_text,
     edge_names,
     rows_to_csv,
     terrain_corners,

@@ -117,6 +117,7 @@ def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bo
     robot = get_robot(robot_file)
 
     from xxbot.description.terrain import Terrain
+    from xxbot.files import atomic_write_text
     from xxbot.report.paper_compare import (
         compare_with_paper,
         default_paper_tables_path,
@@ -126,7 +127,6 @@ def climb(robot_file: Path | None, stairs: tuple[float, float, int], descend: bo
     from xxbot.statics.climb import climb as run_climb
     from xxbot.statics.climb import default_rear_first
     from xxbot.statics.output import (
-        atomic_write_text,
         climb_dict,
         write_climb_csv,
         write_climb_json,

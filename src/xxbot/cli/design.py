@@ -58,7 +58,7 @@ def _settings(count: int, step_mm: float, descend: bool,
 
 
 def _write_json(path: Path, data: Any) -> None:
-    from xxbot.design.sweep import atomic_write
+    from xxbot.files import atomic_write
 
     with atomic_write(path) as fh:
         json.dump(data, fh, indent=1, allow_nan=True, default=str)
@@ -332,7 +332,7 @@ def _save_robot(robot: Any, path: Path, res: Any) -> None:
     import tomli_w
 
     from xxbot.description.io import robot_to_dict
-    from xxbot.design.sweep import atomic_write
+    from xxbot.files import atomic_write
 
     header = ("# xxbot robot file written by `xxbot optimize`: the starting design with\n"
               + "".join(f"#   {k} = {v:g}\n" for k, v in res.best.params.items())

@@ -45,7 +45,7 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
     import tomli_w
 
     from xxbot.description.io import robot_to_dict
-    from xxbot.design.sweep import atomic_write
+    from xxbot.files import atomic_write
 
     base = Path(out_dir)
     base.mkdir(parents=True, exist_ok=True)

@@ -38,7 +38,6 @@ machine's core count, on any backend. The matrices are 9 to 40 wide, too small f
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import fcntl
 import functools
@@ -49,14 +48,14 @@ import json
 import math
 import os
 import sys
-import tempfile
 import time
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from xxbot.errors import InputError
+from xxbot.files import atomic_write
 
 Evaluation = Callable[[Mapping[str, Any], Mapping[str, Any]], dict[str, Any]]
 
@@ -166,38 +165,6 @@ def resolve(path: str) -> Evaluation:
         return getattr(importlib.import_module(module), attr)
     except (ImportError, AttributeError) as exc:
         raise InputError("evaluation", f"cannot import {path!r}: {exc}") from None
-
-
-def _fsync_dir(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-
-
-@contextlib.contextmanager
-def atomic_write(path: str | Path, mode: str = "w") -> Iterator[Any]:
-    """Open a temporary file beside ``path``; on success fsync it and rename it over ``path``.
-
-    On an exception (or a kill) the target is left untouched and the temporary file removed.
-    """
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        kwargs = {"newline": ""} if "b" not in mode else {}
-        with os.fdopen(fd, mode, **kwargs) as fh:
-            yield fh
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-        _fsync_dir(target.parent)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
 
 
 def atomic_savefig(fig: Any, path: str | Path, **kwargs: Any) -> Path:

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.dynamics.simulate import EVENTS, SimulationResult
-from xxbot.statics.output import atomic_write_text
+from xxbot.files import atomic_write_text
 
 #: Quantities of Tables 5-8 and their snapshot keys.
 TABLE_ROWS: tuple[tuple[str, str], ...] = (

@@ -35,7 +35,8 @@ import numpy as np
 
 from xxbot.description.terrain import tread_middle, treads
 from xxbot.errors import InputError
-from xxbot.statics.output import atomic_write_text, nosing_radius, station_quantities
+from xxbot.files import atomic_write_text
+from xxbot.statics.output import nosing_radius, station_quantities
 
 #: The configurations of Tables 5-8, in order, with their column names in paper_tables.csv.
 EVENTS: tuple[str, ...] = ("flat_ground", "first_step", "second_step", "third_step")

@@ -36,13 +36,10 @@ CSV columns (units in the names; paper notation in brackets):
 
 from __future__ import annotations
 
-import contextlib
 import csv
 import io
 import json
 import math
-import os
-import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -50,6 +47,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.errors import InputError
+from xxbot.files import atomic_write_text
 
 GROUND_WHEELS: tuple[str, ...] = ("W3", "W4", "W5", "W6", "W7", "W8")
 #: Every wheel: the sprocket W1 and the idler W2 may touch a nosing or a riser too.
@@ -236,31 +234,6 @@ def climb_columns(data: Mapping[str, Any]) -> dict[str, np.ndarray]:
 
 
 # ---------------------------------------------------------------------------- writers
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
-def atomic_write_text(path: str | Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it private; a result file is not
-        with os.fdopen(fd, "w", encoding="utf-8", newline="") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    return path
-
-
 def _json_default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
