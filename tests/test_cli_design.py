@@ -166,3 +166,21 @@ def test_a_descent_envelope_says_descended(capsys, tmp_path):
     assert "climb" not in stdout.split("verdicts:")[1].split("\n")[0]
     passed = "descends" if row["climbs"] == "true" else "does NOT descend"
     assert f"paper's staircase 140 x 250 mm: {passed}" in stdout
+
+
+def test_ctrl_c_in_a_sweep_says_how_to_go_on(capsys, tmp_path, monkeypatch):
+    """Ctrl-C during ``xxbot envelope``: one line saying how far it got and that the same
+    command goes on from there, exit 130 (it printed "Aborted." before)."""
+    from xxbot.design import envelope as envelope_module
+    from xxbot.errors import SweepInterrupted
+
+    def interrupted(*args, **kwargs):
+        raise SweepInterrupted(3, 10, str(tmp_path / "o" / ".sweep" / "envelope.jsonl"))
+
+    monkeypatch.setattr(envelope_module, "envelope", interrupted)
+    code, _, err = _run(capsys, "envelope", "--rise-mm", "140", "--run-mm", "250", "--out",
+                        str(tmp_path / "o"), "--no-progress")
+    assert code == 130, err
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("Interrupted with 3 of 10 tasks done") and "run the same command" \
+        in last and "Traceback" not in err

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 from xxbot.description.io import default_robot
 from xxbot.design.evaluate import geometry, robot_context, staircase_geometry
 from xxbot.design.sweep import ResultStore, parse_range, run_sweep
-from xxbot.errors import InputError
+from xxbot.errors import InputError, SweepInterrupted
 from xxbot.files import atomic_write
 
 TESTS = Path(__file__).resolve().parent
@@ -36,6 +36,15 @@ def slow_geometry(task, context):
 def failing(task, context):
     if task["rise_mm"] > 150:
         raise RuntimeError("boom")
+    return geometry(task, context)
+
+
+def interrupted_at(task, context):
+    """The geometric evaluation, with Ctrl-C pressed (a KeyboardInterrupt) at the first task
+    whose rise reaches ``XXBOT_TEST_INTERRUPT_MM`` when that is set."""
+    at = os.environ.get("XXBOT_TEST_INTERRUPT_MM")
+    if at is not None and task["rise_mm"] >= float(at):
+        raise KeyboardInterrupt
     return geometry(task, context)
 
 
@@ -171,6 +180,27 @@ def test_errors_are_rows_and_not_stored(tmp_path, ctx, tests_on_path):
     assert not res.success and res.n_errors == 1 and "boom" in res.message
     assert [r["status"] for r in res.rows] == ["ok", "error"]
     assert len((tmp_path / "s.jsonl").read_text().splitlines()) == 1  # retried next time
+
+
+def test_ctrl_c_says_how_far_the_sweep_got_and_it_resumes(tmp_path, ctx, tests_on_path,
+                                                          monkeypatch):
+    """Ctrl-C in the middle of a sweep: a SweepInterrupted (a KeyboardInterrupt) that says
+    how many tasks were done and where they are stored; the same call then goes on from
+    there."""
+    tasks = _grid()
+    store = tmp_path / "s.jsonl"
+    monkeypatch.setenv("XXBOT_TEST_INTERRUPT_MM", "180")
+    with pytest.raises(SweepInterrupted) as exc:
+        run_sweep("test_design_sweep:interrupted_at", tasks, ctx, store=store, jobs=1,
+                  csv_path=tmp_path / "x.csv", progress=False)
+    assert isinstance(exc.value, KeyboardInterrupt)
+    assert (exc.value.done, exc.value.total, exc.value.store) == (8, 12, str(store))
+    assert "8 of 12 tasks done" in str(exc.value) and str(store) in str(exc.value)
+    assert not (tmp_path / "x.csv").exists()
+    monkeypatch.delenv("XXBOT_TEST_INTERRUPT_MM")
+    res = run_sweep("test_design_sweep:interrupted_at", tasks, ctx, store=store, jobs=1,
+                    progress=False)
+    assert res.success and (res.n_resumed, res.n_computed) == (8, 4)
 
 
 def test_bad_input(tmp_path, ctx):

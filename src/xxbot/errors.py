@@ -18,3 +18,25 @@ class InputError(ValueError):
         self.field = field
         self.reason = reason
         super().__init__(f"{field}: {reason}")
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """A sweep stopped by the user (Ctrl-C) part of the way: how far it got and where its
+    finished rows are stored, so that the same call goes on from there.
+
+    Parameters
+    ----------
+    done
+        Tasks finished (resumed ones included).
+    total
+        Tasks of the sweep.
+    store
+        The result store holding the finished rows, or None (nothing kept).
+    """
+
+    def __init__(self, done: int, total: int, store: str | None) -> None:
+        self.done, self.total, self.store = done, total, store
+        kept = (f"their rows are stored in {store}: run the same command again to go on "
+                "from there" if store else "nothing was stored")
+        super().__init__(f"interrupted with {done} of {total} tasks done; {kept} (no CSV "
+                         "was written)")

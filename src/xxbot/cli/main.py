@@ -10,7 +10,7 @@ import sys
 import click
 
 from xxbot import __version__
-from xxbot.errors import InputError
+from xxbot.errors import InputError, SweepInterrupted
 
 #: command name -> "module:attribute" of its click command.
 COMMANDS: dict[str, str] = {
@@ -80,7 +80,11 @@ def main(argv: list[str] | None = None) -> int:
     except InputError as exc:
         click.echo(f"Error: {exc}", err=True)
         return 2
-    except click.exceptions.Abort:
+    except click.exceptions.Abort as exc:
+        if isinstance(exc.__cause__, SweepInterrupted):  # Ctrl-C in a sweep: how to go on
+            text = str(exc.__cause__)
+            click.echo(text[:1].upper() + text[1:], err=True)
+            return 130
         click.echo("Aborted.", err=True)
         return 1
     except click.ClickException as exc:

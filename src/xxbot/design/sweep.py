@@ -54,7 +54,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from xxbot.errors import InputError
+from xxbot.errors import InputError, SweepInterrupted
 from xxbot.files import atomic_write
 
 Evaluation = Callable[[Mapping[str, Any], Mapping[str, Any]], dict[str, Any]]
@@ -474,6 +474,11 @@ def run_sweep(
                         accept(*_run_task(evaluation, tasks[i], context, i))
             else:
                 _run_pool(evaluation, tasks, context, todo, n, accept)
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, SweepInterrupted):  # an inner sweep's (an optimiser's batch)
+            raise
+        raise SweepInterrupted(len(done), len(set(keys)),
+                               None if store is None else str(store)) from None
     finally:
         if bar is not None:  # before an error is reported, not at exit
             bar.close()
