@@ -16,6 +16,7 @@ Image = pytest.importorskip("PIL.Image")
 
 from xxbot.description.io import default_robot  # noqa: E402
 from xxbot.description.terrain import Terrain  # noqa: E402
+from xxbot.errors import InputError  # noqa: E402
 from xxbot.report.animation import draw_frame, write_animation  # noqa: E402
 
 
@@ -108,6 +109,16 @@ def test_draw_frame_png(scene, tmp_path):
     assert im.format == "PNG"
     assert im.size == (350, 175)  # 7 x 3.5 in at 50 dpi
     assert len(np.unique(np.asarray(im.convert("RGB")).reshape(-1, 3), axis=0)) > 8
+
+
+def test_a_frame_in_an_unknown_format_is_refused_and_nothing_is_left(scene, tmp_path):
+    """The image is written through a file object (atomically), so its format comes from the
+    suffix: one PIL does not know is an error naming the path, and no file (nor temporary)
+    is left."""
+    robot, terrain, frames = scene
+    with pytest.raises(InputError, match="suffix '.xyz'"):
+        draw_frame(robot, terrain, frames[0], tmp_path / "f.xyz", dpi=30)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_import_is_lazy():

@@ -68,3 +68,12 @@ def atomic_write_text(path: str | Path, text: str) -> Path:
     with atomic_write(path, "w") as fh:
         fh.write(text)
     return Path(path)
+
+
+def atomic_savefig(fig: Any, path: str | Path, **kwargs: Any) -> Path:
+    """``fig.savefig(..., **kwargs)`` (a matplotlib figure) through :func:`atomic_write`, in the
+    format of the path's suffix (PNG without one); returns the path."""
+    target = Path(path)
+    with atomic_write(target, "wb") as fh:
+        fig.savefig(fh, format=target.suffix.lstrip(".").lower() or "png", **kwargs)
+    return target

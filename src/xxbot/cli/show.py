@@ -19,6 +19,7 @@ import numpy as np
 from xxbot.cli.common import Number, check_stairs_mm, get_robot, robot_option, stairs_option
 from xxbot.description.robot import Robot
 from xxbot.errors import InputError
+from xxbot.files import atomic_savefig
 
 
 def _terrain(stairs: tuple[float, float, int] | None, flat: bool) -> Any:
@@ -131,5 +132,5 @@ def show(robot_file: Path | None, stairs: tuple[float, float, int] | None, flat:
              f"{robot.track.nominal_length * 1e3:.0f} mm)")
     fig, _, _ = robot_figure(robot, q, terrain, title=title, kin=kin, track_path=line,
                              labels=not no_labels)
-    fig.savefig(out)
+    atomic_savefig(fig, out)
     click.echo(f"wrote {out}")

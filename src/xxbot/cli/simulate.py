@@ -30,6 +30,7 @@ from xxbot.cli.common import (
 )
 from xxbot.dynamics.model import SimConfig
 from xxbot.errors import InputError
+from xxbot.files import atomic_write_text
 
 _DEFAULT = SimConfig()
 #: Stations tried in turn for the quasi-static column of the comparison, relative to each
@@ -138,7 +139,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
         except InputError:
             raise InputError("--descend", "needs a staircase (--stairs with COUNT >= 1)") from None
     xml, _ = build_model(robot, terrain, cfg, q0=q0)
-    (out_dir / "model.xml").write_text(xml, encoding="utf-8")
+    atomic_write_text(out_dir / "model.xml", xml)
     click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s"
                f"{', down rear first' if descend else ''} "
                f"({cfg.n_links} links, dt {cfg.timestep * 1e3:g} ms) ...")
@@ -162,7 +163,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     # the paper's Tables 5-8 are of its ascent: no paper column for a descent
     paper = load_paper_tables(p) if p is not None and not descend else None
     table = out.comparison_table(res, paper, statics)
-    (out_dir / "comparison.txt").write_text(table + "\n", encoding="utf-8")
+    atomic_write_text(out_dir / "comparison.txt", table + "\n")
     out.write_summary(res, out_dir / "simulate.json", extra)
     from xxbot.report.dynamics_plots import plot_forces, plot_motor_torque
 
@@ -203,5 +204,5 @@ def export_mjcf(robot_file: Path | None, stairs: tuple[float, float, int] | None
     output_folder(out_file.parent)
     xml, info = build_model(robot, terrain, cfg)
     compile_model(xml)  # fail here, not in the user's viewer
-    out_file.write_text(xml, encoding="utf-8")
+    atomic_write_text(out_file, xml)
     click.echo(f"wrote {out_file} ({cfg.n_links} links, chain {info.layout.length:.4f} m)")

@@ -33,6 +33,7 @@ from xxbot.description.robot import (
     Wheel,
 )
 from xxbot.errors import InputError
+from xxbot.files import atomic_write_text
 
 MM = 1e-3
 
@@ -317,11 +318,9 @@ def default_robot() -> Robot:
 
 def save_robot(robot: Robot, path: str | Path) -> Path:
     """Write ``robot`` as an editable TOML robot file."""
-    p = Path(path)
     header = ("# xxbot robot file. Coordinates: subframe frame at the design configuration,\n"
               "# origin at the sprocket centre A, X forward, Z up. Units in the field names.\n")
-    p.write_text(header + dumps_robot_dict(robot_to_dict(robot, exact=True)))
-    return p
+    return atomic_write_text(path, header + dumps_robot_dict(robot_to_dict(robot, exact=True)))
 
 
 def _toml_value(v: Any) -> str:

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.errors import InputError
+from xxbot.files import atomic_write_text
 from xxbot.geometry import polyline as pl
 
 #: Default length of the flat approach before and the landing after a staircase [m]: longer
@@ -600,7 +601,7 @@ class Terrain:
         lines = [f"# xxbot terrain ({self.kind}), nosing radius {self.nosing_radius * scale:g} "
                  f"{unit}", f"x_{unit},z_{unit}"]
         lines += [f"{x * scale!r},{z * scale!r}" for x, z in self.vertices]
-        Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+        atomic_write_text(path, "\n".join(lines) + "\n")
 
 
 # ---------------------------------------------------------------------- treads (Figure 6)

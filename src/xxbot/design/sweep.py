@@ -167,14 +167,6 @@ def resolve(path: str) -> Evaluation:
         raise InputError("evaluation", f"cannot import {path!r}: {exc}") from None
 
 
-def atomic_savefig(fig: Any, path: str | Path, **kwargs: Any) -> Path:
-    """``fig.savefig`` through :func:`atomic_write` (the format taken from the suffix)."""
-    target = Path(path)
-    with atomic_write(target, "wb") as fh:
-        fig.savefig(fh, format=target.suffix.lstrip(".") or "png", **kwargs)
-    return target
-
-
 def _csv_cell(value: Any) -> str:
     if value is None:
         return ""

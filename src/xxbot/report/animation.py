@@ -19,6 +19,9 @@ from typing import Any
 
 import numpy as np
 
+from xxbot.errors import InputError
+from xxbot.files import atomic_write
+
 
 class _Scene:
     """One figure with the artists of a frame, created once and moved by :meth:`update`.
@@ -105,8 +108,8 @@ def draw_frame(robot: Any, terrain: Any, frame: dict[str, Any], path: str | Path
     scene = _Scene(robot, terrain, Kinematics(robot), xlim, zlim, (7.0, 3.5), dpi, frame)
     scene.update(frame, title or f"t = {frame['t']:.2f} s")
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(scene.render()).save(path)
+    with atomic_write(path, "wb") as fh:
+        Image.fromarray(scene.render()).save(fh, format=_image_format(path))
     scene.close()
     return path
 
@@ -163,7 +166,17 @@ def write_animation(robot: Any, terrain: Any, frames: Sequence[dict[str, Any]],
         images.append(Image.fromarray(scene.render()).convert("P", palette=Image.ADAPTIVE))
     scene.close()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    images[0].save(path, save_all=True, append_images=images[1:], loop=0,
-                   duration=int(round(1000.0 / fps)))
+    with atomic_write(path, "wb") as fh:
+        images[0].save(fh, format=_image_format(path), save_all=True,
+                       append_images=images[1:], loop=0, duration=int(round(1000.0 / fps)))
     return path
+
+
+def _image_format(path: Path) -> str:
+    """PIL's name of the image format of ``path``'s suffix (a file object carries no name)."""
+    from PIL import Image
+
+    fmt = Image.registered_extensions().get(path.suffix.lower())
+    if fmt is None:
+        raise InputError("path", f"no image format for the suffix {path.suffix!r} of {path}")
+    return fmt

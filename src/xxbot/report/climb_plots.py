@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from xxbot.files import atomic_savefig
 from xxbot.report.paper_compare import EVENT_LABELS, EVENTS, find_events
 from xxbot.statics.output import climb_columns, terrain_corners
 
@@ -229,13 +230,10 @@ def plot_forces(data: Mapping[str, Any], path: str | Path, mu_s: float = 0.9,
 def _save(fig: Any, path: str | Path, dpi: int = 150) -> Path:
     import matplotlib.pyplot as plt
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    tmp.replace(path)
-    return path
+    try:
+        return atomic_savefig(fig, path, dpi=dpi)
+    finally:
+        plt.close(fig)
 
 
 def station_forces(station: Mapping[str, Any]) -> list[tuple[np.ndarray, np.ndarray, str]]:

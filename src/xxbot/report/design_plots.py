@@ -17,7 +17,7 @@ import numpy as np
 
 from xxbot.design.codes import BLONDEL_STRIDE_MM, BUILDING_CODES
 from xxbot.design.envelope import verdict_words
-from xxbot.design.sweep import atomic_savefig
+from xxbot.files import atomic_savefig
 
 #: The paper's staircase (Section 4): rise, run [mm].
 PAPER_STAIRS_MM = (140.0, 250.0)

@@ -8,6 +8,8 @@ from typing import Any
 
 import numpy as np
 
+from xxbot.files import atomic_savefig
+
 EVENT_LABELS = {"flat_ground": "flat ground", "first_step": "first step",
                 "second_step": "second step", "third_step": "third step"}
 
@@ -102,8 +104,7 @@ def _smooth(y: np.ndarray, n: int = 10) -> np.ndarray:
 
 def _save(fig: Any, path: str | Path) -> Path:
     plt = _pyplot()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    try:
+        return atomic_savefig(fig, path, dpi=120)
+    finally:
+        plt.close(fig)
