@@ -221,6 +221,24 @@ def test_optimiser_bad_input(robot):
                  objective="nosings_spanned", progress=False, jobs=1)
 
 
+def test_ctrl_c_in_the_optimiser_says_it_was_a_batch(robot, tmp_path, monkeypatch):
+    """Ctrl-C while the optimiser evaluates a batch: the interruption names the batch and how
+    many designs were evaluated before it."""
+    from xxbot.design import optimize as optimize_module
+    from xxbot.errors import SweepInterrupted
+
+    def interrupted(*args, **kwargs):
+        raise SweepInterrupted(2, 6, str(tmp_path / "s.jsonl"))
+
+    monkeypatch.setattr(optimize_module, "run_sweep", interrupted)
+    with pytest.raises(SweepInterrupted, match="of a batch of the optimiser") as exc:
+        optimize(robot, {W8Z: (_z8(robot) - 5.0, _z8(robot) + 5.0)}, objective="worst_margin",
+                 stairs=[(140.0, 250.0)], evaluation=GEOM, method="nelder-mead", maxiter=2,
+                 progress=False)
+    assert (exc.value.done, exc.value.total) == (2, 6)
+    assert "0 designs evaluated before it" in str(exc.value)
+
+
 def test_dynamic_validation_says_when_it_cannot_run(robot, tmp_path):
     from xxbot.design import dynamic
 

@@ -32,11 +32,15 @@ class SweepInterrupted(KeyboardInterrupt):
         Tasks of the sweep.
     store
         The result store holding the finished rows, or None (nothing kept).
+    during
+        What the tasks were part of (e.g. ``"of a batch of the optimiser"``), said after
+        "tasks"; empty for a sweep of its own.
     """
 
-    def __init__(self, done: int, total: int, store: str | None) -> None:
-        self.done, self.total, self.store = done, total, store
+    def __init__(self, done: int, total: int, store: str | None, during: str = "") -> None:
+        self.done, self.total, self.store, self.during = done, total, store, during
         kept = (f"their rows are stored in {store}: run the same command again to go on "
                 "from there" if store else "nothing was stored")
-        super().__init__(f"interrupted with {done} of {total} tasks done; {kept} (no CSV "
+        what = f"tasks {during}" if during else "tasks"
+        super().__init__(f"interrupted with {done} of {total} {what} done; {kept} (no CSV "
                          "was written)")

@@ -34,7 +34,7 @@ import numpy as np
 
 from xxbot.description.io import robot_from_dict, robot_to_dict
 from xxbot.description.robot import Robot
-from xxbot.errors import InputError
+from xxbot.errors import InputError, SweepInterrupted
 
 from .envelope import COLUMNS, EVALUATION, check_settings
 from .evaluate import check_reach, robot_context
@@ -193,9 +193,15 @@ class _Problem:
         if new:
             tasks = [{"rise_mm": r, "run_mm": g, "params": dict(zip(self.names, k, strict=True))}
                      for k in new for r, g in self.stairs]
-            res = run_sweep(self.evaluation, tasks, self.context, store=self.store,
-                            jobs=self.jobs, scheduler=self.scheduler, progress=self.progress,
-                            description="optimize", columns=COLUMNS)
+            try:
+                res = run_sweep(self.evaluation, tasks, self.context, store=self.store,
+                                jobs=self.jobs, scheduler=self.scheduler,
+                                progress=self.progress, description="optimize",
+                                columns=COLUMNS)
+            except SweepInterrupted as exc:  # say that it is one batch of the search
+                raise SweepInterrupted(exc.done, exc.total, exc.store, during=(
+                    f"of a batch of the optimiser ({len(self.history)} designs evaluated "
+                    "before it)")) from None
             if res.n_errors:
                 self.errors.append(res.message)
             n = len(self.stairs)
