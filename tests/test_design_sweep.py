@@ -212,7 +212,7 @@ def test_bad_input(tmp_path, ctx):
         run_sweep("xxbot.design.evaluate:nope", _grid(), ctx)
     with ResultStore(tmp_path / "s.jsonl"), pytest.raises(InputError, match="another sweep"):
         ResultStore(tmp_path / "s.jsonl")
-    for address in ("notanaddress", "tcp://:", "foo://x:1", 8786):
+    for address in ("notanaddress", "tcp://:", "foo://x:1", 8786, "tcp://no-such-host.invalid:1"):
         with pytest.raises(InputError, match="scheduler"):
             run_sweep(GEOM, _grid(), ctx, scheduler=address, progress=False)
 

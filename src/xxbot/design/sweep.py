@@ -553,6 +553,8 @@ def _check_scheduler_address(scheduler: Any) -> None:
     except ValueError as exc:
         raise InputError("scheduler", f"not a scheduler address ({exc}); expected "
                          f"tcp://HOST:PORT or HOST:PORT, got {scheduler!r}") from None
+    except OSError as exc:  # the host name does not resolve
+        raise InputError("scheduler", f"cannot find the host of {scheduler!r} ({exc})") from None
 
 
 def _run_dask(evaluation: str, tasks: list[dict[str, Any]], context: dict[str, Any],
