@@ -198,3 +198,16 @@ def test_an_output_folder_that_cannot_be_written_is_named(
     assert rc == 2, err
     assert err.startswith("Error: --out: cannot write in the folder") and "Traceback" not in err
     assert len(err.splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("argv", [["show", "--out"], ["robot", "--save"]])
+def test_an_output_file_whose_folder_is_a_file_is_named(
+        argv: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``xxbot show --out`` and ``xxbot robot --save`` under a plain file: one line naming the
+    option (a traceback from the temporary file's creation until 25 Dec, session 28)."""
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    rc = main([*argv, str(blocker / ("x.png" if argv[0] == "show" else "x.toml"))])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert err == f"Error: {argv[1]}: not a folder: {blocker}"

@@ -88,12 +88,38 @@ def output_folder(path: Path, option: str = "--out") -> Path:
     """
     try:
         path.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=path):
-            pass
     except OSError as exc:
         raise InputError(option, f"cannot write in the folder {path}: "
                          f"{exc.strerror or exc}") from None
+    _check_writable(path, option)
     return path
+
+
+def output_file(path: Path, option: str) -> Path:
+    """Check that the file ``path`` can be written (its folder exists and takes a new file)
+    before a command computes anything; the folder is not made.
+
+    Raises
+    ------
+    InputError
+        Naming ``option``: no such folder, not a folder, or one that cannot be written in.
+    """
+    parent = path.parent
+    if not parent.is_dir():
+        raise InputError(option, f"no such directory: {parent}" if not parent.exists()
+                         else f"not a folder: {parent}")
+    _check_writable(parent, option)
+    return path
+
+
+def _check_writable(folder: Path, option: str) -> None:
+    """An :class:`InputError` naming ``option`` where no file can be made in ``folder``."""
+    try:
+        with tempfile.TemporaryFile(dir=folder):
+            pass
+    except OSError as exc:
+        raise InputError(option, f"cannot write in the folder {folder}: "
+                         f"{exc.strerror or exc}") from None
 
 
 def get_robot(robot_file: Path | None) -> Robot:

@@ -7,9 +7,8 @@ from pathlib import Path
 
 import click
 
-from xxbot.cli.common import get_robot, robot_option
+from xxbot.cli.common import get_robot, output_file, robot_option
 from xxbot.description.robot import ARM_PIVOT_NAME, SPRING_BODIES, Robot
-from xxbot.errors import InputError
 
 #: Table 1 of the paper: what each component is.
 COMPONENTS: dict[str, str] = {
@@ -93,8 +92,7 @@ def robot(robot_file: Path | None, save: Path | None) -> None:
     if save is not None:
         from xxbot.description.io import save_robot
 
-        if save.parent and not save.parent.exists():
-            raise InputError("--save", f"no such directory: {save.parent}")
+        output_file(save, "--save")
         save_robot(r, save)
         click.echo(f"wrote {save}")
         return

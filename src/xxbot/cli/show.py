@@ -16,7 +16,14 @@ from typing import Any
 import click
 import numpy as np
 
-from xxbot.cli.common import Number, check_stairs_mm, get_robot, robot_option, stairs_option
+from xxbot.cli.common import (
+    Number,
+    check_stairs_mm,
+    get_robot,
+    output_file,
+    robot_option,
+    stairs_option,
+)
 from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 from xxbot.files import atomic_savefig
@@ -102,8 +109,7 @@ def show(robot_file: Path | None, stairs: tuple[float, float, int] | None, flat:
         raise InputError("--flat", "give either --flat or --stairs, not both")
     if out.suffix.lower() != ".png":
         raise InputError("--out", f"must be a .png file, got {out.name!r}")
-    if not out.parent.exists():
-        raise InputError("--out", f"no such directory: {out.parent}")
+    output_file(out, "--out")
     robot = get_robot(robot_file)
     terrain = _terrain(stairs, flat)
     if x_mm is None:
