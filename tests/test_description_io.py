@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import re
 import tomllib
@@ -212,6 +213,20 @@ def test_bad_files(tmp_path):
     with pytest.raises(InputError, match="not valid TOML") as exc:
         load_robot(tmp_path / "bad.toml")
     assert exc.value.field == "robot"
+    (tmp_path / "binary.toml").write_bytes(bytes(range(256)))  # a UnicodeDecodeError before
+    with pytest.raises(InputError, match="not a UTF-8 text") as exc:
+        load_robot(tmp_path / "binary.toml")
+    assert exc.value.field == "robot"
+    with pytest.raises(InputError, match="not a regular file"):
+        load_robot(tmp_path)
+
+
+def test_a_name_beyond_ascii_round_trips(tmp_path):
+    """Robot files are written and read as UTF-8 (TOML's encoding; both used the locale's)."""
+    path = tmp_path / "r.toml"
+    save_robot(dataclasses.replace(default_robot(), name="XXbot réglé"), path)
+    assert "réglé".encode() in path.read_bytes()
+    assert load_robot(path).name == "XXbot réglé"
 
 
 junk = st.one_of(

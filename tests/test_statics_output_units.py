@@ -130,6 +130,12 @@ def test_paper_tables_bad_file(tmp_path: Path) -> None:
         load_paper_tables(bad)
     with pytest.raises(InputError, match="cannot read"):
         load_paper_tables(tmp_path / "absent.csv")
+    bad.write_text("quantity,flat_ground,first_step,second_step,third_step\nF_el1,1,x,2,3\n")
+    with pytest.raises(InputError, match="F_el1 in first_step: not a number: 'x'"):
+        load_paper_tables(bad)  # a ValueError from float() before
+    bad.write_bytes(bytes(range(256)))
+    with pytest.raises(InputError, match="not a UTF-8 text file"):
+        load_paper_tables(bad)
 
 
 @pytest.mark.parametrize("stairs, what", [

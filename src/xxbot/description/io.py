@@ -296,13 +296,20 @@ def robot_to_dict(robot: Robot, *, exact: bool = False) -> dict[str, Any]:
 def load_robot(path: str | Path | None = None) -> Robot:
     """Load a robot file; ``None`` loads the packaged default design (the XXbot)."""
     if path is None:
-        text = resources.files("xxbot.data").joinpath(f"{DEFAULT_ROBOT}.toml").read_text()
+        text = resources.files("xxbot.data").joinpath(f"{DEFAULT_ROBOT}.toml").read_text(
+            encoding="utf-8")
         source = f"<default {DEFAULT_ROBOT}>"
     else:
         p = Path(path)
         if not p.is_file():
-            raise InputError("robot", f"no such robot file: {p}")
-        text = p.read_text()
+            raise InputError("robot", f"no such robot file: {p}" if not p.exists()
+                             else f"not a regular file: {p}")
+        try:
+            text = p.read_text(encoding="utf-8")  # TOML is UTF-8
+        except UnicodeDecodeError:
+            raise InputError("robot", f"{p} is not a UTF-8 text (TOML) file") from None
+        except OSError as exc:
+            raise InputError("robot", f"cannot read {p}: {exc.strerror or exc}") from None
         source = str(p)
     try:
         data = tomllib.loads(text, parse_float=Decimal)

@@ -163,15 +163,27 @@ def load_paper_tables(path: str | Path) -> dict[str, dict[str, float | None]]:
                  if ln.strip() and not ln.lstrip().startswith("#")]
     except OSError as exc:
         raise InputError(str(path), f"cannot read the paper tables: {exc.strerror}") from None
+    except UnicodeDecodeError:
+        raise InputError(str(path), "cannot read the paper tables: not a UTF-8 text file") \
+            from None
     reader = csv.DictReader(lines)
     missing = [c for c in ("quantity", *EVENTS) if c not in (reader.fieldnames or [])]
     if missing:
         raise InputError(str(path), f"missing columns {', '.join(missing)}")
     out: dict[str, dict[str, float | None]] = {}
     for row in reader:
-        out[row["quantity"]] = {
-            e: (float(row[e]) if row[e] not in ("", None) else None) for e in EVENTS
-        }
+        values: dict[str, float | None] = {}
+        for e in EVENTS:
+            cell = row[e]
+            if cell in ("", None):
+                values[e] = None
+                continue
+            try:
+                values[e] = float(cell)
+            except ValueError:
+                raise InputError(str(path), f"{row['quantity']} in {e}: not a number: "
+                                 f"{cell!r}") from None
+        out[row["quantity"]] = values
     return out
 
 
