@@ -219,6 +219,10 @@ def test_optimiser_bad_input(robot):
         optimize(robot, {W8Z: (_z8(robot) - 10.0, _z8(robot) + 10.0)}, evaluation=GEOM,
                  method="magic",
                  objective="nosings_spanned", progress=False, jobs=1)
+    for seed in (-1, 2**32, 1.5, True):  # -1 was a ValueError from numpy's seeding
+        with pytest.raises(InputError, match="seed"):
+            optimize(robot, {W8Z: (_z8(robot) - 10.0, _z8(robot) + 10.0)}, evaluation=GEOM,
+                     seed=seed, objective="nosings_spanned", progress=False, jobs=1)
 
 
 def test_ctrl_c_in_the_optimiser_says_it_was_a_batch(robot, tmp_path, monkeypatch):

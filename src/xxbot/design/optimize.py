@@ -24,6 +24,7 @@ and infeasible designs are ranked by how far they are from feasibility.
 from __future__ import annotations
 
 import math
+import numbers
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -333,6 +334,10 @@ def optimize(
         raise InputError("stairs", "give at least one staircase")
     if maxiter < 1 or popsize < 1:
         raise InputError("maxiter", "maxiter and popsize must be >= 1")
+    if (isinstance(seed, bool) or not isinstance(seed, numbers.Integral)
+            or not 0 <= seed < 2**32):
+        raise InputError("seed", f"must be an integer from 0 to 2**32 - 1 (numpy's random "
+                         f"seeds), got {seed!r}")
     st = check_settings(settings or {})
     check_reach(stairs, st["count"])
     store = None if out is None else Path(out) / ".sweep" / "optimize.jsonl"
