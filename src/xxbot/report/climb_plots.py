@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from xxbot.files import atomic_savefig
+from xxbot.report.drawing import save_figure
 from xxbot.report.paper_compare import EVENT_LABELS, EVENTS, find_events
 from xxbot.statics.output import climb_columns, terrain_corners
 
@@ -155,7 +155,7 @@ def plot_angles(data: Mapping[str, Any], path: str | Path,
     ax2.legend(loc="upper left", ncol=4, fontsize=8)
     fig.suptitle(_title(data) + ": pitch and suspension angles", fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=150)
 
 
 def plot_forces(data: Mapping[str, Any], path: str | Path, mu_s: float = 0.9,
@@ -224,16 +224,7 @@ def plot_forces(data: Mapping[str, Any], path: str | Path, mu_s: float = 0.9,
             a.legend(loc="best", fontsize=7, ncol=2 if len(handles) > 3 else 1)
     fig.suptitle(_title(data) + ": forces (on the robot)", fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
-
-
-def _save(fig: Any, path: str | Path, dpi: int = 150) -> Path:
-    import matplotlib.pyplot as plt
-
-    try:
-        return atomic_savefig(fig, path, dpi=dpi)
-    finally:
-        plt.close(fig)
+    return save_figure(fig, path, dpi=150)
 
 
 def station_forces(station: Mapping[str, Any]) -> list[tuple[np.ndarray, np.ndarray, str]]:
@@ -341,4 +332,4 @@ def plot_snapshots(robot: Any, terrain: Any | None, data: Mapping[str, Any], pat
                  f"terrain forces on the robot [N] ({force_scale * 1e5:.0f} mm per 100 N)",
                  fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=150)

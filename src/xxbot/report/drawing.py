@@ -14,11 +14,13 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from xxbot.description.robot import ARM_NAMES, SPRING_NAMES, WHEEL_NAMES, Robot
+from xxbot.files import atomic_savefig
 
 if TYPE_CHECKING:
     from xxbot.description.terrain import Terrain
@@ -426,3 +428,14 @@ def robot_figure(robot: Robot, q: Any, terrain: Terrain | None = None, *,
 
 __all__ = ["RobotArtists", "convex_belt", "draw_robot", "draw_terrain", "move_robot",
            "robot_figure", "track_polyline", "zigzag"]
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int) -> Path:
+    """Write a pyplot figure through :func:`xxbot.files.atomic_savefig` and close it (pyplot
+    holds every figure it made until it is closed); returns the path."""
+    import matplotlib.pyplot as plt
+
+    try:
+        return atomic_savefig(fig, path, dpi=dpi)
+    finally:
+        plt.close(fig)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from xxbot.files import atomic_savefig
+from xxbot.report.drawing import save_figure
 
 EVENT_LABELS = {"flat_ground": "flat ground", "first_step": "first step",
                 "second_step": "second step", "third_step": "third step"}
@@ -58,7 +58,7 @@ def plot_motor_torque(result: Any, path: str | Path) -> Path:
     ax2.grid(alpha=0.3)
     _events(ax2, result.events, label=False)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=120)
 
 
 def plot_forces(result: Any, path: str | Path) -> Path:
@@ -92,7 +92,7 @@ def plot_forces(result: Any, path: str | Path) -> Path:
         _events(ax, result.events, label=ax is axes[0])
     axes[0].set_title("Forces (vertical terrain forces: 0.2 s moving average)", fontsize=10)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=120)
 
 
 def _smooth(y: np.ndarray, n: int = 10) -> np.ndarray:
@@ -102,9 +102,3 @@ def _smooth(y: np.ndarray, n: int = 10) -> np.ndarray:
     return np.convolve(y, k, mode="same") / np.convolve(np.ones_like(y), k, mode="same")
 
 
-def _save(fig: Any, path: str | Path) -> Path:
-    plt = _pyplot()
-    try:
-        return atomic_savefig(fig, path, dpi=120)
-    finally:
-        plt.close(fig)
