@@ -86,12 +86,7 @@ def output_folder(path: Path, option: str = "--out") -> Path:
         Naming ``option``, where the folder cannot be made or written in (a file in the way,
         no permission, a read-only file system).
     """
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(option, f"cannot write in the folder {path}: "
-                         f"{exc.strerror or exc}") from None
-    _check_writable(path, option)
+    _check_writable(path, option, make=True)
     return path
 
 
@@ -112,9 +107,12 @@ def output_file(path: Path, option: str) -> Path:
     return path
 
 
-def _check_writable(folder: Path, option: str) -> None:
-    """An :class:`InputError` naming ``option`` where no file can be made in ``folder``."""
+def _check_writable(folder: Path, option: str, make: bool = False) -> None:
+    """An :class:`InputError` naming ``option`` where no file can be made in ``folder`` (made
+    first, with its parents, when ``make``)."""
     try:
+        if make:
+            folder.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryFile(dir=folder):
             pass
     except OSError as exc:
