@@ -9,9 +9,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.report.drawing import save_figure
-
-EVENT_LABELS = {"flat_ground": "flat ground", "first_step": "first step",
-                "second_step": "second step", "third_step": "third step"}
+from xxbot.report.paper_compare import EVENT_LABELS
 
 
 def _pyplot() -> Any:
@@ -67,7 +65,7 @@ def plot_forces(result: Any, path: str | Path) -> Path:
     plt = _pyplot()
     c = result.columns
     t = c["t_s"]
-    fig, axes = plt.subplots(4, 1, figsize=(7.5, 9.0), sharex=True)
+    fig, axes = plt.subplots(4, 1, figsize=(9.0, 9.0), sharex=True)
     for i in range(1, 5):
         axes[0].plot(t, c[f"F_el{i}_N"], lw=0.8, label=f"F_el{i} (S{i})")
     axes[0].set_ylabel("spring [N]")
@@ -88,7 +86,8 @@ def plot_forces(result: Any, path: str | Path) -> Path:
     axes[3].set_xlabel("t [s]")
     for ax in axes:
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, ncol=4, loc="upper left")
+        # beside the panel, not in it: inside, it hid the event labels and the curves
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
         _events(ax, result.events, label=ax is axes[0])
     axes[0].set_title("Forces (vertical terrain forces: 0.2 s moving average)", fontsize=10)
     fig.tight_layout()
