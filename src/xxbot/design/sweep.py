@@ -425,6 +425,7 @@ def run_sweep(
     ctx_fp = fingerprint(context)
     code = code_fingerprint(evaluation)
     keys = [task_key(evaluation, t, ctx_fp, version, code) for t in tasks]
+    n_unique = len(set(keys))  # a task given twice is computed once
 
     store_obj = ResultStore(store) if store is not None else None
     done: dict[str, dict[str, Any]] = {}
@@ -442,7 +443,7 @@ def run_sweep(
         if max_new is not None:
             todo = todo[: max(0, int(max_new))]
 
-        bar = _progress_bar(len(set(keys)), n_resumed, description, progress)
+        bar = _progress_bar(n_unique, n_resumed, description, progress)
 
         def accept(i: int, row: dict[str, Any], dt: float) -> None:
             row = json.loads(canonical_json(row))
@@ -469,7 +470,7 @@ def run_sweep(
     except KeyboardInterrupt as exc:
         if isinstance(exc, SweepInterrupted):  # an inner sweep's (an optimiser's batch)
             raise
-        raise SweepInterrupted(len(done), len(set(keys)),
+        raise SweepInterrupted(len(done), n_unique,
                                None if store is None else str(store)) from None
     finally:
         if bar is not None:  # before an error is reported, not at exit
