@@ -304,12 +304,13 @@ def test_dynamic_validation_of_a_descent_goes_down_rear_first(robot, tmp_path):
 
 
 def test_every_verdict_an_envelope_row_can_carry_has_its_own_colour():
-    """A row's outcome is a station outcome, "slips" (friction above mu_s), "invalid_design" or
+    """A row's outcome is a station outcome that fails the verdict (every one but
+    "between_branches", which passes it), "slips" (friction above mu_s), "invalid_design" or
     "error" (design/envelope.py); the verdict map draws an unknown one as "error"."""
     from xxbot.report.design_plots import OUTCOME_COLORS
-    from xxbot.statics.result import OUTCOMES, SLIPS
+    from xxbot.statics.result import BETWEEN_BRANCHES, OUTCOMES, SLIPS
 
-    possible = set(OUTCOMES) | {SLIPS, "invalid_design", "error"}
+    possible = (set(OUTCOMES) - {BETWEEN_BRANCHES}) | {SLIPS, "invalid_design", "error"}
     assert possible <= set(OUTCOME_COLORS)
     colours = [OUTCOME_COLORS[k] for k in possible]
     assert len(set(colours)) == len(colours)

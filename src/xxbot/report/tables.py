@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.statics.output import climb_columns
-from xxbot.statics.result import first_extreme, passes_verdict
+from xxbot.statics.result import BETWEEN_BRANCHES, first_extreme, passes_verdict
 
 
 def _ranges(s: np.ndarray, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -87,6 +87,10 @@ class ClimbSummary:
         Runs of ``ok`` stations with a non-positive margin.
     snap_throughs
         ``[(s, jump dict), ...]``.
+    n_between
+        Stations in a gap between two branches of equilibria, which the robot moves across
+        (outcome :data:`~xxbot.statics.result.BETWEEN_BRANCHES`: not verified equilibria, but
+        no failure of the verdict).
     """
 
     direction: str
@@ -110,6 +114,7 @@ class ClimbSummary:
     tip_ranges: list[tuple[float, float]] = field(default_factory=list)
     snap_throughs: list[tuple[float, dict[str, Any]]] = field(default_factory=list)
     travel: str = "front_first"
+    n_between: int = 0
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (NaN as ``None``)."""
@@ -126,9 +131,11 @@ class ClimbSummary:
             verb += " (rear first)"
         lines = []
         if self.climbed:
+            but = (f", but {self.n_between} in a gap between two branches of equilibria, "
+                   "which the robot moves across" if self.n_between else "")
             lines.append(f"Verdict: {verb} - every station of the {what} is a verified "
                          f"equilibrium with a positive stability margin and friction "
-                         f"<= {self.mu_s:g}.")
+                         f"<= {self.mu_s:g}{but}.")
         else:
             why = []
             if self.n_ok < self.n_stations:
@@ -248,6 +255,8 @@ def climb_summary(data: Mapping[str, Any], mu_s: float = 0.9) -> ClimbSummary:
         out.tip_ranges = _ranges(s, ok & (m <= 0))
     out.snap_throughs = [(float(st["s_m"]), dict(st["jump"])) for st in data["stations"]
                          if st.get("jump")]
+    between = kinds == BETWEEN_BRANCHES
+    out.n_between = int(between.sum())
     out.climbed = bool(passes_verdict(ok, cols["stability_margin_m"], cols["friction_required"],
-                                      mu_s).all())
+                                      mu_s, between).all())
     return out

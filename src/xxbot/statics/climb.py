@@ -55,7 +55,14 @@ from xxbot.statics.equilibrium import (
 )
 from xxbot.statics.heap import fewer_collections
 from xxbot.statics.model import N_DOF, taut_topology
-from xxbot.statics.result import ClimbResult, ClimbSummary, Equilibrium, Jump, first_extreme
+from xxbot.statics.result import (
+    BETWEEN_BRANCHES,
+    ClimbResult,
+    ClimbSummary,
+    Equilibrium,
+    Jump,
+    first_extreme,
+)
 
 #: Smallest sub-step used to follow a branch to its end [m] (and at least
 #: ``SUBSTEP_FRACTION`` of the sweep step).
@@ -1318,6 +1325,77 @@ def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
     return n
 
 
+#: The widest gap [m] between the end of one verified branch and the start of the next (each
+#: followed to where it ends) across which the robot is taken to move, its stations
+#: :data:`~xxbot.statics.result.BETWEEN_BRANCHES` (:func:`_bridge_gaps`).
+GAP_MAX = 1e-3
+
+
+def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> int:
+    """After the sweep: a failed stretch between two verified stations where the branch of the
+    one before it, followed on (:func:`_follow`, :data:`FILL_SOLVES` solves), ends before the
+    stretch, and the branch of the one after it, followed back, ends before it too, at most
+    :data:`GAP_MAX` from the first end, is a gap of the equilibrium set: neither branch exists
+    over it, and the robot moves from the end of the one onto the other.
+
+    Measured 25 Dec at the first nosing of 3-step 145 x 270 mm stairs (1 mm sweep): the rear
+    bogie's rear wheel W7 presses the track onto the nosing from inside the loop up to
+    x_A = 1.19075 m, and from 1.19119 m the track wraps it; between, no solve finds an
+    equilibrium from either state, with either track path or from SLSQP's minimum. The poses
+    at the two ends differ by about 0.01 rad, but the forces do not: the friction of W7's
+    contact steps the track's tension at the nosing on the one path and acts on W7 on the
+    other. The 5 mm sweep steps over the gap (its stations 1.190 and 1.195 m lie outside it);
+    the 1 mm sweep's station 1.191 m falls in it and had been a failed station, so that the
+    two sweeps gave different verdicts.
+
+    The stretch's stations stay unverified (``success`` False), with the outcome
+    :data:`~xxbot.statics.result.BETWEEN_BRANCHES`, which the verdict allows
+    (:func:`~xxbot.statics.result.passes_verdict`), and a message naming both ends; the station
+    after the gap gets the snap-through from the old branch's end (its energy compared at the
+    new branch's end) when it has none and is not continuous with that end. In place; returns
+    the number of stations so marked."""
+    min_substep = _min_substep(step)
+    sign = _sweep_sign(out)
+    n = 0
+    i = 1
+    while i < len(out):
+        if out[i].audit.success or not out[i - 1].audit.success:
+            i += 1
+            continue
+        j = i
+        while j < len(out) and not out[j].audit.success:
+            j += 1
+        if j == len(out):
+            break
+        first, after = out[i - 1], out[j]
+        before = (out[i - 2] if i >= 2 and out[i - 2].audit.success and first.jump is None
+                  else None)
+        reach, a_end, a_before = _follow(solver, first, before, out[i].s, min_substep,
+                                         FILL_SOLVES)
+        back, b_end, _ = _follow(solver, after, None, out[j - 1].s, min_substep, FILL_SOLVES)
+        gap = sign * (b_end.s - a_end.s)
+        if reach is not None or back is not None or not 0 < gap <= GAP_MAX:
+            i = j
+            continue
+        note = (f"between two branches: the branch of s = {first.s:.4f} m ends at "
+                f"s = {a_end.s:.5f} m and the one of s = {after.s:.4f} m, followed back, at "
+                f"s = {b_end.s:.5f} m; no equilibrium over these {gap * 1e3:.2f} mm: the robot "
+                "moves across")
+        for k in range(i, j):
+            out[k] = dataclasses.replace(out[k], outcome=BETWEEN_BRANCHES,
+                                         message=f"{out[k].message}; {note}")
+            n += 1
+        if after.jump is None:
+            released = _energy_released(a_before, a_end, b_end)
+            how = f"found at s = {after.s:.4f} m after {j - i} station(s) between the branches"
+            jump = _jump(a_end, after, after.s, _landing_note(how, released, b_end.s),
+                         released, b_end.s)
+            if jump is not None:
+                out[j] = dataclasses.replace(after, jump=jump)
+        i = j
+    return n
+
+
 def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
     """After the sweep: in each stretch of stations that are not ``ok`` after the robot was
     about to tip (the last verified station before the stretch, or its first verified ones,
@@ -1515,6 +1593,7 @@ def _sweep(robot: Robot, terrain, mu_static: float, stations_s: np.ndarray, step
             progress(k, n, eq)
     _fill_from_landings(solver, out, landings, step)
     _fill_back(solver, out, step)
+    _bridge_gaps(solver, out, step)
     _annotate_falls(solver, out)
     return out
 
@@ -1572,7 +1651,7 @@ def summarize(stations: list[Equilibrium] | tuple[Equilibrium, ...],
     is reported at the first station that reaches it
     (:data:`~xxbot.statics.result.EXTREME_TIE`), with that station's value."""
     allst = list(stations)
-    failed = [e for e in allst if not e.success]
+    failed = [e for e in allst if not e.success and e.outcome != BETWEEN_BRANCHES]
     st = [e for e in allst if e.audit.success] or allst
     margins = np.array([e.stability.margin for e in st])
     k = first_extreme(margins, largest=False)

@@ -44,7 +44,12 @@ OUTCOMES: tuple[str, ...] = (
     "body_strikes_terrain",
     "track_would_stretch",
     "no_equilibrium",
+    "between_branches",
 )
+#: The outcome of a station in a gap of the equilibrium set between the end of one branch and
+#: the start of the next, across which the robot snaps (:func:`xxbot.statics.climb._bridge_gaps`):
+#: no equilibrium there (not ``success``), but part of a snap-through, which the verdict allows.
+BETWEEN_BRANCHES = "between_branches"
 
 Point = tuple[float, float]
 
@@ -931,7 +936,8 @@ def first_extreme(values: Any, largest: bool) -> int:
     return int(np.flatnonzero(near)[0])
 
 
-def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float) -> Any:
+def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float,
+                   between: Any = False) -> Any:
     """The climb verdict of one station (or of arrays of them, elementwise).
 
     A station passes when it is ``ok`` (``success``: a verified equilibrium, every body clear
@@ -939,9 +945,11 @@ def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float) -
     ``MIN_MARGIN``), its static stability margin is positive, and the friction it requires
     (traction over the sum of the normal terrain forces) is at most the static friction
     coefficient ``mu_static`` (0.9, the paper's Table 4): where it needs more, the track slips.
-    The robot climbs when every station passes (:attr:`ClimbSummary.climbed`). This is the one
-    definition: the statics' summary, ``xxbot climb``'s report (:mod:`xxbot.report.tables`)
-    and the design rows (:mod:`xxbot.design.envelope`) all use it.
+    A station :data:`BETWEEN_BRANCHES` (``between``: no equilibrium, in the gap a snap-through
+    crosses) passes too, as the snap-through does. The robot climbs when every station passes
+    (:attr:`ClimbSummary.climbed`). This is the one definition: the statics' summary,
+    ``xxbot climb``'s report (:mod:`xxbot.report.tables`) and the design rows
+    (:mod:`xxbot.design.envelope`) all use it.
 
     Parameters
     ----------
@@ -950,16 +958,18 @@ def passes_verdict(success: Any, margin: Any, friction: Any, mu_static: float) -
         arrays of the same shape).
     mu_static
         The static friction coefficient.
+    between
+        Whether the station's outcome is :data:`BETWEEN_BRANCHES` (scalar or the same shape).
 
     Returns
     -------
     bool or numpy.ndarray of bool
     """
     if (type(success) is bool and type(margin) is float and type(friction) is float
-            and type(mu_static) is float):  # one station: the same comparisons, unwrapped
-        return success and margin > 0 and not friction > mu_static
-    ok = (np.asarray(success, dtype=bool) & (np.asarray(margin, dtype=float) > 0)
-          & ~(np.asarray(friction, dtype=float) > mu_static))
+            and type(mu_static) is float and type(between) is bool):  # one station, unwrapped
+        return (success and margin > 0 and not friction > mu_static) or between
+    ok = ((np.asarray(success, dtype=bool) & (np.asarray(margin, dtype=float) > 0)
+           & ~(np.asarray(friction, dtype=float) > mu_static)) | np.asarray(between, dtype=bool))
     return bool(ok) if ok.ndim == 0 else ok
 
 
@@ -970,7 +980,8 @@ def station_failure(st: Equilibrium, mu_static: float) -> tuple[str, str] | None
     positive; :data:`SLIPS` with the friction required for one that needs more than
     ``mu_static``."""
     margin, friction = st.stability.margin, st.friction_required
-    if passes_verdict(st.success, margin, friction, mu_static):
+    if passes_verdict(st.success, margin, friction, mu_static,
+                      st.outcome == BETWEEN_BRANCHES):
         return None
     if not st.success:
         return st.outcome, st.message
@@ -1005,6 +1016,9 @@ class ClimbSummary:
         Smallest subframe clearance [m] and where.
     n_jumps
         Snap-throughs.
+    n_between
+        Stations :data:`BETWEEN_BRANCHES` (no equilibrium, in the gap a snap-through crosses;
+        not failures of the verdict). Set by :meth:`with_verdict`.
     failures
         ``(s, outcome, message)`` of each failed station (not ``ok``).
     direction
@@ -1040,12 +1054,14 @@ class ClimbSummary:
     mu_static: float = float("nan")
     slips: tuple[tuple[float, float], ...] = ()
     first_failure: tuple[float, str, str] | None = None
+    n_between: int = 0
 
     def with_verdict(self, stations: tuple[Equilibrium, ...] | list[Equilibrium],
                      mu_static: float) -> ClimbSummary:
         """This summary with the verdict (:attr:`climbed`, :attr:`n_failed`,
         :attr:`failures`, :attr:`slips`, :attr:`first_failure`, :attr:`mu_static`) taken from
-        ``stations`` (sweep order) by :func:`passes_verdict`; the extremes are kept."""
+        ``stations`` (sweep order) by :func:`passes_verdict`, and :attr:`n_between`; the
+        extremes are kept."""
         mu = float(mu_static)
         first = None
         slips = []
@@ -1062,7 +1078,9 @@ class ClimbSummary:
                 failures.append((float(st.s), st.outcome, st.message))
         return dataclasses.replace(self, climbed=first is None and bool(stations),
                                    n_failed=len(failures), failures=tuple(failures),
-                                   mu_static=mu, slips=tuple(slips), first_failure=first)
+                                   mu_static=mu, slips=tuple(slips), first_failure=first,
+                                   n_between=sum(st.outcome == BETWEEN_BRANCHES
+                                                 for st in stations))
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dictionary (JSON-ready)."""
@@ -1083,6 +1101,7 @@ class ClimbSummary:
             "min_clearance_m": self.min_clearance,
             "min_clearance_s_m": self.min_clearance_s,
             "n_jumps": self.n_jumps,
+            "n_between_branches": self.n_between,
             "failures": [{"s_m": s, "outcome": o, "message": m} for s, o, m in self.failures],
             "mu_static": None if math.isnan(self.mu_static) else self.mu_static,
             "slips": [{"s_m": s, "friction_required": f} for s, f in self.slips],
@@ -1103,9 +1122,12 @@ class ClimbSummary:
         verdict = (f"{verb}ed" if self.climbed
                    else f"did NOT {verb} ({'; '.join(why) or 'no stations'})")
         return (
-            f"{verdict}: {self.n_stations} stations, {self.n_jumps} snap-through(s); "
-            f"worst margin {self.worst_margin * 1e3:.1f} mm at s = {self.worst_margin_s:.3f} m; "
-            f"peak spring force {self.peak_spring_force:.0f} N ({self.peak_spring_name}) at "
+            f"{verdict}: {self.n_stations} stations, {self.n_jumps} snap-through(s)"
+            + (f" ({self.n_between} station(s) between two branches, snapped across)"
+               if self.n_between else "")
+            + f"; worst margin {self.worst_margin * 1e3:.1f} mm at "
+            f"s = {self.worst_margin_s:.3f} m; peak spring force {self.peak_spring_force:.0f} N "
+            f"({self.peak_spring_name}) at "
             f"s = {self.peak_spring_s:.3f} m; peak torque {self.peak_torque:.1f} N m at "
             f"s = {self.peak_torque_s:.3f} m; peak friction required {self.peak_friction:.2f} "
             f"at s = {self.peak_friction_s:.3f} m; min clearance {self.min_clearance * 1e3:.1f} mm"
