@@ -81,8 +81,9 @@ def test_the_verdict_moves_across_the_gap_as_across_a_snap_through(gap_climb):
     assert sm.climbed and res.success
     assert "1 station(s) between two branches" in res.message
     after = _at(res, GAP_STATION + 0.001)
+    # the snap-through from the old branch's end, recorded as the sweep reached the station
     assert after.jump is not None and after.jump.s_before < GAP_STATION
-    assert "between the branches" in after.jump.where
+    assert "after 1 failed station(s)" in after.jump.where
 
 
 def test_the_report_from_climb_json_agrees(gap_climb):

@@ -1049,10 +1049,17 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
                 return new, _jump(a_eq, new, s, note, released, s_cmp, n_failed)
         if n_failed % (2 * RETRY_EVERY) == 0:
             eq = solver_solve(solver, s, warm, allow_fallback=True)
-        if not eq.audit.success and a_eq is not prev:
-            # the branch went on part of the way: the next station starts from there
-            eq.extras["anchor"] = a_eq
-        return eq, None
+        if not eq.audit.success:
+            if a_eq is not prev:
+                # the branch went on part of the way: the next station starts from there
+                eq.extras["anchor"] = a_eq
+            return eq, None
+        # verified, off the branch of the last verified station: a snap-through after the
+        # failed stations (None where it is continuous with where that branch got to)
+        released, s_cmp = _compared(solver, b_eq, a_eq, eq, step)
+        how = f"found by Newton from the last verified state (s = {prev.s:.4f} m)"
+        return eq, _jump(a_eq, eq, s, _landing_note(how, released, s_cmp), released, s_cmp,
+                         n_failed)
     # the branch ends at a_eq.s: the robot falls there; land just past the end and follow
     # the new branch to s (where that fails, land at s itself)
     new, note, released, s_cmp = _land_at_end(solver, a_eq, b_eq, s, step, seen, ahead)
