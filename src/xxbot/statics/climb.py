@@ -1347,11 +1347,11 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
 
     Measured 25 Dec at the first nosing of 3-step 145 x 270 mm stairs (1 mm sweep): the rear
     bogie's rear wheel W7 presses the track onto the nosing from inside the loop up to
-    x_A = 1.19075 m, and from 1.19119 m the track wraps it; between, no solve finds an
-    equilibrium from either state, with either track path or from SLSQP's minimum. The poses
-    at the two ends differ by about 0.01 rad, but the forces do not: the friction of W7's
-    contact steps the track's tension at the nosing on the one path and acts on W7 on the
-    other. The 5 mm sweep steps over the gap (its stations 1.190 and 1.195 m lie outside it);
+    x_A = 1.19075 m, and from 1.19119 m the track wraps it (poses about 0.01 rad apart, the
+    friction of W7's contact stepping the track's tension at the nosing on the one path and
+    acting at W7 on the other); between, no solve finds an equilibrium from either state, with
+    either track path or from SLSQP's minimum (why, docs/climb.md "Verdict" leaves open). The
+    5 mm sweep steps over the gap (its stations 1.190 and 1.195 m lie outside it);
     the 1 mm sweep's station 1.191 m falls in it and had been a failed station, so that the
     two sweeps gave different verdicts.
 
