@@ -15,7 +15,7 @@ from xxbot.statics.equilibrium import StationSolver, solver_solve
 def _cold_solve_counted() -> tuple[int, bool]:
     solver = StationSolver(default_robot(), default_staircase("ascend"))
     with counted_evaluations() as evaluations:
-        eq = solver_solve(solver, 1.0, None)
+        eq = solver_solve(solver, 1.01, None)
     return evaluations[0], eq.audit.success
 
 

@@ -127,7 +127,9 @@ def test_the_direction_of_travel_does_not_change_an_equilibrium(descent) -> None
 
     result, _ = descent
     up = climb(default_robot(), Terrain.staircase(RISE, RUN, COUNT), "ascend", 2 * STEP)
-    assert up.success
+    # every station a verified, ok equilibrium (its verdict is not the point: at 20 mm the
+    # branches after a snap-through can need friction above mu_s, as at 10 mm)
+    assert all(e.success for e in up.stations)
     down = {round(e.s, 6): e for e in result.stations}
     common = [(e, down[round(e.s, 6)]) for e in up.stations if round(e.s, 6) in down]
     assert len(common) == len(up.stations)

@@ -1345,15 +1345,15 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
     :data:`GAP_MAX` from the first end, is a gap of the equilibrium set: neither branch exists
     over it, and the robot moves from the end of the one onto the other.
 
-    Measured 25 Dec at the first nosing of 3-step 145 x 270 mm stairs (1 mm sweep): the rear
-    bogie's rear wheel W7 presses the track onto the nosing from inside the loop up to
-    x_A = 1.19075 m, and from 1.19119 m the track wraps it (poses about 0.01 rad apart, the
-    friction of W7's contact stepping the track's tension at the nosing on the one path and
-    acting at W7 on the other); between, no solve finds an equilibrium from either state, with
-    either track path or from SLSQP's minimum (why, docs/climb.md "Verdict" leaves open). The
-    5 mm sweep steps over the gap (its stations 1.190 and 1.195 m lie outside it);
-    the 1 mm sweep's station 1.191 m falls in it and had been a failed station, so that the
-    two sweeps gave different verdicts.
+    Found 25 Dec at the first nosing of 3-step 145 x 270 mm stairs (1 mm sweep), where the rear
+    bogie's W7 came onto the nosing: 0.44 mm without an equilibrium between the path on which
+    W7 presses the track onto the nosing and the one on which the track wraps it, because the
+    two stepped the tension by W7's friction on different sides of the nosing's capstan factor
+    (since then split, :func:`xxbot.statics.kernels.press_share`, which closed that gap and
+    three more). The 5 mm sweep steps over such a gap (its stations lie outside it); a 1 mm
+    sweep's station may fall in it. Measured after the split, of 70 sweeps at 1 mm (35
+    staircases both ways) one has such a station (the 160 x 305 mm descent's 1.279 m, 0.63 mm
+    between the ends; docs/climb.md, "Verdict").
 
     The stretch's stations stay unverified (``success`` False), with the outcome
     :data:`~xxbot.statics.result.BETWEEN_BRANCHES`, which the verdict allows

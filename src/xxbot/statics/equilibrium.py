@@ -432,7 +432,8 @@ class StationSolver:
         none) and whether it loads its wheel's axle. The traction at a contact of a wheel in
         the loop loads the wheel at the axle (it turns freely); a wheel outside the loop
         presses the track onto a wrapped edge (:meth:`StaticsModel.edge_under`): the friction
-        of that extra normal force steps the tension there, the wheel gets none. The sprocket's
+        of that extra normal force steps the tension there (:meth:`track_forces`), the wheel
+        gets none. The sprocket's
         own contacts step nothing."""
         m = self.model
         _, el_is_w, el_idx, _ = lp.topo.kernel_rows
@@ -470,7 +471,11 @@ class StationSolver:
         edge that deflects the track by ``phi`` it is multiplied by the capstan factor of a point
         with friction ``mu``, ``(cos(phi/2) + mu sin(phi/2)) / (cos(phi/2) - mu sin(phi/2))``, so
         that the edge's tangential reaction is ``mu`` times its normal one (eqs. 19-20 with
-        friction). The last span, into W1, carries ``T_down``; the motor holds
+        friction). A wheel outside the loop that presses the track onto a step edge steps the
+        tension there by its ``mu N``, the share :func:`xxbot.statics.kernels.press_share` of
+        it before the edge's factor and the rest after it (so that the tension is the same on
+        the two track paths where the wheel comes into the loop, on either side of the edge).
+        The last span, into W1, carries ``T_down``; the motor holds
         ``C = r1 (T_down - T_up)`` and puts ``-C`` on SF (through the couple of the two spans on
         the sprocket). Returns ``r`` (9,), ``dq`` (9, 9), ``dtau`` (9,), ``dmu`` (9,),
         ``dlam`` (K, 9) (contacts), ``dy`` (9, P) (the lifts of the pinches, ``pull_dy``:

@@ -432,6 +432,72 @@ def _capstan(mu: float, u: float, den_min: float) -> float:
 
 
 @numba.njit(cache=True)
+def press_share(vx: float, vz: float, din_x: float, din_z: float, dout_x: float,
+                dout_z: float) -> tuple[float, float, float]:
+    """The share ``alpha`` of the friction ``mu N`` of a wheel outside the loop, pressing the
+    track onto a step edge, that steps the tension before the edge's capstan factor (the rest
+    after it), from ``v`` (the wheel's centre minus the edge), the direction ``d_in`` of the
+    span coming into the edge and ``d_out`` of the one leaving it: with ``a = -v . d_in`` and
+    ``b = v . d_out`` (both at most 0 where neither span crosses the wheel; 0 where one is
+    tangent to it at the edge, where the wheel comes into the loop on that span),
+    ``alpha = b / (a + b)``: 1 where the wheel comes into the loop before the edge (its
+    friction then steps the tension across it, before the edge's factor), 0 where it comes in
+    after the edge, continuous between. So the tension does not jump where the track's path
+    changes (measured 25 Dec: with the whole friction stepped after the factor, the tension
+    leaving the edge differed by ``mu N (f - 1)`` between the two paths; where the rear
+    bogie's W7 comes onto the first nosing of 145 x 270 mm stairs, the unwrapped path's
+    equations at the end of the wrapped path's branch were off by 8.3 N on x_A and 7.2 N on
+    z_A, and no equilibrium existed over 0.44 mm of the sweep).
+    ``a`` and ``b`` are clamped at 0 (an iterate's wheel across a span); where
+    both vanish, ``alpha`` is 1/2. Returns ``(alpha, dalpha/da, dalpha/db)``."""
+    a_raw = -(vx * din_x + vz * din_z)
+    b_raw = vx * dout_x + vz * dout_z
+    a, b = min(a_raw, 0.0), min(b_raw, 0.0)
+    den = a + b
+    if den > -1e-15:
+        return 0.5, 0.0, 0.0
+    return (b / den, -b / (den * den) if a_raw < 0.0 else 0.0,
+            a / (den * den) if b_raw < 0.0 else 0.0)
+
+
+@numba.njit(cache=True)
+def _press_share_dq(out, vx, vz, w, j, n, dal_da, dal_db, d, ell, centers, dist, pinch, el_is_w,
+                    el_idx, wheel_jac, span_curvature_min):
+    """``out`` (9,): the derivative in q of :func:`press_share`'s ``alpha`` for wheel ``w`` at
+    the edge at loop position ``j``: through the wheel's centre (``v``) and the two spans'
+    directions, each turning with the wheel at its far end (``dh = g . dc``, as the edge's
+    deflection in :func:`track_forces`; a pinch's span with its centre line, its lift held)."""
+    jin, jout = (j - 1) % n, j
+    for i in range(N_DOF):
+        # da = -(dv . d_in) - (v . perp(d_in)) dh_in, db = dv . d_out + (v . perp(d_out)) dh_out
+        dvx, dvz = wheel_jac[w, 0, i], wheel_jac[w, 1, i]
+        out[i] = (dal_da * -(dvx * d[jin, 0] + dvz * d[jin, 1])
+                  + dal_db * (dvx * d[jout, 0] + dvz * d[jout, 1]))
+    for side in range(2):
+        sp = jin if side == 0 else jout
+        el = jin if side == 0 else (j + 1) % n
+        if not el_is_w[el]:
+            continue
+        if pinch[sp]:
+            spb = (sp + 1) % n
+            ux = (centers[spb, 0] - centers[sp, 0]) / dist[sp]
+            uz = (centers[spb, 1] - centers[sp, 1]) / dist[sp]
+            g0, g1 = -uz / dist[sp], ux / dist[sp]
+        else:
+            den2 = max(ell[sp], span_curvature_min)
+            g0, g1 = -d[sp, 1] / den2, d[sp, 0] / den2
+        row = el_idx[el]
+        # v . perp(d), perp(d) = (-d_z, d_x): a's term is -(v . perp(d_in)) dh_in with
+        # dh_in = -g . dc of the span's start, b's (v . perp(d_out)) dh_out, dh_out = g . dc
+        vp = vx * -d[sp, 1] + vz * d[sp, 0]
+        coef = dal_da * vp if side == 0 else dal_db * vp
+        for i in range(N_DOF):
+            dh = g0 * wheel_jac[row, 0, i] + g1 * wheel_jac[row, 1, i]
+            out[i] += coef * dh
+    return out
+
+
+@numba.njit(cache=True)
 def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever, body_dof,
                  radii, wheel_body, cgap, cnormal, cinterior, r1, span_curvature_min,
                  capstan_den_min, el_is_w, el_idx, centers, d, ell, wrap, pinch, dist, p1, qs,
@@ -499,6 +565,9 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
     dT_y = np.zeros(n_pin)
     dT_q = np.zeros(N_DOF)
     dphi = np.zeros(N_DOF)
+    share = np.zeros(K)
+    dal_k = np.zeros((K, N_DOF))
+    dal_q = np.zeros(N_DOF)
     for i in range(n):
         j = (p1 + i) % n
         if i > 0:
@@ -509,6 +578,32 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
                         dT_mu += lam_c[k]
                         dT_lam[k] += mu
             else:
+                # the wheels outside the loop that press the track onto this edge: the share
+                # alpha of their friction before its capstan factor, the rest after it
+                # (press_share), with alpha's derivative in q
+                jin_, jout_ = (j - 1) % n, j
+                for k in range(K):
+                    if c_pos[k] != j:
+                        continue
+                    w = c_wheel[k]
+                    vx, vz = wheel_pos[w, 0] - centers[j, 0], wheel_pos[w, 1] - centers[j, 1]
+                    al, dal_da, dal_db = press_share(vx, vz, d[jin_, 0], d[jin_, 1],
+                                                     d[jout_, 0], d[jout_, 1])
+                    share[k] = al
+                    fk = mu * lam_c[k]
+                    T += al * fk
+                    dT_mu += al * lam_c[k]
+                    dT_lam[k] += al * mu
+                    if hessian and (dal_da != 0.0 or dal_db != 0.0):
+                        _press_share_dq(dal_q, vx, vz, w, j, n, dal_da, dal_db, d, ell, centers,
+                                        dist, pinch, el_is_w, el_idx, wheel_jac,
+                                        span_curvature_min)
+                        for i2 in range(N_DOF):
+                            dal_k[k, i2] = dal_q[i2]
+                            dT_q[i2] += fk * dal_q[i2]
+                    else:
+                        for i2 in range(N_DOF):
+                            dal_k[k, i2] = 0.0
                 phi = max(-wrap[j], 0.0)
                 u = math.tan(0.5 * phi)
                 kap = _capstan(mu, u, capstan_den_min)
@@ -558,9 +653,13 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
                     dT_y[pin_at[jout]] -= Tp * dk_dphi
                 for k in range(K):
                     if c_pos[k] == j:
-                        T += mu * lam_c[k]
-                        dT_mu += lam_c[k]
-                        dT_lam[k] += mu
+                        fk = mu * lam_c[k]
+                        T += (1.0 - share[k]) * fk
+                        dT_mu += (1.0 - share[k]) * lam_c[k]
+                        dT_lam[k] += (1.0 - share[k]) * mu
+                        if hessian:
+                            for i2 in range(N_DOF):
+                                dT_q[i2] -= fk * dal_k[k, i2]
         T_rows[j, 0] = T
         T_rows[j, 1] = dT_tau
         T_rows[j, 2] = dT_mu
@@ -1568,16 +1667,18 @@ def near_pinch_spans(is_w: np.ndarray, idx: np.ndarray, wheel_pos: np.ndarray,
 
 @numba.njit(cache=True)
 def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx,
-                   wrap, p1, corner_chains, corners, wheel_pos, capstan_den_min):
+                   wrap, p1, corner_chains, corners, wheel_pos, capstan_den_min, d, centers):
     """The terrain's forces of a solution and the track's tensions
     (:func:`xxbot.statics.equilibrium.build_equilibrium`, which documents them): per contact
     ``k`` (wheel, chain, normal force ``N[k]``, zero: not loaded) its normal force along the
     chain's normal and, on a wheel the track wraps (not the sprocket), the traction
     ``mu N`` along the terrain, which steps the track's tension up across the wheel (eq. 18);
     a wheel outside the loop presses the track onto the nearest wrapped corner of its chain,
-    whose tension the friction ``mu N`` steps there. Going round the loop from the sprocket
+    whose tension the friction ``mu N`` steps there, the share :func:`press_share` of it before
+    the edge's capstan factor and the rest after it. Going round the loop from the sprocket
     (``p1``) the tension starts at ``T_up``, is multiplied at each step edge by the capstan
-    factor of its deflection (eqs. 19-20 with friction) and stepped at each wheel.
+    factor of its deflection (eqs. 19-20 with friction) and stepped at each wheel. ``d``,
+    ``centers``: the loop's span directions and element centres.
 
     Returns
     -------
@@ -1595,6 +1696,7 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
     n = el_is_w.shape[0]
     K = c_wheel.shape[0]
     step = np.zeros(n)
+    step_before = np.zeros(n)  # at an edge, before its capstan factor
     ground = np.zeros((n_w, 2))
     normal_mag = np.zeros(n_w)
     moment = np.zeros(n_w)
@@ -1617,7 +1719,12 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
             pe = nearest_wrapped_corner(el_is_w, el_idx, corner_chains, corners, sg,
                                         wheel_pos[w, 0], wheel_pos[w, 1])
             if pe >= 0:
-                step[pe] += mu * Nk
+                jin = (pe - 1) % n
+                al = press_share(wheel_pos[w, 0] - centers[pe, 0],
+                                 wheel_pos[w, 1] - centers[pe, 1], d[jin, 0], d[jin, 1],
+                                 d[pe, 0], d[pe, 1])[0]
+                step_before[pe] += al * (mu * Nk)
+                step[pe] += (1.0 - al) * (mu * Nk)
         f_t = mu * Nk if (w != 0 and pos >= 0) else 0.0
         t0, t1 = n1, -n0  # the terrain's direction: minus the normal turned by +90 degrees
         ground[w, 0] += Nk * n0 + f_t * t0
@@ -1638,7 +1745,8 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
         j = (p1 + i) % n
         if i > 0:
             if not el_is_w[j]:
-                T *= _capstan(mu, math.tan(0.5 * max(-wrap[j], 0.0)), capstan_den_min)
+                T = (T + step_before[j]) * _capstan(mu, math.tan(0.5 * max(-wrap[j], 0.0)),
+                                                    capstan_den_min)
             T += step[j]
         tension[j] = T
     # each wheel's terrain force acts at the point of its rim that gives the moment of its
@@ -1847,7 +1955,7 @@ def station_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
     (ground, normal_mag, _, tension, traction, traction_moment, cp_sum, carries, cpoint,
      has_cpoint) = contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii,
                                   el_is_w, el_idx, wrap, p1, corner_chains, corners, wheel_pos,
-                                  den_min)
+                                  den_min, d, centers)
     (edge_at, edge_force, edge_normal, edge_carries, traction, _, has_point,
      traction_pt) = edge_reactions(el_is_w, d, centers, tension, traction, traction_moment,
                                    cp_sum, thr, c_wheel, carries, normal_mag)

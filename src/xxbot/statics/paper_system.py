@@ -542,7 +542,8 @@ class PaperSystem:
         # and every step edge in the loop (the capstan factor of a point with friction mu)
         self.frictional_edges = self.mobilised
         # a wheel outside the loop touches the terrain only where the track does, at a wrapped
-        # edge: its friction mu N there steps the tension leaving the edge (the core's rule)
+        # edge: its friction mu N there steps the tensions coming in and leaving the edge
+        # (_press_direction, the core's rule)
         self.pressed_edge: dict[int, str] = {}
         for i, (w, f) in enumerate(self.contacts):
             if not self.mobilised or w == "W1" or w in self.loop or f.kind != "vertex":
@@ -680,13 +681,34 @@ class PaperSystem:
         return geo["P"][tr.point], d / math.hypot(*d)
 
     def _pressed_friction(self, u: PaperUnknowns, mu: float,
-                          geo: dict[str, Any]) -> dict[str, float]:
-        """Per step edge, the friction ``mu N`` of the wheels outside the loop that press the
-        track onto it (it acts along the span leaving the edge) [N]."""
-        pressed = dict.fromkeys(geo["edges"], 0.0)
+                          geo: dict[str, Any]) -> dict[str, np.ndarray]:
+        """Per step edge, the force on its piece of track [N] of the friction ``mu N`` of the
+        wheels outside the loop that press the track onto it, along
+        :meth:`_press_direction`."""
+        pressed = {el: np.zeros(2) for el in geo["edges"]}
         for i, el in self.pressed_edge.items():
-            pressed[el] += mu * u.normal[self.labels[i]]
+            pressed[el] = pressed[el] + (mu * u.normal[self.labels[i]]
+                                         * self._press_direction(i, el, geo))
         return pressed
+
+    def _press_direction(self, i: int, el: str, geo: dict[str, Any]) -> np.ndarray:
+        """Along which the friction of contact ``i`` (a wheel outside the loop pressing the
+        track onto edge ``el``) acts on the edge's piece of track: ``alpha d_in + (1 - alpha)
+        d_out``, ``d_in`` and ``d_out`` the directions of the spans coming in and leaving,
+        ``alpha = b / (a + b)`` with ``a = -v . d_in``, ``b = v . d_out`` (each at most 0),
+        ``v`` the wheel's centre minus the edge (1/2 where both vanish). So the tension coming
+        in is stepped by ``alpha mu N`` before the edge and the one leaving by the rest after
+        it, the core's rule (:func:`xxbot.statics.kernels.press_share`): the whole friction
+        steps the span coming in where the wheel comes into the loop on it, the one leaving
+        where it comes in on that one."""
+        path = geo["path"]
+        k = self.loop.index(el)
+        d_in, d_out = path.direction[(k - 1) % len(self.loop)], path.direction[k]
+        v = np.asarray(geo["P"][self.contacts[i][0]], float) - np.asarray(geo["edges"][el][0],
+                                                                         float)
+        a, b = min(-float(v @ d_in), 0.0), min(float(v @ d_out), 0.0)
+        alpha = 0.5 if a + b > -1e-15 else b / (a + b)
+        return alpha * d_in + (1.0 - alpha) * d_out
 
     # -- residuals ----------------------------------------------------------------------
     def residuals(self, z: np.ndarray) -> np.ndarray:
@@ -747,11 +769,10 @@ class PaperSystem:
         mu_e = mu if self.frictional_edges else 0.0
         edge_force = {el: u.edge[int(el[1:])] * (nb + mu_e * tb)
                       for el, (_, nb, tb) in geo["edges"].items()}
-        # a wheel pressing the track onto an edge adds its friction along the leaving span
+        # a wheel pressing the track onto an edge adds its friction along the track
         pressed = self._pressed_friction(u, mu, geo)
-        d_out = {el: path.direction[k] for k, el in enumerate(loop)}
         for el, (pt, _, _) in geo["edges"].items():
-            ext.append((pt, edge_force[el] - pressed[el] * d_out[el]))
+            ext.append((pt, edge_force[el] - pressed[el]))
         # station force of a plain x = s constraint
         if not self.mobilised:
             pt, d = self._station_force_frame(geo)
@@ -776,7 +797,7 @@ class PaperSystem:
             elif el.startswith("E"):
                 # the piece of track over the edge: T_in d_in - T_out d_out = N (nb + mu tb)
                 f = -T[k_in] * path.direction[k_in] + T[k] * path.direction[k]
-                f = f + edge_force[el] - pressed[el] * path.direction[k]
+                f = f + edge_force[el] - pressed[el]
                 res += [f[0] / W, f[1] / W]
             else:
                 # the wheel's moment about its axle / r: r T_out - r T_in - r sum f = 0
@@ -862,8 +883,9 @@ class PaperSystem:
             external(A, sl["NE"] + int(el[1:]), pt, nb)
             if self.frictional_edges:
                 external(B, nc + int(el[1:]), pt, tb)
+        press = {i: self._press_direction(i, el, geo) for i, el in self.pressed_edge.items()}
         for i, el in self.pressed_edge.items():
-            external(B, i, geo["edges"][el][0], -path.direction[self.loop.index(el)])
+            external(B, i, geo["edges"][el][0], -press[i])
         tr = act.traction
         if not self.mobilised:
             pt, d = self._station_force_frame(geo)
@@ -887,7 +909,7 @@ class PaperSystem:
                         B[row + c, nc + int(el[1:])] += tb[c]
                     for i, e_i in self.pressed_edge.items():
                         if e_i == el:
-                            B[row + c, i] -= path.direction[k, c]
+                            B[row + c, i] -= press[i][c]
                 row += 2
             else:
                 A[row, sl["T"] + k] += 1.0
@@ -1091,11 +1113,10 @@ class PaperSystem:
             out[f"{w}_m"] = float(gm[w])
         mu_e = mu if self.frictional_edges else 0.0
         pressed = self._pressed_friction(u, mu, geo)
-        d_out = {el: geo["path"].direction[k] for k, el in enumerate(self.loop)}
         for el, (pt, nb, tb) in geo["edges"].items():
             N = u.edge[int(el[1:])]
             # the friction of a wheel pressing the track onto the edge acts along the track
-            f = N * (nb + mu_e * tb) - pressed[el] * d_out[el]
+            f = N * (nb + mu_e * tb) - pressed[el]
             out[f"{el}_fx"], out[f"{el}_fz"] = (float(v) for v in f)
             out[f"{el}_N"] = float(f @ nb)
             if self.mobilised:
