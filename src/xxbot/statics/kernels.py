@@ -461,6 +461,22 @@ def press_share(vx: float, vz: float, din_x: float, din_z: float, dout_x: float,
 
 
 @numba.njit(cache=True)
+def _span_turn(sp, el, el_is_w, el_idx, centers, d, ell, dist, pinch, span_curvature_min):
+    """``(g0, g1, row)``: the gradient ``g`` of the direction angle of span ``sp`` in the centre
+    of the wheel (``row``) at its end ``el``, ``dh = +-g . dc`` (a pinch's span with its centre
+    line); ``row`` -1 where ``el`` is a step edge (fixed)."""
+    if not el_is_w[el]:
+        return 0.0, 0.0, -1
+    if pinch[sp]:
+        spb = (sp + 1) % el_is_w.shape[0]
+        ux = (centers[spb, 0] - centers[sp, 0]) / dist[sp]
+        uz = (centers[spb, 1] - centers[sp, 1]) / dist[sp]
+        return -uz / dist[sp], ux / dist[sp], el_idx[el]
+    den2 = max(ell[sp], span_curvature_min)
+    return -d[sp, 1] / den2, d[sp, 0] / den2, el_idx[el]
+
+
+@numba.njit(cache=True)
 def _press_share_dq(out, vx, vz, w, j, n, dal_da, dal_db, d, ell, centers, dist, pinch, el_is_w,
                     el_idx, wheel_jac, span_curvature_min):
     """``out`` (9,): the derivative in q of :func:`press_share`'s ``alpha`` for wheel ``w`` at
@@ -475,18 +491,10 @@ def _press_share_dq(out, vx, vz, w, j, n, dal_da, dal_db, d, ell, centers, dist,
                   + dal_db * (dvx * d[jout, 0] + dvz * d[jout, 1]))
     for side in range(2):
         sp = jin if side == 0 else jout
-        el = jin if side == 0 else (j + 1) % n
-        if not el_is_w[el]:
+        g0, g1, row = _span_turn(sp, jin if side == 0 else (j + 1) % n, el_is_w, el_idx,
+                                 centers, d, ell, dist, pinch, span_curvature_min)
+        if row < 0:
             continue
-        if pinch[sp]:
-            spb = (sp + 1) % n
-            ux = (centers[spb, 0] - centers[sp, 0]) / dist[sp]
-            uz = (centers[spb, 1] - centers[sp, 1]) / dist[sp]
-            g0, g1 = -uz / dist[sp], ux / dist[sp]
-        else:
-            den2 = max(ell[sp], span_curvature_min)
-            g0, g1 = -d[sp, 1] / den2, d[sp, 0] / den2
-        row = el_idx[el]
         # v . perp(d), perp(d) = (-d_z, d_x): a's term is -(v . perp(d_in)) dh_in with
         # dh_in = -g . dc of the span's start, b's (v . perp(d_out)) dh_out, dh_out = g . dc
         vp = vx * -d[sp, 1] + vz * d[sp, 0]
@@ -622,19 +630,11 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
                     # d(phi) = d(h_out) - d(h_in), dh = g . (dc_b - dc_a) per span
                     dphi[:] = 0.0
                     for side in range(2):
-                        sp = jin if side == 0 else jout
-                        el = jin if side == 0 else (j + 1) % n
-                        if not el_is_w[el]:
+                        g0, g1, row = _span_turn(
+                            jin if side == 0 else jout, jin if side == 0 else (j + 1) % n,
+                            el_is_w, el_idx, centers, d, ell, dist, pinch, span_curvature_min)
+                        if row < 0:
                             continue
-                        if pinch[sp]:
-                            spb = (sp + 1) % n
-                            ux = (centers[spb, 0] - centers[sp, 0]) / dist[sp]
-                            uz = (centers[spb, 1] - centers[sp, 1]) / dist[sp]
-                            g0, g1 = -uz / dist[sp], ux / dist[sp]
-                        else:
-                            den2 = max(ell[sp], span_curvature_min)
-                            g0, g1 = -d[sp, 1] / den2, d[sp, 0] / den2
-                        row = el_idx[el]
                         for k in range(N_DOF):
                             dphi[k] += g0 * wheel_jac[row, 0, k] + g1 * wheel_jac[row, 1, k]
                     for k in range(N_DOF):
