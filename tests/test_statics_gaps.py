@@ -104,12 +104,10 @@ def test_the_report_from_climb_json_agrees(gap_climb):
 
 
 def test_passes_verdict_lets_a_station_between_branches_pass():
+    """(The elementwise rule: tests/test_statics_verdict.py.) A numpy bool is a bool here."""
     assert passes_verdict(False, -1.0, 5.0, 0.9, True) is True
-    assert passes_verdict(False, 0.1, 0.1, 0.9) is False
-    got = passes_verdict(np.array([False, False, True]), np.array([0.1, 0.1, 0.1]),
-                         np.array([0.1, 0.1, 0.1]), 0.9, np.array([True, False, False]))
-    assert got.tolist() == [True, False, True]
     assert passes_verdict(False, 0.1, 0.1, 0.9, np.bool_(True)) is True
+    assert passes_verdict(False, 0.1, 0.1, 0.9, np.bool_(False)) is False
 
 
 @dataclasses.dataclass(frozen=True)

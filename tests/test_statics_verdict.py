@@ -140,16 +140,22 @@ def test_summary_of_a_failed_climb_is_consistent(robot, base):
     assert row["climbs"] is False and row["outcome"] == "tips_backward"
 
 
-@given(st.lists(st.tuples(st.booleans(), st.floats(-0.05, 0.2), st.floats(0, 2)),
+@given(st.lists(st.tuples(st.booleans(), st.floats(-0.05, 0.2), st.floats(0, 2),
+                          st.booleans()),
                 min_size=1, max_size=20),
        st.floats(0.05, 1.5))
 def test_passes_verdict_is_the_elementwise_rule(rows, mu):
+    """Elementwise, and one station alone the same: ok, a positive margin and friction within
+    mu_s, or a station between two branches (which passes whatever else it says)."""
     ok = np.array([r[0] for r in rows])
     margin = np.array([r[1] for r in rows])
     fr = np.array([r[2] for r in rows])
-    got = passes_verdict(ok, margin, fr, mu)
-    assert got.tolist() == [bool(o and m > 0 and f <= mu) for o, m, f in rows]
-    assert passes_verdict(*rows[0], mu) == got[0]
+    between = np.array([r[3] for r in rows])
+    got = passes_verdict(ok, margin, fr, mu, between)
+    assert got.tolist() == [bool((o and m > 0 and f <= mu) or b) for o, m, f, b in rows]
+    assert passes_verdict(*rows[0][:3], mu, rows[0][3]) == got[0]
+    assert passes_verdict(ok, margin, fr, mu).tolist() == [
+        bool(o and m > 0 and f <= mu) for o, m, f, _ in rows]
 
 
 def test_the_row_counts_the_landings_not_below_the_old_branch(robot, base):
