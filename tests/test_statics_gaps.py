@@ -1,22 +1,24 @@
-"""Gaps of the equilibrium set between two branches (statics.climb._bridge_gaps), and the
-friction of a wheel pressing the track onto an edge, which made some (kernels.press_share).
+"""Stretches without an equilibrium between two branch ends (statics.climb._bridge_gaps),
+and the friction of a wheel pressing the track onto an edge, which made some
+(kernels.press_share).
 
-* The 1 mm rear-first descent of 3-step 160 x 305 mm stairs has a station (1.279 m) in a gap:
-  the branch before it (in the order of travel, 1.280 m), followed on, and the one after it
-  (1.278 m), followed back, both end short of it. Checked here independently of the sweep
-  (Newton walked in 0.05 mm steps from both sides, and a cold start with its SLSQP fallback at
-  the station itself): no equilibrium there. The station is ``between_branches``, not
-  verified, and the verdict passes it as it passes a snap-through: the robot descends, as the
-  5 mm sweep (whose stations step over the gap) says.
-* ``xxbot climb``'s report, built from ``climb.json``, gives the same verdict.
-* The rule's limits on stand-in stations: a wider gap, or a branch that reaches the failed
-  station, is left a failure.
+* Between two branch ends at most GAP_MAX apart, a failed station is solved again from both
+  ends in finer equal steps and from the poses between them (climb._between_ends): on the 1 mm
+  rear-first descent of 3-step 160 x 305 mm stairs the sweep's follows end short of 1.279 m
+  from both sides, and the station is filled, a verified equilibrium on the same branch; the
+  descent then passes as the 5 mm one does.
+* Where nothing is found there, the stretch is a gap of the equilibrium set: its stations are
+  ``between_branches``, not verified, and the verdict passes them as it passes a snap-through
+  (the rule on stand-in stations; the summary, the one-line message and ``xxbot climb``'s
+  report from ``climb.json``, on a climb with one station so marked).
 * Where the rear bogie's W7 comes onto the first nosing of 145 x 270 mm stairs (ascent), the
   track's path changes from W7 pressing the track onto the nosing to W7 wrapped; with the whole
   friction of the pressing wheel stepped after the nosing's capstan factor the two paths
   disagreed there (8 N on the generalised force of z_A) and no equilibrium existed over 0.44
-  mm; with press_share's split they agree to a few newtons and the branch is followed in
-  0.02 mm steps past where it ended before; the Jacobian has the split's derivatives.
+  mm (no solve found one: Newton from either end with either path, from the poses between, the
+  whole solve with SLSQP's minimum, a cold start); with press_share's split the branch is
+  followed in 0.02 mm steps past where it ended before; the Jacobian has the split's
+  derivatives.
 """
 
 from __future__ import annotations
@@ -31,21 +33,19 @@ import xxbot.statics.climb as climb_mod
 from xxbot.description.io import default_robot
 from xxbot.design.envelope import staircase_terrain
 from xxbot.report.tables import climb_summary
-from xxbot.statics.climb import GAP_MAX, climb, get_solver
+from xxbot.statics.climb import climb, get_solver, summarize
 from xxbot.statics.equilibrium import solver_solve
-from xxbot.statics.result import BETWEEN_BRANCHES, passes_verdict
+from xxbot.statics.result import BETWEEN_BRANCHES, ClimbResult, passes_verdict
 
 RISE, RUN, COUNT = 0.160, 0.305, 3
-GAP_STATION = 1.279
+STATION = 1.279
 
 
 @pytest.fixture(scope="module")
-def gap_climb():
-    """The 1 mm rear-first descent of the 160 x 305 mm x 3 stairs, and its solver (of the
-    terrain as the robot travels it, mirrored)."""
-    robot = default_robot()
-    res = climb(robot, staircase_terrain(RISE, RUN, COUNT, "descend"), "descend", 0.001)
-    return res, get_solver(robot, res.terrain, 0.9)
+def descent():
+    """The 1 mm rear-first descent of the 160 x 305 mm x 3 stairs."""
+    return climb(default_robot(), staircase_terrain(RISE, RUN, COUNT, "descend"), "descend",
+                 0.001)
 
 
 def _at(res, s):
@@ -63,38 +63,52 @@ def _walk(solver, e, target, h):
     return e
 
 
-def test_the_station_in_the_gap_has_no_equilibrium_by_any_start(gap_climb):
-    res, solver = gap_climb
-    gap = _at(res, GAP_STATION)
-    # rear first: the sweep runs towards -X
-    before, after = _at(res, GAP_STATION + 0.001), _at(res, GAP_STATION - 0.001)
-    assert gap.outcome == BETWEEN_BRANCHES and not gap.success and not gap.audit.success
-    assert before.success and after.success
-    # both branches end short of the station, closer together than GAP_MAX
-    a_end = _walk(solver, before, GAP_STATION, -5e-5)
-    b_end = _walk(solver, after, GAP_STATION, 5e-5)
-    assert b_end.s < GAP_STATION < a_end.s
-    assert 0 < a_end.s - b_end.s <= GAP_MAX
-    # ... and a cold start at the station, with SLSQP's minimum, finds nothing either
-    cold = solver_solve(solver, GAP_STATION, None, allow_fallback=True)
-    assert not cold.audit.success
-    assert "between two branches" in gap.message and "ends at s = " in gap.message
+def test_a_station_between_two_follows_ends_is_filled(descent):
+    res = descent
+    solver = get_solver(res.robot, res.terrain, 0.9)
+    # the sweep's follow from the station before (rear first: the sweep runs towards -X)
+    # ends short of it ...
+    ms = climb_mod._min_substep(0.001)
+    reach, end, _ = climb_mod._follow(solver, _at(res, STATION + 0.001), _at(res, STATION + 0.002),
+                                      STATION, ms, climb_mod.FILL_SOLVES)
+    assert reach is None and end.s > STATION
+    # ... and the station is a verified equilibrium on that branch, found in finer steps
+    e = _at(res, STATION)
+    assert e.success and e.audit.success
+    assert np.abs(e.q - end.q).max() < 0.01
+    assert all(x.success for x in res.stations)
+    assert res.summary.n_between == 0 and res.success
+    coarse = climb(default_robot(), staircase_terrain(RISE, RUN, COUNT, "descend"), "descend",
+                   0.005)
+    assert coarse.success
 
 
-def test_the_verdict_moves_across_the_gap_as_across_a_snap_through(gap_climb):
-    res, _ = gap_climb
+def _with_one_between(res):
+    """``res`` with one station marked between two branches, as _bridge_gaps marks one."""
+    stations = list(res.stations)
+    k = len(stations) // 2
+    stations[k] = dataclasses.replace(stations[k], success=False, outcome=BETWEEN_BRANCHES,
+                                      message="no equilibrium found; between two branches")
+    summary = summarize(stations, res.direction)
+    return dataclasses.replace(res, stations=tuple(stations), summary=summary,
+                               success=summary.climbed, message=str(summary)), stations[k]
+
+
+def test_the_verdict_passes_a_station_between_branches(descent):
+    res, marked = _with_one_between(descent)
+    assert isinstance(res, ClimbResult)
     sm = res.summary
     assert sm.n_between == 1 and sm.n_failed == 0 and sm.first_failure is None
     assert sm.climbed and res.success
     assert "1 station(s) between two branches" in res.message
-    # the 5 mm sweep, whose stations step over the gap, gives the same verdict
-    coarse = climb(default_robot(), staircase_terrain(RISE, RUN, COUNT, "descend"), "descend",
-                   0.005)
-    assert coarse.success and coarse.summary.n_between == 0
+    # a station that failed otherwise fails the verdict
+    other = dataclasses.replace(marked, outcome="no_equilibrium")
+    stations = [other if x is marked else x for x in res.stations]
+    assert not summarize(stations, res.direction).with_verdict(stations, 0.9).climbed
 
 
-def test_the_report_from_climb_json_agrees(gap_climb):
-    res, _ = gap_climb
+def test_the_report_from_climb_json_agrees(descent):
+    res, _ = _with_one_between(descent)
     data = res.to_dict()
     assert data["summary"]["n_between_branches"] == 1
     rep = climb_summary(data, 0.9)
@@ -121,6 +135,7 @@ class _Station:
     audit: SimpleNamespace
     energy: float = 0.0
     jump: object = None
+    q: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(9))
 
 
 def _stand_in(s, verified):
@@ -129,13 +144,14 @@ def _stand_in(s, verified):
                     SimpleNamespace(success=verified))
 
 
-@pytest.mark.parametrize(("a_end_s", "b_end_s", "reaches", "bridged"), [
-    (1.19075, 1.19119, False, True),
-    (1.1901, 1.1919, False, False),  # 1.8 mm: wider than GAP_MAX
-    (1.19075, 1.19119, True, False),  # the branch before reaches the station: no gap
+@pytest.mark.parametrize(("a_end_s", "b_end_s", "reaches", "found", "marked", "filled"), [
+    (1.19075, 1.19119, False, False, True, False),
+    (1.19075, 1.19119, False, True, False, True),  # found between the ends: filled
+    (1.1901, 1.1919, False, False, False, False),  # 1.8 mm: wider than GAP_MAX
+    (1.19075, 1.19119, True, False, False, False),  # the branch before reaches the station
 ])
-def test_only_a_narrow_gap_both_branches_end_short_of_is_bridged(monkeypatch, a_end_s, b_end_s,
-                                                                 reaches, bridged):
+def test_only_a_narrow_stretch_both_branches_end_short_of_is_filled_or_marked(
+        monkeypatch, a_end_s, b_end_s, reaches, found, marked, filled):
     out = [_stand_in(1.190, True), _stand_in(1.191, False), _stand_in(1.192, True)]
 
     def follow(solver, a_eq, b_eq, s, min_substep, budget, seen=None):
@@ -143,12 +159,22 @@ def test_only_a_narrow_gap_both_branches_end_short_of_is_bridged(monkeypatch, a_
             return (_stand_in(s, True) if reaches else None), _stand_in(a_end_s, True), a_eq
         return None, _stand_in(b_end_s, True), a_eq
 
+    tried = []
+
+    def between_ends(solver, a_end, b_end, s, min_substep):
+        tried.append((a_end.s, b_end.s, s))
+        return _stand_in(s, True) if found else None
+
     monkeypatch.setattr(climb_mod, "_follow", follow)
+    monkeypatch.setattr(climb_mod, "_between_ends", between_ends)
     monkeypatch.setattr(climb_mod, "_jump", lambda end, new, *a, **k: ("jump", end.s, new.s))
     n = climb_mod._bridge_gaps(None, out, 0.001)
-    assert (n == 1) is bridged
-    assert (out[1].outcome == BETWEEN_BRANCHES) is bridged
-    assert (out[2].jump is not None) is bridged
+    assert (n == 1) is marked
+    assert (out[1].outcome == BETWEEN_BRANCHES) is marked
+    assert out[1].audit.success is filled
+    assert (out[2].jump is not None) is marked
+    # the stations between the ends are solved again only where the ends are near
+    assert bool(tried) is (marked or filled)
 
 
 @pytest.fixture(scope="module")

@@ -1338,12 +1338,60 @@ def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
 GAP_MAX = 1e-3
 
 
+#: How much finer than the sweep's smallest sub-step :func:`_between_ends` follows a branch
+#: end on to a station between two branch ends, and with how many solves.
+BETWEEN_SUBSTEP_FRACTION = 1 / 8
+BETWEEN_SOLVES = 24
+
+
+def _between_ends(solver: StationSolver, a_end: Equilibrium, b_end: Equilibrium, s: float,
+                  min_substep: float) -> Equilibrium | None:
+    """A verified equilibrium at ``s``, between the ends ``a_end`` (the branch before it, in
+    the order of travel) and ``b_end`` (the one after it) of two branches: each end followed on
+    to ``s`` in equal steps of at most :data:`BETWEEN_SUBSTEP_FRACTION` of ``min_substep``
+    with the whole solve (at most :data:`BETWEEN_SOLVES` of them, each continuous with the one
+    before), then Newton from their poses interpolated to ``s``, with
+    the active set and multipliers of each; None when none verifies. Measured 25 Dec on the 1
+    mm rear-first descent of 3-step 160 x 305 mm stairs (the robot on the track over three
+    nosings and no wheel, W3 grazing a tread): the sweep's follows ended short of its station
+    1.279 m from both sides (at 1.27912 and 1.27850 m), Newton from the poses interpolated
+    between them does not converge there, nor :func:`_follow` with sub-steps down to 3e-6 m
+    (it halves and doubles them: 1.279008 m), and equal steps of 7.8e-6 m from 1.27912 m reach
+    it."""
+    fine = min_substep * BETWEEN_SUBSTEP_FRACTION
+    for end in (a_end, b_end):
+        # the whole solve (damped and smoothed iterations too) at every step, in equal steps
+        n_steps = math.ceil(abs(s - end.s) / fine - 1e-9)
+        e = end
+        for k in range(1, min(n_steps, BETWEEN_SOLVES) + 1):
+            t = s if k == n_steps else end.s + (s - end.s) * k / n_steps
+            nxt = solver_solve(solver, t, e.extras["warm"], allow_fallback=False)
+            if not (nxt.audit.success and _continuous(e, nxt, t - e.s)):
+                break
+            e = nxt
+            if t == s:
+                return e
+    if b_end.s == a_end.s:
+        return None
+    q = a_end.q + (b_end.q - a_end.q) * ((s - a_end.s) / (b_end.s - a_end.s))
+    for src in (b_end, a_end):
+        w = src.extras["warm"]
+        with np.errstate(over="ignore", invalid="ignore"):
+            e = solver_solve(solver, s, WarmStart(q.copy(), w.active, dict(w.lam)),
+                             allow_fallback=False)
+        if e.audit.success:
+            return e
+    return None
+
+
 def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> int:
     """After the sweep: a failed stretch between two verified stations where the branch of the
     one before it, followed on (:func:`_follow`, :data:`FILL_SOLVES` solves), ends before the
     stretch, and the branch of the one after it, followed back, ends before it too, at most
-    :data:`GAP_MAX` from the first end, is a gap of the equilibrium set: neither branch exists
-    over it, and the robot moves from the end of the one onto the other.
+    :data:`GAP_MAX` from the first end, is solved again from the poses between the two ends
+    (:func:`_between_ends`), and each station found so is placed with its snap-through
+    (:func:`_place`); where none is found, the stretch is a gap of the equilibrium set: neither
+    branch exists over it, and the robot moves from the end of the one onto the other.
 
     Found 25 Dec at the first nosing of 3-step 145 x 270 mm stairs (1 mm sweep), where the rear
     bogie's W7 came onto the nosing: 0.44 mm without an equilibrium between the path on which
@@ -1352,8 +1400,8 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
     (since then split, :func:`xxbot.statics.kernels.press_share`, which closed that gap and
     three more). The 5 mm sweep steps over such a gap (its stations lie outside it); a 1 mm
     sweep's station may fall in it. Measured after the split, of 70 sweeps at 1 mm (35
-    staircases both ways) one has such a station (the 160 x 305 mm descent's 1.279 m, 0.63 mm
-    between the ends; docs/climb.md, "Verdict").
+    staircases both ways) one had such a stretch (the 160 x 305 mm descent's 1.279 m), and
+    there the interpolated poses verify: it is filled (docs/climb.md, "Verdict").
 
     The stretch's stations stay unverified (``success`` False), with the outcome
     :data:`~xxbot.statics.result.BETWEEN_BRANCHES`, which the verdict allows
@@ -1382,6 +1430,16 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
         back, b_end, _ = _follow(solver, after, None, out[j - 1].s, min_substep, FILL_SOLVES)
         gap = sign * (b_end.s - a_end.s)
         if reach is not None or back is not None or not 0 < gap <= GAP_MAX:
+            i = j
+            continue
+        filled = 0
+        for k in range(i, j):
+            e = _between_ends(solver, a_end, b_end, out[k].s, min_substep)
+            if e is not None:
+                _place(solver, out, k, e, "found from the poses between the ends of the branches "
+                       f"of s = {first.s:.4f} and {after.s:.4f} m, interpolated", step)
+                filled += 1
+        if filled:
             i = j
             continue
         note = (f"between two branches: the branch of s = {first.s:.4f} m ends at "
