@@ -1338,8 +1338,8 @@ def _fill_from_landings(solver: StationSolver, out: list[Equilibrium],
 GAP_MAX = 1e-3
 
 
-#: How much finer than the sweep's smallest sub-step :func:`_between_ends` follows a branch
-#: end on to a station between two branch ends, and with how many solves.
+#: The equal steps of :func:`_between_ends` (following a branch end on to a station between
+#: two branch ends) as a fraction of the sweep's smallest sub-step, and the most of them.
 BETWEEN_SUBSTEP_FRACTION = 1 / 8
 BETWEEN_SOLVES = 24
 
@@ -1350,8 +1350,8 @@ def _between_ends(solver: StationSolver, a_end: Equilibrium, b_end: Equilibrium,
     the order of travel) and ``b_end`` (the one after it) of two branches: each end followed on
     to ``s`` in equal steps of at most :data:`BETWEEN_SUBSTEP_FRACTION` of ``min_substep``
     with the whole solve (at most :data:`BETWEEN_SOLVES` of them, each continuous with the one
-    before), then Newton from their poses interpolated to ``s``, with
-    the active set and multipliers of each; None when none verifies. Measured 25 Dec on the 1
+    before), then Newton from their poses interpolated to ``s``, with the active set and
+    multipliers of each; None when none verifies. Measured 25 Dec on the 1
     mm rear-first descent of 3-step 160 x 305 mm stairs (the robot on the track over three
     nosings and no wheel, W3 grazing a tread): the sweep's follows ended short of its station
     1.279 m from both sides (at 1.27912 and 1.27850 m), Newton from the poses interpolated
@@ -1401,7 +1401,8 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
     three more). The 5 mm sweep steps over such a gap (its stations lie outside it); a 1 mm
     sweep's station may fall in it. Measured after the split, of 70 sweeps at 1 mm (35
     staircases both ways) one had such a stretch (the 160 x 305 mm descent's 1.279 m), and
-    there the interpolated poses verify: it is filled (docs/climb.md, "Verdict").
+    there the branch followed on in the finer equal steps reaches the station: it is filled
+    (docs/climb.md, "Verdict").
 
     The stretch's stations stay unverified (``success`` False), with the outcome
     :data:`~xxbot.statics.result.BETWEEN_BRANCHES`, which the verdict allows
@@ -1436,8 +1437,8 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
         for k in range(i, j):
             e = _between_ends(solver, a_end, b_end, out[k].s, min_substep)
             if e is not None:
-                _place(solver, out, k, e, "found from the poses between the ends of the branches "
-                       f"of s = {first.s:.4f} and {after.s:.4f} m, interpolated", step)
+                _place(solver, out, k, e, "found again between the ends of the branches of "
+                       f"s = {first.s:.4f} and {after.s:.4f} m", step)
                 filled += 1
         if filled:
             i = j
