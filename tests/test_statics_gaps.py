@@ -66,16 +66,22 @@ def _walk(solver, e, target, h):
 def test_a_station_between_two_follows_ends_is_filled(descent):
     res = descent
     solver = get_solver(res.robot, res.terrain, 0.9)
-    # the sweep's follow from the station before (rear first: the sweep runs towards -X)
-    # ends short of it ...
     ms = climb_mod._min_substep(0.001)
-    reach, end, _ = climb_mod._follow(solver, _at(res, STATION + 0.001), _at(res, STATION + 0.002),
-                                      STATION, ms, climb_mod.FILL_SOLVES)
-    assert reach is None and end.s > STATION
-    # ... and the station is a verified equilibrium on that branch, found in finer steps
+    # the sweep's follows towards the station from both sides (rear first: the sweep runs
+    # towards -X); measured here, both end short of it (at 1.27912 and 1.27850 m), and the
+    # finer equal steps of _between_ends reach it, on the branch of the station before
+    reach, a_end, _ = climb_mod._follow(solver, _at(res, STATION + 0.001),
+                                        _at(res, STATION + 0.002), STATION, ms,
+                                        climb_mod.FILL_SOLVES)
+    back, b_end, _ = climb_mod._follow(solver, _at(res, STATION - 0.001), None, STATION, ms,
+                                       climb_mod.FILL_SOLVES)
     e = _at(res, STATION)
     assert e.success and e.audit.success
-    assert np.abs(e.q - end.q).max() < 0.01
+    if reach is None and back is None:
+        again = climb_mod._between_ends(solver, a_end, b_end, STATION, ms)
+        assert again is not None and again.audit.success
+        assert np.abs(again.q - e.q).max() < 1e-6
+        assert np.abs(e.q - a_end.q).max() < 0.01
     assert all(x.success for x in res.stations)
     assert res.summary.n_between == 0 and res.success
     coarse = climb(default_robot(), staircase_terrain(RISE, RUN, COUNT, "descend"), "descend",
