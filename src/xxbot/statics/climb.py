@@ -62,6 +62,7 @@ from xxbot.statics.result import (
     Equilibrium,
     Jump,
     first_extreme,
+    station_failure,
 )
 
 #: Smallest sub-step used to follow a branch to its end [m] (and at least
@@ -1072,7 +1073,10 @@ def _advance_branch(solver: StationSolver, prev: Equilibrium, s: float, step: fl
         if a_eq is not prev:
             new.extras["anchor"] = a_eq  # the next station starts where the branch got to
         return new, None
-    return new, _jump(a_eq, new, s, note, released, s_cmp)
+    jump = _jump(a_eq, new, s, note, released, s_cmp)
+    if jump is not None and a_eq is not prev:
+        new.extras["branch_end"] = a_eq  # passed before the snap-through (_branch_ends)
+    return new, jump
 
 
 #: Where a branch ends, the robot lands this far [m] past the last station reached on it
@@ -1462,6 +1466,37 @@ def _bridge_gaps(solver: StationSolver, out: list[Equilibrium], step: float) -> 
     return n
 
 
+def _branch_ends(out: list[Equilibrium], mu_static: float) -> int:
+    """After the sweep: the last state of a branch before its snap-through, a verified
+    equilibrium the robot passes between two of the sweep's stations (found by following the
+    branch to its end, :func:`_follow`), is added as a station of its own where it fails the
+    verdict (:func:`~xxbot.statics.result.station_failure`: the track slips, the robot tips)
+    while the station before it passes: the verdict, taken at the stations, then sees it. Its
+    ``solver`` says so. Measured 25 Dec on 3-step descents: at 175 x 235 mm the friction
+    required rises along a branch to 0.964 just before it ends at 1.2167 m; the 1 mm sweep's
+    stations see it (1.217 m), the 5 mm sweep's (1.220, 1.215 m) did not (0.864 and, after the
+    snap-through, 0.813), so that the 5 mm sweep said the robot descends and the 1 mm one that
+    the track slips (docs/design.md, "Limitations"). In place (the marks of
+    :func:`_advance_branch` removed); returns the number of stations added."""
+    added = 0
+    i = 1
+    while i < len(out):
+        end = out[i].extras.pop("branch_end", None)
+        prev = out[i - 1]
+        if (end is not None and end.success and end.s != prev.s
+                and station_failure(end, mu_static) is not None
+                and station_failure(prev, mu_static) is None):
+            out.insert(i, dataclasses.replace(end, solver=(
+                f"{end.solver}: the end of the branch of s = {prev.s:.4f} m, passed before the "
+                f"snap-through at s = {out[i].s:.4f} m")))
+            added += 1
+            i += 1
+        i += 1
+    for e in out:
+        e.extras.pop("branch_end", None)
+    return added
+
+
 def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
     """After the sweep: in each stretch of stations that are not ``ok`` after the robot was
     about to tip (the last verified station before the stretch, or its first verified ones,
@@ -1661,6 +1696,7 @@ def _sweep(robot: Robot, terrain, mu_static: float, stations_s: np.ndarray, step
     _fill_back(solver, out, step)
     _bridge_gaps(solver, out, step)
     _annotate_falls(solver, out)
+    _branch_ends(out, mu_static)
     return out
 
 
