@@ -1492,8 +1492,6 @@ def _branch_ends(out: list[Equilibrium], mu_static: float) -> int:
             added += 1
             i += 1
         i += 1
-    for e in out:
-        e.extras.pop("branch_end", None)
     return added
 
 

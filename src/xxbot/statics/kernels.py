@@ -589,14 +589,14 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
                 # the wheels outside the loop that press the track onto this edge: the share
                 # alpha of their friction before its capstan factor, the rest after it
                 # (press_share), with alpha's derivative in q
-                jin_, jout_ = (j - 1) % n, j
+                jin, jout = (j - 1) % n, j
                 for k in range(K):
                     if c_pos[k] != j:
                         continue
                     w = c_wheel[k]
                     vx, vz = wheel_pos[w, 0] - centers[j, 0], wheel_pos[w, 1] - centers[j, 1]
-                    al, dal_da, dal_db = press_share(vx, vz, d[jin_, 0], d[jin_, 1],
-                                                     d[jout_, 0], d[jout_, 1])
+                    al, dal_da, dal_db = press_share(vx, vz, d[jin, 0], d[jin, 1],
+                                                     d[jout, 0], d[jout, 1])
                     share[k] = al
                     fk = mu * lam_c[k]
                     T += al * fk
@@ -609,9 +609,6 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
                         for i2 in range(N_DOF):
                             dal_k[k, i2] = dal_q[i2]
                             dT_q[i2] += fk * dal_q[i2]
-                    else:
-                        for i2 in range(N_DOF):
-                            dal_k[k, i2] = 0.0
                 phi = max(-wrap[j], 0.0)
                 u = math.tan(0.5 * phi)
                 kap = _capstan(mu, u, capstan_den_min)
@@ -624,7 +621,6 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
                     dk_du = mu / capstan_den_min
                 # an edge the track turns the other way passes the tension on unchanged
                 dk_dphi = 0.5 * (1.0 + u * u) * dk_du if wrap[j] < 0 else 0.0
-                jin, jout = (j - 1) % n, j
                 Tp = T
                 if hessian:
                     # d(phi) = d(h_out) - d(h_in), dh = g . (dc_b - dc_a) per span

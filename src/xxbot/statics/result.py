@@ -35,6 +35,10 @@ from typing import Any
 
 import numpy as np
 
+#: The outcome of a station in a gap of the equilibrium set between the end of one branch and
+#: the start of the next, across which the robot snaps (:func:`xxbot.statics.climb._bridge_gaps`):
+#: no equilibrium there (not ``success``), but part of a snap-through, which the verdict allows.
+BETWEEN_BRANCHES = "between_branches"
 #: Named outcomes of a station (``Equilibrium.outcome``).
 OUTCOMES: tuple[str, ...] = (
     "ok",
@@ -44,12 +48,8 @@ OUTCOMES: tuple[str, ...] = (
     "body_strikes_terrain",
     "track_would_stretch",
     "no_equilibrium",
-    "between_branches",
+    BETWEEN_BRANCHES,
 )
-#: The outcome of a station in a gap of the equilibrium set between the end of one branch and
-#: the start of the next, across which the robot snaps (:func:`xxbot.statics.climb._bridge_gaps`):
-#: no equilibrium there (not ``success``), but part of a snap-through, which the verdict allows.
-BETWEEN_BRANCHES = "between_branches"
 
 Point = tuple[float, float]
 
