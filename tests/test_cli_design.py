@@ -114,18 +114,21 @@ def test_envelope_small_grid(capsys, tmp_path):
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
-    """A one-parameter study and a short optimisation on the quasi-static climb of one
-    120 x 250 mm step: the files are written, the optimised robot file loads, and the optimum
-    beats the start. There the worst margin is on the floor and falls smoothly as the S2
-    preload rises (measured 23 Dec: 109.26, 109.04 and 108.81 mm at 320, 400 and 480 N), so
-    two Nelder-Mead iterations find a lower preload that is better (368 N, +0.09 mm); each
-    design's climb takes 0.5-2.2 s there, against 9-13 s for a 140 mm step."""
+    """A one-parameter study and a short optimisation on the quasi-static climb of two
+    120 x 250 mm steps at 10 mm: the files are written, the optimised robot file loads, and the
+    optimum beats the start. There the worst margin is on the second tread and rises a little
+    with the S2 preload up to about 440 N (measured 25 Dec, session 30: 23.748, 23.766 and
+    23.768 mm at 320, 400 and 440 N, 23.766 mm at 480 N), so that the sensitivity is positive
+    and two Nelder-Mead iterations find a higher preload that is better. Until session 30 the
+    test climbed one step at 100 mm, whose stations straddled the stretch where S1 bottoms out
+    (0.89-0.925 m at 5 mm): the search between stations (``climb._refine_extremes``) finds it
+    now, and the default design no longer climbs there."""
     pytest.importorskip("xxbot.statics.climb", reason="the quasi-static solver")
     from xxbot.description.io import default_robot, load_robot
 
     p0 = default_robot().spring("S2").preload
     name = "springs.S2.preload_N"
-    common = ["--stairs", "120", "250", "--steps", "1", "--step-mm", "100", "--no-progress",
+    common = ["--stairs", "120", "250", "--steps", "2", "--step-mm", "10", "--no-progress",
               "--jobs", "2"]
     code, stdout, err = _run(capsys, "study", "--param", f"{name}={p0 * 0.8:g},{p0 * 1.2:g}",
                              "--metric", "worst_margin", *common, "--out", str(tmp_path / "s"))
@@ -133,7 +136,7 @@ def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
     ranking = list(csv.DictReader((tmp_path / "s" / "sensitivity.csv").open()))
     assert [r["param"] for r in ranking] == [name]
     assert float(ranking[0]["base"]) == pytest.approx(p0)
-    assert float(ranking[0]["dM_dp"]) < 0
+    assert float(ranking[0]["dM_dp"]) > 0
     assert (tmp_path / "s" / "sensitivity.png").is_file()
 
     code, stdout, err = _run(capsys, "optimize", "--param", f"{name}={p0 * 0.8:g}:{p0 * 1.2:g}",
@@ -146,7 +149,7 @@ def test_study_and_optimize_on_the_real_climb(capsys, tmp_path):
     assert robot.spring("S2").preload == pytest.approx(data["best"]["params"][name])
     assert data["start"]["feasible"] and data["best"]["feasible"]
     assert data["best"]["objective"] > data["start"]["objective"]
-    assert data["best"]["params"][name] < p0
+    assert data["best"]["params"][name] > p0
     assert data["improvement"] == pytest.approx(
         data["best"]["objective"] - data["start"]["objective"])
     assert (tmp_path / "o" / "before_after.png").is_file()

@@ -27,12 +27,13 @@ def test_a_climb_runs_with_fewer_collections_and_restores_the_collector(collecto
     seen = []
 
     def look(k, n, station):
-        seen.append((gc.get_threshold()[0], gc.get_freeze_count()))
+        seen.append((gc.get_threshold()[0], gc.get_freeze_count(), n))
 
     res = climb(default_robot(), Terrain.staircase(0.14, 0.25, 1), "ascend", 0.05,
                 progress=look)
-    assert res.stations and len(seen) == len(res.stations)
-    assert all(young >= YOUNG_THRESHOLD and frozen > 0 for young, frozen in seen)
+    # once a station of the sweep's grid (the passes after it may add stations off the grid)
+    assert res.stations and len(seen) == seen[0][2] <= len(res.stations)
+    assert all(young >= YOUNG_THRESHOLD and frozen > 0 for young, frozen, _ in seen)
     assert gc.get_threshold() == collector
     assert gc.get_freeze_count() == 0
 

@@ -33,8 +33,9 @@ def robot():
 
 @pytest.fixture(scope="module")
 def base(robot):
-    """The default design up one 140 x 250 mm step at 100 mm: every station ok (measured)."""
-    res = climb(robot, staircase_terrain(0.14, 0.25, 1, "ascend"), "ascend", 0.1)
+    """The default design up two 140 x 250 mm steps at 100 mm: every station ok (measured;
+    one step bottoms S1 out on the top landing, which the search between stations finds)."""
+    res = climb(robot, staircase_terrain(0.14, 0.25, 2, "ascend"), "ascend", 0.1)
     assert all(e.success for e in res.stations), res.message
     fr = sorted({e.friction_required for e in res.stations})
     assert fr[-1] > 0.05  # some station needs traction

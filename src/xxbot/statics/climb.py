@@ -1495,6 +1495,127 @@ def _branch_ends(out: list[Equilibrium], mu_static: float) -> int:
     return added
 
 
+#: The verdict's continuous limits searched between stations (:func:`_refine_extremes`): a name
+#: and the band [the quantity's unit] within which a station's value, at a sampled extreme,
+#: is near enough to its limit to be searched around. Measured 25 Dec (session 30) on 35 grid
+#: staircases both ways, 5 mm against 1 mm sweeps, on 22747 intervals of one branch between
+#: two 5 mm stations: the 1 mm stations inside exceed the larger of the two ends' friction
+#: required by up to 0.021 (0.0028 where the ends need 0.85-0.9), fall below the smaller
+#: stability margin by up to 8.4 mm (5.2 mm where it is below 20 mm) and below the smaller
+#: subframe clearance by up to 1.4 mm. The bands are about 2.5 times those.
+REFINE_BANDS = (("friction", 0.05), ("margin", 0.02), ("clearance", 0.005),
+                ("bump", 0.005))
+
+
+def _excess(e: Equilibrium, name: str, mu_static: float, min_length: np.ndarray) -> float:
+    """How far the station ``e`` lies beyond one of the verdict's limits (negative: inside
+    it): the friction required over ``mu_static``, the stability margin and the subframe
+    clearance below zero [m], a spring's length below its bump stop ``min_length`` [m]."""
+    if name == "friction":
+        return float(e.friction_required) - mu_static
+    if name == "margin":
+        return -float(e.stability.margin)
+    if name == "clearance":
+        return -float(e.clearance)
+    r = e.reported
+    lengths = (r.spring_length if r is not None
+               else np.array([sp.length for sp in e.springs], dtype=float))
+    return float(np.max(min_length - lengths))
+
+
+def _peak_between(solver: StationSolver, trio: list[Equilibrium], name: str,
+                  mu_static: float, min_length: np.ndarray, step: float
+                  ) -> Equilibrium | None:
+    """A verified state between the outer two of ``trio`` (three stations of one branch, the
+    middle one the sampled extreme of ``name``) that fails the verdict, searched for by
+    halving: full Newton steps (:func:`~xxbot.statics.equilibrium.quick_solve`) from the
+    branch's secant predictor at the midpoints either side of the extreme, the new extreme and
+    its neighbours kept, until the spacing falls below ``min_substep``. A solution not
+    continuous with the extreme (another branch) ends the search on that side. None when no
+    such state is found, or the state found is one where the robot tips and falls to a
+    stable state below it (:func:`_falls_to_rest`). ``step``: the sweep's step."""
+    min_substep = _min_substep(step)
+    failed: set[float] = set()  # the sub-steps that gave no state on the branch
+    while True:
+        left, mid, right = trio
+        points = [left]
+        for outer in (left, right):
+            t = 0.5 * (outer.s + mid.s)
+            e = None
+            if abs(t - mid.s) >= min_substep * (1.0 - 1e-9) and t not in failed:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    e = quick_solve(solver, t, _predicted(mid, outer, t))
+                if e is None or not (e.audit.success and _continuous(mid, e, t - mid.s)):
+                    failed.add(t)
+                    e = None
+            if e is not None:
+                if station_failure(e, mu_static) is not None:
+                    return None if _falls_to_rest(solver, e, mid, step) else e
+                points.append(e)
+            if outer is left:
+                points.append(mid)
+        points.append(right)
+        values = [_excess(e, name, mu_static, min_length) for e in points[1:-1]]
+        k = int(np.argmax(values)) + 1
+        new = points[k - 1:k + 2]
+        if all(a is b for a, b in zip(new, trio, strict=True)):
+            return None  # no sub-step left on either side
+        trio = new
+
+
+def _falls_to_rest(solver: StationSolver, e: Equilibrium, before: Equilibrium,
+                   step: float) -> bool:
+    """Whether the verified state ``e``, in which the robot tips, falls to a stable state
+    below it at its station (:func:`_land` with ``fall=True``, as the sweep does at a station
+    where its branch goes on tipping, :func:`_advance`): a snap-through the verdict passes."""
+    if not (e.outcome in TIPS or (e.success and not e.stability.margin > 0)):
+        return False
+    new, _, released, _ = _land(solver, e, before, e.s, step, fall=True)
+    return new is not e and new.success and released > ENERGY_TOL
+
+
+def _refine_extremes(solver: StationSolver, out: list[Equilibrium], step: float,
+                     mu_static: float) -> int:
+    """After the sweep: where a station passes the verdict at a sampled extreme of one of its
+    continuous limits (:data:`REFINE_BANDS`: the friction required, the stability margin, the
+    subframe clearance, a spring's distance to its bump stop) within the limit's band, with
+    both neighbours on its branch and passing too, the branch between the neighbours is
+    searched for a state that fails (:func:`_peak_between`); one found is added as a station
+    of its own, in the order of travel, its ``solver`` saying so: the verdict taken at the
+    stations then sees a peak that fell between them (docs/design.md, "Limitations"). In
+    place; returns the number of stations added."""
+    min_length = np.asarray(solver.model.Lmin, dtype=float)
+    added = 0
+    i = 1
+    while i < len(out) - 1:
+        trio = out[i - 1:i + 2]
+        left, mid, right = trio
+        if (mid.jump is None and right.jump is None
+                and all(e.success and station_failure(e, mu_static) is None for e in trio)
+                and abs(mid.s - left.s) <= step * (1 + 1e-9)
+                and abs(right.s - mid.s) <= step * (1 + 1e-9)
+                and _continuous(left, mid, mid.s - left.s)
+                and _continuous(mid, right, right.s - mid.s)):
+            for name, band in REFINE_BANDS:
+                v = [_excess(e, name, mu_static, min_length) for e in trio]
+                if not (v[1] > -band and v[1] >= v[0] and v[1] >= v[2]):
+                    continue
+                found = _peak_between(solver, list(trio), name, mu_static, min_length,
+                                      step)
+                if found is None:
+                    continue
+                found = dataclasses.replace(found, solver=(
+                    f"{found.solver}: between the stations s = {left.s:.4f} and "
+                    f"{right.s:.4f} m, where the {name} peaks"))
+                j = i if (found.s - mid.s) * (mid.s - left.s) < 0 else i + 1
+                out.insert(j, found)
+                added += 1
+                i += 1
+                break
+        i += 1
+    return added
+
+
 def _annotate_falls(solver: StationSolver, out: list[Equilibrium]) -> int:
     """After the sweep: in each stretch of stations that are not ``ok`` after the robot was
     about to tip (the last verified station before the stretch, or its first verified ones,
@@ -1695,6 +1816,7 @@ def _sweep(robot: Robot, terrain, mu_static: float, stations_s: np.ndarray, step
     _bridge_gaps(solver, out, step)
     _annotate_falls(solver, out)
     _branch_ends(out, mu_static)
+    _refine_extremes(solver, out, step, mu_static)
     return out
 
 
