@@ -1500,21 +1500,23 @@ def _branch_ends(out: list[Equilibrium], mu_static: float) -> int:
 #: is near enough to its limit to be searched around. Measured 25 Dec (session 30) on 35 grid
 #: staircases both ways, 5 mm against 1 mm sweeps, on 22747 intervals of one branch between
 #: two 5 mm stations: the 1 mm stations inside exceed the larger of the two ends' friction
-#: required by up to 0.021 (0.0028 where the ends need 0.85-0.9), fall below the smaller
-#: stability margin by up to 8.4 mm (5.2 mm where it is below 20 mm) and below the smaller
-#: subframe clearance by up to 1.4 mm. The bands are about 2.5 times those.
-REFINE_BANDS = (("friction", 0.05), ("margin", 0.02), ("clearance", 0.005),
-                ("bump", 0.005))
+#: required by up to 0.021 (0.0028 where the ends need 0.85-0.9) and fall below the smaller
+#: subframe clearance by up to 1.4 mm; the bands are about 2.5 times those. The stability
+#: margin is not searched: where it reaches zero the robot tips over a support, which the
+#: sweep meets as the end of a branch (a fall or a snap-through, whose landing is searched for
+#: at a station: :func:`_advance`, :func:`_land`), not as a failure in itself. Searched too
+#: (the same day, in a trial), the 5 mm rear-first descent of 3-step 175 x 305 mm stairs
+#: found the robot balanced on a nosing alone at 1.5725 m (margin 0, W4 just off), where the
+#: 1 mm sweep's branch ends and snaps through (pitch +0.86 deg) onto the next nosing.
+REFINE_BANDS = (("friction", 0.05), ("clearance", 0.005), ("bump", 0.005))
 
 
 def _excess(e: Equilibrium, name: str, mu_static: float, min_length: np.ndarray) -> float:
     """How far the station ``e`` lies beyond one of the verdict's limits (negative: inside
-    it): the friction required over ``mu_static``, the stability margin and the subframe
-    clearance below zero [m], a spring's length below its bump stop ``min_length`` [m]."""
+    it): the friction required over ``mu_static``, the subframe clearance below zero [m], a
+    spring's length below its bump stop ``min_length`` [m]."""
     if name == "friction":
         return float(e.friction_required) - mu_static
-    if name == "margin":
-        return -float(e.stability.margin)
     if name == "clearance":
         return -float(e.clearance)
     r = e.reported
@@ -1530,10 +1532,11 @@ def _peak_between(solver: StationSolver, trio: list[Equilibrium], name: str,
     middle one the sampled extreme of ``name``) that fails the verdict, searched for by
     halving: full Newton steps (:func:`~xxbot.statics.equilibrium.quick_solve`) from the
     branch's secant predictor at the midpoints either side of the extreme, the new extreme and
-    its neighbours kept, until the spacing falls below ``min_substep``. A solution not
-    continuous with the extreme (another branch) ends the search on that side. None when no
-    such state is found, or the state found is one where the robot tips and falls to a
-    stable state below it (:func:`_falls_to_rest`). ``step``: the sweep's step."""
+    its neighbours kept, down to the sweep's smallest sub-step (:func:`_min_substep`). A
+    solution not continuous with the extreme (another branch) ends the search on that side.
+    None when no
+    such state is found, or where the state found is one in which the robot tips (not a
+    failure between stations: :data:`REFINE_BANDS`). ``step``: the sweep's step."""
     min_substep = _min_substep(step)
     failed: set[float] = set()  # the sub-steps that gave no state on the branch
     while True:
@@ -1549,8 +1552,10 @@ def _peak_between(solver: StationSolver, trio: list[Equilibrium], name: str,
                     failed.add(t)
                     e = None
             if e is not None:
-                if station_failure(e, mu_static) is not None:
-                    return None if _falls_to_rest(solver, e, mid, step) else e
+                why = station_failure(e, mu_static)
+                if why is not None:
+                    # a state in which the robot tips ends the branch there (see REFINE_BANDS)
+                    return None if why[0] in TIPS else e
                 points.append(e)
             if outer is left:
                 points.append(mid)
@@ -1563,22 +1568,11 @@ def _peak_between(solver: StationSolver, trio: list[Equilibrium], name: str,
         trio = new
 
 
-def _falls_to_rest(solver: StationSolver, e: Equilibrium, before: Equilibrium,
-                   step: float) -> bool:
-    """Whether the verified state ``e``, in which the robot tips, falls to a stable state
-    below it at its station (:func:`_land` with ``fall=True``, as the sweep does at a station
-    where its branch goes on tipping, :func:`_advance`): a snap-through the verdict passes."""
-    if not (e.outcome in TIPS or (e.success and not e.stability.margin > 0)):
-        return False
-    new, _, released, _ = _land(solver, e, before, e.s, step, fall=True)
-    return new is not e and new.success and released > ENERGY_TOL
-
-
 def _refine_extremes(solver: StationSolver, out: list[Equilibrium], step: float,
                      mu_static: float) -> int:
     """After the sweep: where a station passes the verdict at a sampled extreme of one of its
-    continuous limits (:data:`REFINE_BANDS`: the friction required, the stability margin, the
-    subframe clearance, a spring's distance to its bump stop) within the limit's band, with
+    continuous limits (:data:`REFINE_BANDS`: the friction required, the subframe clearance, a
+    spring's distance to its bump stop) within the limit's band, with
     both neighbours on its branch and passing too, the branch between the neighbours is
     searched for a state that fails (:func:`_peak_between`); one found is added as a station
     of its own, in the order of travel, its ``solver`` saying so: the verdict taken at the
@@ -1593,9 +1587,7 @@ def _refine_extremes(solver: StationSolver, out: list[Equilibrium], step: float,
         if (mid.jump is None and right.jump is None
                 and all(e.success and station_failure(e, mu_static) is None for e in trio)
                 and abs(mid.s - left.s) <= step * (1 + 1e-9)
-                and abs(right.s - mid.s) <= step * (1 + 1e-9)
-                and _continuous(left, mid, mid.s - left.s)
-                and _continuous(mid, right, right.s - mid.s)):
+                and abs(right.s - mid.s) <= step * (1 + 1e-9)):
             for name, band in REFINE_BANDS:
                 v = [_excess(e, name, mu_static, min_length) for e in trio]
                 if not (v[1] > -band and v[1] >= v[0] and v[1] >= v[2]):
