@@ -26,7 +26,11 @@ verified state one step of a regular flight back, moved a step on (the same stat
 further down or up the stairs), or by a cold start (:func:`_recover`); after the sweep, a failed
 (or tipping) station just before a verified one is solved by following that one's branch back
 (:func:`_fill_back`). Each such station is a verified equilibrium reached by a snap-through from
-the last verified station, recorded and compared in energy as a landing.
+the last verified station, recorded and compared in energy as a landing. Off the grid, the
+sweep adds two kinds of verified station where they fail the verdict while the stations around
+them pass: a branch's last state before its snap-through (:func:`_branch_ends`) and a state
+between two stations of one branch where the friction required, the subframe clearance or a
+spring's distance to its bump stop crosses its limit (:func:`_refine_extremes`).
 """
 
 from __future__ import annotations
