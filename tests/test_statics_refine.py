@@ -25,6 +25,7 @@ from xxbot.statics.equilibrium import WarmStart
 from xxbot.statics.result import station_failure
 
 RISE, RUN, COUNT = 0.13, 0.32, 3
+ADDED = "between the stations s ="  # what an added station's solver says
 
 
 def _off_grid(result):
@@ -47,10 +48,10 @@ def sweeps():
 
 def test_the_spring_on_its_stop_between_two_stations_is_a_station(sweeps):
     coarse = sweeps[0.005]
-    added = [e for e in _off_grid(coarse) if "peaks" in e.solver]
+    added = [e for e in _off_grid(coarse) if ADDED in e.solver]
     assert len(added) == 1
     e = added[0]
-    assert "bump" in e.solver
+    assert "bump stop" in e.solver
     assert e.audit.success  # a verified equilibrium ...
     assert e.outcome == "spring_bottomed_out"  # ... with a spring on its bump stop
     k = coarse.stations.index(e)
@@ -72,7 +73,7 @@ def test_the_coarse_verdict_now_agrees_with_the_fine_one(sweeps):
                                                             abs=0.002)
     # nothing else changed: the refinement only adds stations
     assert len(coarse.stations) == len(unrefined.stations) + 1
-    grid = [e for e in coarse.stations if "peaks" not in e.solver]
+    grid = [e for e in coarse.stations if ADDED not in e.solver]
     assert all((a.q == b.q).all() and a.outcome == b.outcome
                for a, b in zip(grid, unrefined.stations, strict=True))
 
@@ -80,7 +81,7 @@ def test_the_coarse_verdict_now_agrees_with_the_fine_one(sweeps):
 def test_every_station_the_refinement_adds_is_verified_and_fails(sweeps):
     for result in (sweeps[0.005], sweeps[0.001]):
         for e in result.stations:
-            if "peaks" in e.solver:
+            if ADDED in e.solver:
                 assert e.audit.success
                 assert station_failure(e, result.mu_static) is not None
 
@@ -155,7 +156,7 @@ def test_a_peak_between_stations_is_found_and_put_in_order(u, width, r, rear_fir
     assert added == 1
     new = [e for e in out if all(e is not b for b in before)]
     assert len(new) == 1 and new[0].friction_required > 0.9
-    assert "friction peaks" in new[0].solver
+    assert ADDED in new[0].solver and "the friction required peaks" in new[0].solver
     assert [e for e in out if e is not new[0]] == before  # nothing else changed
     s = np.array([e.s for e in out])
     assert (np.diff(s) < 0).all() if rear_first else (np.diff(s) > 0).all()  # order of travel

@@ -1499,9 +1499,10 @@ def _branch_ends(out: list[Equilibrium], mu_static: float) -> int:
     return added
 
 
-#: The verdict's continuous limits searched between stations (:func:`_refine_extremes`): a name
-#: and the band [the quantity's unit] within which a station's value, at a sampled extreme,
-#: is near enough to its limit to be searched around. Measured 25 Dec (session 30) on 35 grid
+#: The verdict's continuous limits searched between stations (:func:`_refine_extremes`): a name,
+#: the band [the quantity's unit] within which a station's value, at a sampled extreme, is
+#: near enough to its limit to be searched around, and what the added station's ``solver``
+#: says of the extreme. Measured 25 Dec (session 30) on 35 grid
 #: staircases both ways, 5 mm against 1 mm sweeps, on 22747 intervals of one branch between
 #: two 5 mm stations: the 1 mm stations inside exceed the larger of the two ends' friction
 #: required by up to 0.021 (0.0028 where the ends need 0.85-0.9) and fall below the smaller
@@ -1512,7 +1513,9 @@ def _branch_ends(out: list[Equilibrium], mu_static: float) -> int:
 #: (the same day, in a trial), the 5 mm rear-first descent of 3-step 175 x 305 mm stairs
 #: found the robot balanced on a nosing alone at 1.5725 m (margin 0, W4 just off), where the
 #: 1 mm sweep's branch ends and snaps through (pitch +0.86 deg) onto the next nosing.
-REFINE_BANDS = (("friction", 0.05), ("clearance", 0.005), ("bump", 0.005))
+REFINE_BANDS = (("friction", 0.05, "the friction required peaks"),
+                ("clearance", 0.005, "the subframe clearance is smallest"),
+                ("bump", 0.005, "a spring comes nearest its bump stop"))
 
 
 def _excess(e: Equilibrium, name: str, mu_static: float, min_length: np.ndarray) -> float:
@@ -1538,9 +1541,8 @@ def _peak_between(solver: StationSolver, trio: list[Equilibrium], name: str,
     branch's secant predictor at the midpoints either side of the extreme, the new extreme and
     its neighbours kept, down to the sweep's smallest sub-step (:func:`_min_substep`). A
     solution not continuous with the extreme (another branch) ends the search on that side.
-    None when no
-    such state is found, or where the state found is one in which the robot tips (not a
-    failure between stations: :data:`REFINE_BANDS`). ``step``: the sweep's step."""
+    None when no such state is found, or where the state found is one in which the robot tips
+    (not a failure between stations: :data:`REFINE_BANDS`). ``step``: the sweep's step."""
     min_substep = _min_substep(step)
     failed: set[float] = set()  # the sub-steps that gave no state on the branch
     while True:
@@ -1576,9 +1578,9 @@ def _refine_extremes(solver: StationSolver, out: list[Equilibrium], step: float,
                      mu_static: float) -> int:
     """After the sweep: where a station passes the verdict at a sampled extreme of one of its
     continuous limits (:data:`REFINE_BANDS`: the friction required, the subframe clearance, a
-    spring's distance to its bump stop) within the limit's band, with
-    both neighbours on its branch and passing too, the branch between the neighbours is
-    searched for a state that fails (:func:`_peak_between`); one found is added as a station
+    spring's distance to its bump stop) within the limit's band, with both neighbours passing
+    too and no snap-through between them, the branch between the neighbours is searched for
+    a state that fails (:func:`_peak_between`); one found is added as a station
     of its own, in the order of travel, its ``solver`` saying so: the verdict taken at the
     stations then sees a peak that fell between them (docs/design.md, "Limitations"). In
     place; returns the number of stations added."""
@@ -1592,7 +1594,7 @@ def _refine_extremes(solver: StationSolver, out: list[Equilibrium], step: float,
                 and all(e.success and station_failure(e, mu_static) is None for e in trio)
                 and abs(mid.s - left.s) <= step * (1 + 1e-9)
                 and abs(right.s - mid.s) <= step * (1 + 1e-9)):
-            for name, band in REFINE_BANDS:
+            for name, band, extreme in REFINE_BANDS:
                 v = [_excess(e, name, mu_static, min_length) for e in trio]
                 if not (v[1] > -band and v[1] >= v[0] and v[1] >= v[2]):
                     continue
@@ -1602,7 +1604,7 @@ def _refine_extremes(solver: StationSolver, out: list[Equilibrium], step: float,
                     continue
                 found = dataclasses.replace(found, solver=(
                     f"{found.solver}: between the stations s = {left.s:.4f} and "
-                    f"{right.s:.4f} m, where the {name} peaks"))
+                    f"{right.s:.4f} m, where {extreme}"))
                 j = i if (found.s - mid.s) * (mid.s - left.s) < 0 else i + 1
                 out.insert(j, found)
                 added += 1
