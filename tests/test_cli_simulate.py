@@ -233,3 +233,28 @@ def test_descend_starts_on_the_top_landing_and_drives_in_reverse(tmp_path, capsy
     head = rows[0].split(",")
     speed = [float(r.split(",")[head.index("sprocket_speed_deg_s")]) for r in rows[-20:]]
     assert np.median(speed) < 0
+
+
+def test_the_progress_bar_follows_the_simulated_time(monkeypatch):
+    """On a terminal the bar shows the simulated time against the run's longest duration,
+    which it learns from the simulation's first call; ``--no-progress`` turns it off."""
+    import sys
+
+    from xxbot.cli.simulate import time_bar
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    err = Terminal()
+    monkeypatch.setattr(sys, "stderr", err)
+    bar, callback = time_bar(True)
+    for t in (0.002, 0.5, 2.0):
+        callback(t, 40.0)
+    bar.close()
+    assert bar.total == 40.0 and bar.n == pytest.approx(2.0)
+    assert "2.0/40.0 s simulated" in err.getvalue()
+    bar, callback = time_bar(False)
+    callback(1.0, 10.0)
+    bar.close()
+    assert bar.disable

@@ -82,6 +82,26 @@ def _check_links(robot, cfg) -> None:
         raise InputError("--links", exc.reason) from None
 
 
+def time_bar(enabled: bool):
+    """A tqdm bar on stderr (shown on a terminal) of the simulated time against the run's
+    longest duration, and the callback that drives it: the simulation calls
+    ``callback(t, duration)`` at every sample. The duration is known only once the model is
+    built (by default it follows the speed: a slow drive is a long run), so the bar learns it
+    from the first call."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=0, desc="simulate", unit="s", disable=None if enabled else True,
+               file=sys.stderr, dynamic_ncols=True, leave=True,
+               bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} s simulated [{elapsed}<{remaining}]")
+
+    def callback(t: float, duration: float) -> None:
+        if bar.total != duration:
+            bar.total = float(duration)
+        bar.update(float(t) - bar.n)
+
+    return bar, callback
+
+
 @click.command("simulate")
 @robot_option
 @click.option("--stairs", nargs=3, type=(float, float, int), default=None,
@@ -103,6 +123,7 @@ def _check_links(robot, cfg) -> None:
 @click.option("--no-animation", is_flag=True, help="Skip the GIF.")
 @click.option("--no-statics", is_flag=True, help="Skip the quasi-static comparison.")
 @click.option("--strict", is_flag=True, help="Exit with 1 unless the robot climbed.")
+@click.option("--no-progress", is_flag=True, help="No progress bar.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               required=True, help="Output folder.")
 @one_blas_thread
@@ -110,7 +131,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
              speed_deg_s: float, descend: bool, duration: float | None, links: int | None,
              chain_segments: int | None, timestep_ms: float | None,
              max_torque_nm: float | None, no_animation: bool, no_statics: bool, strict: bool,
-             out_dir: Path) -> None:
+             no_progress: bool, out_dir: Path) -> None:
     """Dynamic climb on MuJoCo: settle on flat ground, then drive the sprocket until the robot
     stands on the top landing or a failure (tipped over, stalled, derailed, diverged)."""
     from xxbot.dynamics import output as out
@@ -143,8 +164,12 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     click.echo(f"simulating {robot.name} on {terrain.kind} at {speed_deg_s:g} deg/s"
                f"{', down rear first' if descend else ''} "
                f"({cfg.n_links} links, dt {cfg.timestep * 1e3:g} ms) ...")
-    res = run(robot, terrain, speed_deg_s=speed_deg_s, duration=duration, config=cfg,
-              reverse=descend)
+    bar, callback = time_bar(not no_progress)
+    try:
+        res = run(robot, terrain, speed_deg_s=speed_deg_s, duration=duration, config=cfg,
+                  reverse=descend, progress=callback)
+    finally:
+        bar.close()
     out.write_timeseries(res, out_dir / "timeseries.csv")
     extra = {}
     statics = None
