@@ -426,10 +426,6 @@ def robot_figure(robot: Robot, q: Any, terrain: Terrain | None = None, *,
     return fig, ax, info
 
 
-__all__ = ["RobotArtists", "convex_belt", "draw_robot", "draw_terrain", "move_robot",
-           "robot_figure", "track_polyline", "zigzag"]
-
-
 def save_figure(fig: Any, path: str | Path, dpi: int) -> Path:
     """Write a pyplot figure through :func:`xxbot.files.atomic_savefig` and close it (pyplot
     holds every figure it made until it is closed); returns the path."""
@@ -439,3 +435,7 @@ def save_figure(fig: Any, path: str | Path, dpi: int) -> Path:
         return atomic_savefig(fig, path, dpi=dpi)
     finally:
         plt.close(fig)
+
+
+__all__ = ["RobotArtists", "convex_belt", "draw_robot", "draw_terrain", "move_robot",
+           "robot_figure", "save_figure", "track_polyline", "zigzag"]
