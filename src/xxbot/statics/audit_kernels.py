@@ -30,12 +30,12 @@ from xxbot.geometry.polyline import distances_xy
 EDGE_ID = 8
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _cross(ax: float, az: float, bx: float, bz: float) -> float:
     return ax * bz - az * bx
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _segment_distance(px: float, pz: float, ax: float, az: float, bx: float,
                       bz: float) -> float:
     """Distance from the point ``p`` to the segment ``a -> b``."""
@@ -48,7 +48,7 @@ def _segment_distance(px: float, pz: float, ax: float, az: float, bx: float,
     return math.sqrt(ex * ex + ez * ez)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _inside(px: float, pz: float, poly: np.ndarray) -> bool:
     """Whether ``p`` lies inside the closed polygon ``poly`` (even-odd rule)."""
     inside = False
@@ -63,7 +63,7 @@ def _inside(px: float, pz: float, poly: np.ndarray) -> bool:
     return inside
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def balances(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact, has_contact,
              starts, ends, tensions, start_of, end_of, anchor_a, anchor_b, spring_force,
              spring_body_a, spring_body_b, couple, pivots, edge_force, pinch_length):
@@ -212,7 +212,7 @@ def balances(weights, cogs, cog_body, centers, radii, wheel_body, ground, contac
             edge_push)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def track_path(centers, radii, starts, ends, start_of, end_of, d, ln, length_tol,
                tangent_tol):
     """The track's path through its spans: per span ``j``, whether it chains to the next
@@ -257,7 +257,7 @@ def track_path(centers, radii, starts, ends, start_of, end_of, d, ln, length_tol
     return chains, tangent, wrap, broken, length
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def span_samples(starts: np.ndarray, ends: np.ndarray, n_samples: int) -> np.ndarray:
     """``n_samples`` evenly spaced points along each span, ends included ``(n * n_samples, 2)``
     (where the penetration of the track into the terrain is measured)."""
@@ -268,7 +268,7 @@ def span_samples(starts: np.ndarray, ends: np.ndarray, n_samples: int) -> np.nda
     return out
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _put_samples(starts: np.ndarray, ends: np.ndarray, j: int, n_samples: int, count: int,
                  out: np.ndarray, at: int) -> bool:
     """The first ``count`` of span ``j``'s :func:`span_samples` into ``out[at:at + count]``;
@@ -283,7 +283,7 @@ def _put_samples(starts: np.ndarray, ends: np.ndarray, j: int, n_samples: int, c
     return finite
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def sample_distances(centers, starts, ends, n_samples, z_a, z_u, z_uconj, seg_len, z_pn,
                      seg_index, z_vertex, z_c, z_bisconj, arc_cos_half, arc_r, arc_vertex,
                      normal_eps, seg_box):
@@ -312,7 +312,7 @@ CLEAR_SQUARED = 1e-18
 CLEAR_WITHIN = 1e100
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _span_clear(sx: float, sz: float, ex: float, ez: float, seg_box: np.ndarray) -> bool:
     """Whether the span ``s -> e`` (its box, padded for the samples' round-off) is farther
     than ``sqrt(CLEAR_SQUARED)`` from the bounding box ``seg_box`` of every piece."""
@@ -330,7 +330,7 @@ def _span_clear(sx: float, sz: float, ex: float, ez: float, seg_box: np.ndarray)
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def sample_depth(centers, starts, ends, n_samples, z_a, z_u, z_uconj, seg_len, z_pn,
                  seg_index, z_vertex, z_c, z_bisconj, arc_cos_half, arc_r, arc_vertex,
                  normal_eps, seg_box):
@@ -393,7 +393,7 @@ def sample_depth(centers, starts, ends, n_samples, z_a, z_u, z_uconj, seg_len, z
     return dist[:n_w], depth, True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def penetration(radii: np.ndarray, dist: np.ndarray, deepest: float) -> float:
     """The deepest penetration into the terrain [m], 0 for none: of a wheel (its radius
     minus its centre's distance, the first ``len(radii)`` of ``dist``), of a span sample
@@ -411,7 +411,7 @@ def penetration(radii: np.ndarray, dist: np.ndarray, deepest: float) -> float:
     return _penetration(radii, dist[:n_w], top, deepest)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _penetration(radii: np.ndarray, center_dist: np.ndarray, depth: float,
                  deepest: float) -> float:
     """:func:`penetration` from the wheel centres' distances, the samples' maximum
@@ -431,7 +431,7 @@ def _penetration(radii: np.ndarray, center_dist: np.ndarray, depth: float,
     return pen
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def wheel_cuts(centers: np.ndarray, radii: np.ndarray, starts: np.ndarray,
                ends: np.ndarray) -> np.ndarray:
     """How far each wheel's rim crosses the nearest span: its radius minus the distance of
@@ -447,7 +447,7 @@ def wheel_cuts(centers: np.ndarray, radii: np.ndarray, starts: np.ndarray,
     return out
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def corner_depths(corners: np.ndarray, edge_points: np.ndarray, centers: np.ndarray,
                   radii: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> float:
     """The deepest terrain corner inside the track's loop (the polygon of the spans' ends),
@@ -496,7 +496,7 @@ FIRST_AFTER_BODIES = SPAN_CHAIN
 FIRST_AFTER_PENETRATION = WHEEL_CUT
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def checks(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact, has_contact,
            starts, ends, tensions, start_of, end_of, anchor_a, anchor_b, spring_force,
            spring_body_a, spring_body_b, pivots, edge_force, q, hinge_dof, hinge_design,
@@ -644,7 +644,7 @@ def checks(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact,
     return mres, fres, length, deepest, code[:k], index[:k], v1[:k], v2[:k]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def checks_on_profile(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact,
                       has_contact, starts, ends, tensions, start_of, end_of, anchor_a,
                       anchor_b, spring_force, spring_body_a, spring_body_b, pivots, edge_force,

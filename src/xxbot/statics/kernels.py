@@ -5,14 +5,7 @@ potential energy of eq. 10 with its gradient and Hessian, the spring lengths (A2
 theirs, and the gap of every wheel to every terrain segment and chain (eqs. 3-8 as
 inequalities), the quantities :class:`~xxbot.statics.model.StaticsModel` documents. numba
 compiles them once and caches the machine code on disk (``cache=True``), so that later
-processes (the CLI, sweep workers, test workers) load it instead of compiling. They compile
-with numba's ``error_model="numpy"`` (as the audit's kernels do): a float division by zero
-gives an infinity or NaN, as in numpy, instead of a check before every division and a
-ZeroDivisionError; the kernels test finiteness where it matters (:func:`lu_solve` raises on a
-singular pivot itself, :func:`newton` stops on a residual that is not finite). Measured 25 Dec
-(session 30): the same stations, bit for bit, on the eight grid climbs of
-``tools/where_time_goes.py`` and the same ``xxbot climb`` files; 0.963 of the CPU time
-(``tools/ab_time.py``, 6 rounds, round ratios 0.905-1.010).
+processes (the CLI, sweep workers, test workers) load it instead of compiling.
 
 The loops follow the order of the operations of the numpy formulation they replaced (sums over
 bodies, springs and components in index order), so the results agree with it to the last digit
@@ -31,7 +24,7 @@ from xxbot.kinematics.kernels import points_and_jacobian
 N_DOF = 9
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def springs(pos: np.ndarray, jac: np.ndarray, ends: np.ndarray, end_bodies: np.ndarray,
             end_sign: np.ndarray, body_ref: np.ndarray, lever: np.ndarray,
             body_dof: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -80,7 +73,7 @@ def springs(pos: np.ndarray, jac: np.ndarray, ends: np.ndarray, end_bodies: np.n
     return L, gL, H
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def energy(pos: np.ndarray, jac: np.ndarray, i_cog: np.ndarray, weights: np.ndarray,
            body_ref: np.ndarray, lever: np.ndarray, body_dof: np.ndarray, L: np.ndarray,
            gL: np.ndarray, HL: np.ndarray, Lmax: np.ndarray, Fpre: np.ndarray,
@@ -126,7 +119,7 @@ def energy(pos: np.ndarray, jac: np.ndarray, i_cog: np.ndarray, weights: np.ndar
     return E + spring_energy, gE, H
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _segment_gap(cx: float, cz: float, radius: float, seg_a: np.ndarray, seg_u: np.ndarray,
                  seg_n: np.ndarray, seg_len: np.ndarray, j: int, band_depth: float):
     """:func:`contact_gaps` of one wheel (centre ``cx, cz``) and one segment ``j``: the gap,
@@ -153,7 +146,7 @@ def _segment_gap(cx: float, cz: float, radius: float, seg_a: np.ndarray, seg_u: 
     return gap, nx, nz, px, pz, inside
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _chain_segment(gap_row: np.ndarray, segments: np.ndarray, n_s: int) -> int:
     """The segment of a chain (``segments``, padded with ``n_s``: no segment) whose gap in
     ``gap_row`` (one wheel's gaps by segment) is the smallest: the first of equal ones, a NaN
@@ -171,7 +164,7 @@ def _chain_segment(gap_row: np.ndarray, segments: np.ndarray, n_s: int) -> int:
     return best
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def contact_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
                  seg_u: np.ndarray, seg_n: np.ndarray, seg_len: np.ndarray,
                  band_depth: float
@@ -198,7 +191,7 @@ def contact_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
     return gap, normal, closest, interior
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def contact_chain_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarray,
                        seg_u: np.ndarray, seg_n: np.ndarray, seg_len: np.ndarray,
                        band_depth: float, chain_segments: np.ndarray, c_wheel: np.ndarray,
@@ -232,7 +225,7 @@ def contact_chain_gaps(wheel_pos: np.ndarray, radii: np.ndarray, seg_a: np.ndarr
     return cgap, cnormal, cinterior
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def chain_gaps(gap: np.ndarray, normal: np.ndarray, closest: np.ndarray, interior: np.ndarray,
                chain_segments: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -258,7 +251,7 @@ def chain_gaps(gap: np.ndarray, normal: np.ndarray, closest: np.ndarray, interio
     return cgap, cnormal, cclosest, cinterior
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def frame_core(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
                i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
                kspring):
@@ -289,7 +282,7 @@ def frame_core(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i
     return pos, jac, body_ref, lever, wheel_pos, wheel_jac, E, gE, HE, L, gL, HL
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
                 i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
                 kspring, radii, seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments):
@@ -307,7 +300,7 @@ def frame_terms(q, dof_of_body, design_angle, point_body, point_loc, point_piv, 
             cnormal, cclosest, cinterior)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def frame_values(q, dof_of_body, design_angle, point_body, point_loc, point_piv, i_ref, i_wheel,
                  i_cog, weights, body_dof, spring_ends, spring_end_bodies, end_sign, Lmax, Fpre,
                  kspring, radii, seg_a, seg_u, seg_n, seg_len, band_depth, chain_segments):
@@ -324,7 +317,7 @@ def frame_values(q, dof_of_body, design_angle, point_body, point_loc, point_piv,
     return pos, wheel_pos, E, L, cgap, cnormal, cclosest, cinterior
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _geometric(H: np.ndarray, fx: float, fz: float, px: float, pz: float, bd: int,
                body_ref: np.ndarray, lever: np.ndarray, body_dof: np.ndarray) -> None:
     """Add the geometric stiffness of a force ``(fx, fz)`` held fixed at ``(px, pz)`` on body
@@ -335,7 +328,7 @@ def _geometric(H: np.ndarray, fx: float, fz: float, px: float, pz: float, bd: in
     H[2, 2] += -(fx * lever[bd, 0]) + -(fz * lever[bd, 1])
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def span_pulls(wheel_jac: np.ndarray, jac_rows: np.ndarray, el_body: np.ndarray,
                centers: np.ndarray, rho: np.ndarray, d: np.ndarray, ell: np.ndarray,
                pinch: np.ndarray, dist: np.ndarray, lift: np.ndarray, body_ref: np.ndarray,
@@ -399,7 +392,7 @@ def span_pulls(wheel_jac: np.ndarray, jac_rows: np.ndarray, el_body: np.ndarray,
     return qs, dqs
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def pinch_terms(wheel_jac: np.ndarray, jac_rows: np.ndarray, centers: np.ndarray,
                 rho: np.ndarray, dist: np.ndarray, lift: np.ndarray, j: int
                 ) -> tuple[np.ndarray, float, np.ndarray]:
@@ -428,7 +421,7 @@ def pinch_terms(wheel_jac: np.ndarray, jac_rows: np.ndarray, centers: np.ndarray
     return q_len, abs(dr) * math.tan(y) ** 2, dpull
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _capstan(mu: float, u: float, den_min: float) -> float:
     """Tension ratio across a sharp step edge that deflects the track by ``phi`` with the
     edge's tangential reaction ``mu`` times its normal one (eqs. 19-20 with friction), from
@@ -438,7 +431,7 @@ def _capstan(mu: float, u: float, den_min: float) -> float:
     return (1.0 + mu * u) / max(1.0 - mu * u, den_min)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def press_share(vx: float, vz: float, din_x: float, din_z: float, dout_x: float,
                 dout_z: float) -> tuple[float, float, float]:
     """The share ``alpha`` of the friction ``mu N`` of a wheel outside the loop, pressing the
@@ -467,7 +460,7 @@ def press_share(vx: float, vz: float, din_x: float, din_z: float, dout_x: float,
             a / (den * den) if b_raw < 0.0 else 0.0)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _span_turn(sp, el, el_is_w, el_idx, centers, d, ell, dist, pinch, span_curvature_min):
     """``(g0, g1, row)``: the gradient ``g`` of the direction angle of span ``sp`` in the centre
     of the wheel (``row``) at its end ``el``, ``dh = +-g . dc`` (a pinch's span with its centre
@@ -483,7 +476,7 @@ def _span_turn(sp, el, el_is_w, el_idx, centers, d, ell, dist, pinch, span_curva
     return -d[sp, 1] / den2, d[sp, 0] / den2, el_idx[el]
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _press_share_dq(out, vx, vz, w, j, n, dal_da, dal_db, d, ell, centers, dist, pinch, el_is_w,
                     el_idx, wheel_jac, span_curvature_min):
     """``out`` (9,): the derivative in q of :func:`press_share`'s ``alpha`` for wheel ``w`` at
@@ -512,7 +505,7 @@ def _press_share_dq(out, vx, vz, w, j, n, dal_da, dal_db, d, ell, centers, dist,
     return out
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever, body_dof,
                  radii, wheel_body, cgap, cnormal, cinterior, r1, span_curvature_min,
                  capstan_den_min, el_is_w, el_idx, centers, d, ell, wrap, pinch, dist, p1, qs,
@@ -709,7 +702,7 @@ def track_forces(tau, lam_c, mu, hessian, wheel_pos, wheel_jac, body_ref, lever,
 
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def residual(x, s, hessian, smoothing, kappa, weight,
              # the frame
              wheel_pos, wheel_jac, body_ref, lever, gE, HE, L, gL, HL, cgap, cnormal,
@@ -897,7 +890,7 @@ def residual(x, s, hessian, smoothing, kappa, weight,
     return F, J, c, dmu
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray, lift: np.ndarray):
     """The spans of a closed loop of elements (centres ``c`` (n, 2), signed radii ``rho``
     (n,)), span ``j`` from element ``j`` to ``j + 1`` (cyclic; A13-A19 generalised:
@@ -946,7 +939,7 @@ def spans(c: np.ndarray, rho: np.ndarray, pinch: np.ndarray, lift: np.ndarray):
     return d, ell, start, end, wrap, dist
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def elements(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
              is_w: np.ndarray, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Centres (n, 2) and signed radii (n,) of a loop's elements: wheel ``idx[j]`` where
@@ -964,7 +957,7 @@ def elements(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nda
     return c, rho
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Whether each point ``pts`` (m, 2) lies inside the closed polygon ``poly`` (P, 2): the
     even-odd rule (an odd number of its edges cross the horizontal ray to +x)."""
@@ -983,7 +976,7 @@ def point_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
     return out
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def deepest_crossing(cx: float, cz: float, radius: float, start: np.ndarray, d: np.ndarray,
                      ell: np.ndarray) -> tuple[int, float]:
     """The span (its index, the first of equal ones) that the rim of a wheel centred at
@@ -1000,7 +993,7 @@ def deepest_crossing(cx: float, cz: float, radius: float, start: np.ndarray, d: 
     return jmax, dmax
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _in_loop(is_w: np.ndarray, idx: np.ndarray, n: int, wheel: bool, i: int) -> bool:
     """Element ``i`` (a wheel if ``wheel``, else a corner) is among the first ``n``."""
     for j in range(n):  # noqa: SIM110 (a loop: numba compiles no any() of a generator)
@@ -1009,7 +1002,7 @@ def _in_loop(is_w: np.ndarray, idx: np.ndarray, n: int, wheel: bool, i: int) -> 
     return False
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _insert(is_w: np.ndarray, idx: np.ndarray, n: int, at: int, wheel: bool, i: int) -> int:
     """Insert element ``i`` (a wheel if ``wheel``) at position ``at`` of the first ``n``;
     returns the new count."""
@@ -1021,7 +1014,7 @@ def _insert(is_w: np.ndarray, idx: np.ndarray, n: int, at: int, wheel: bool, i: 
     return n + 1
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
               lo_row: np.ndarray, hi_row: np.ndarray, excluded: np.ndarray,
               corner_rim_tol: float, cross_tol: float) -> tuple[np.ndarray, np.ndarray]:
@@ -1115,7 +1108,7 @@ def taut_loop(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.nd
     return is_w[:n].copy(), idx[:n].copy()
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def contact_positions(c_wheel: np.ndarray, c_chain: np.ndarray, el_is_w: np.ndarray,
                       el_idx: np.ndarray, corner_chains: np.ndarray, corners: np.ndarray,
                       wheel_pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1142,7 +1135,7 @@ def contact_positions(c_wheel: np.ndarray, c_chain: np.ndarray, el_is_w: np.ndar
     return pos, on
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def nearest_wrapped_corner(el_is_w: np.ndarray, el_idx: np.ndarray, corner_chains: np.ndarray,
                            corners: np.ndarray, chain: int, cx: float, cz: float) -> int:
     """Loop position of the wrapped corner of terrain chain ``chain`` nearest to the point
@@ -1158,7 +1151,7 @@ def nearest_wrapped_corner(el_is_w: np.ndarray, el_idx: np.ndarray, corner_chain
     return best
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _numpy_sum(a: np.ndarray) -> float:
     """``numpy.add.reduce`` of a short contiguous float array, in numpy's order (sequential
     below 8 entries; eight running sums combined pairwise up to 128), so that a loop's length
@@ -1188,7 +1181,7 @@ def _numpy_sum(a: np.ndarray) -> float:
     return res
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def loop_geometry(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: np.ndarray,
                   is_w: np.ndarray, idx: np.ndarray, pinch: np.ndarray, lift: np.ndarray):
     """The belt round the elements ``is_w``, ``idx`` of a loop (:func:`elements`, then
@@ -1203,7 +1196,7 @@ def loop_geometry(wheel_centers: np.ndarray, wheel_radii: np.ndarray, corners: n
     return c, rho, d, ell, start, end, wrap, dist, _numpy_sum(ell) + _numpy_sum(arc)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, active):
     """:func:`residual` at ``x`` with everything that does not depend on ``x`` held in four
     tuples, as :meth:`xxbot.statics.equilibrium.StationSolver.evaluate` computes it for a
@@ -1260,7 +1253,7 @@ def station_residual(x, s, hessian, smoothing, frame_tables, model, loop_rows, a
     return F, J
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def sane_iterate(x: np.ndarray, q0: np.ndarray, force_limit: float) -> bool:
     """Whether a solve's unknowns ``x`` are finite, its DOFs within 2 (m or rad) of the start
     pose ``q0`` each and its multipliers below ``force_limit`` [N] in size
@@ -1279,7 +1272,7 @@ def sane_iterate(x: np.ndarray, q0: np.ndarray, force_limit: float) -> bool:
     return bounded
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def scaled_max(F: np.ndarray, weight: float) -> float:
     """``max |F / weight|`` as numpy computes it (not a number when one entry is not)."""
     res = 0.0
@@ -1292,7 +1285,7 @@ def scaled_max(F: np.ndarray, weight: float) -> float:
     return res
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _step_scale(dx: np.ndarray, y0: int, angle: float, position: float, lift: float) -> float:
     """The factor a Newton step ``dx`` is divided by so that no angle moves more than
     ``angle`` [rad], neither coordinate of A more than ``position`` [m] and no pinch's lift
@@ -1314,7 +1307,7 @@ def _step_scale(dx: np.ndarray, y0: int, angle: float, position: float, lift: fl
     return big
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _merit(F: np.ndarray, weight: float) -> float:
     """``sum((F / weight) ** 2)`` in numpy's order of summation (:func:`_numpy_sum`)."""
     v = np.empty(F.shape[0])
@@ -1324,7 +1317,7 @@ def _merit(F: np.ndarray, weight: float) -> float:
     return _numpy_sum(v)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def lu_solve(A: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``A x = b`` by Gaussian elimination with partial pivoting (row swaps on the largest
     entry of each column), written out for the Newton steps' systems of 20-40 unknowns:
@@ -1386,7 +1379,7 @@ CYCLE_PERIOD_MIN = 2
 CYCLE_PERIOD_MAX = 12
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _cycling(res: np.ndarray, n: int, rtol: float) -> bool:
     """Whether the last ``p + 1`` of the ``n`` residuals ``res`` each repeat the one ``p``
     iterations before it to ``rtol`` (relative) for a period ``p`` in
@@ -1407,7 +1400,7 @@ def _cycling(res: np.ndarray, n: int, rtol: float) -> bool:
     return False
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, stall_step,
            stall_iterations, smooth_stall_iterations, smooth_stall_decrease, cycle_rtol,
            frame_tables, model, loop_rows, active, pull, q_pull):
@@ -1527,7 +1520,7 @@ def newton(x0, s, max_iter, damped, smoothing, force_tol, kink_res, alpha_min, s
         trial = True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def energy_and_constraints(q, frame_tables, radii, corners, lo_row, hi_row, excluded,
                            rim_tol, cross_tol, pinch_gap, wheel_body, L_nom, Lmax, Lmin,
                            arm_dof, arm_design, hinge_arms, rot_lo, rot_hi, g_rot, body_dof,
@@ -1601,7 +1594,7 @@ def energy_and_constraints(q, frame_tables, radii, corners, lo_row, hi_row, excl
     return E, gE, val, jac
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts):
     """Smallest signed distance between a closed outline ``poly`` (P, 2) and the terrain
     (its segments ``seg_*`` and vertices ``verts``): the nearest pair of an outline vertex and
@@ -1646,7 +1639,7 @@ def outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts):
     return -best if below else best
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def near_pinch_spans(is_w: np.ndarray, idx: np.ndarray, wheel_pos: np.ndarray,
                      radii: np.ndarray, corners: np.ndarray, pinch_gap: float) -> np.ndarray:
     """Per span of a loop (elements ``is_w``, ``idx``): whether it joins a wheel other than
@@ -1668,7 +1661,7 @@ def near_pinch_spans(is_w: np.ndarray, idx: np.ndarray, wheel_pos: np.ndarray,
     return pin
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx,
                    wrap, p1, corner_chains, corners, wheel_pos, capstan_den_min, d, centers):
     """The terrain's forces of a solution and the track's tensions
@@ -1786,7 +1779,7 @@ def contact_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
             point, has_point)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def round_clean(el_is_w, el_idx, wrap, start, d, ell, pin_w, pin_e, wheel_pos, radii, corners,
                 corner_chains, gap, interior, c_wheel, c_chain, lam_c, contact_mask, L, L_max,
                 L_min, stop_mask, q, arm_dof, arm_design, hinge_arms, rot_lo, rot_hi,
@@ -1865,7 +1858,7 @@ def round_clean(el_is_w, el_idx, wrap, start, d, ell, pin_w, pin_e, wheel_pos, r
     return True
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def edge_reactions(el_is_w, d, centers, tension, traction, traction_moment, cp_sum, thr,
                    c_wheel, carries, normal_mag):
     """The step edges' reactions and the traction's point of application, after
@@ -1946,7 +1939,7 @@ def edge_reactions(el_is_w, d, centers, tension, traction, traction_moment, cp_s
             has_point, point)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def station_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx, wrap,
                    p1, corner_chains, corners, wheel_pos, den_min, d, centers, thr):
     """:func:`contact_forces` then :func:`edge_reactions`, in one call, returning what the
@@ -1966,7 +1959,7 @@ def station_forces(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
             edge_normal, edge_carries, traction, has_point, traction_pt)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def taut_path(wheel_centers, wheel_radii, corners, lo_row, hi_row, excluded, rim_tol, cross_tol,
               pinch_gap, pinches):
     """:func:`taut_loop`'s elements and, with ``pinches``, the spans that
@@ -1980,7 +1973,7 @@ def taut_path(wheel_centers, wheel_radii, corners, lo_row, hi_row, excluded, rim
                                                       corners, pinch_gap))
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def clearance_at(q, dof_of_body, design_angle, point_body, point_loc, point_piv, seg_a, seg_b,
                  seg_u, seg_n, seg_len, verts):
     """:func:`outline_clearance` of the outline polygon whose points' tables follow ``q``
@@ -1991,7 +1984,7 @@ def clearance_at(q, dof_of_body, design_angle, point_body, point_loc, point_piv,
     return outline_clearance(poly, seg_a, seg_b, seg_u, seg_n, seg_len, verts)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def station_record(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_w, el_idx, wrap,
                    p1, corner_chains, corners, wheel_pos, den_min, d, centers, thr, pos, q,
                    spring_length, stop_force, i_wheel, i_anchor_a, i_anchor_b, i_pivot, i_cog,
@@ -2030,7 +2023,7 @@ def station_record(c_wheel, c_chain, N, mu, T_up, normal, closest, radii, el_is_
                      _rows_of(pos, i_cog), clearance)
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True)
 def _rows_of(a, rows):
     """``a[rows]`` of a ``(n, 2)`` array."""
     out = np.empty((rows.shape[0], 2))
