@@ -185,3 +185,26 @@ def test_the_failures_keep_the_audits_order(eq):
         "off the terrain")]
     assert first == sorted(first), fails
     assert np.isfinite(audit(ROBOT, STAIRS, bad).max_relative_residual)
+
+
+NAN_FIELDS = ("span_tension", "spring_force", "wheel_ground", "wheel_normal", "edge_force",
+              "edge_point", "spring_length", "hinge_rotation", "hinge_stop_moment",
+              "body_cog", "tension_up", "tension_down", "track_length")
+
+
+@pytest.mark.parametrize("field", NAN_FIELDS)
+def test_a_reported_value_that_is_not_a_number_fails(eq, field):
+    """A NaN passes every comparison with a tolerance: the audit looks for it on its own.
+    (Until 25 Dec, session 30, a NaN tension, spring force, ground force or centre of gravity
+    passed the audit: it reached the residuals, which no check then flagged.)"""
+    from xxbot.statics.audit import audit_reported
+
+    rep = eq.reported
+    value = np.array(getattr(rep, field), dtype=float)
+    for at in sorted({0, value.size - 1}):
+        bad = value.copy()
+        bad.flat[at] = np.nan
+        au = audit_reported(ROBOT, STAIRS, eq.q, eq.pivots,
+                            R(rep, **{field: float(bad) if value.ndim == 0 else bad}))
+        assert not au.success
+        assert any("not finite" in f for f in au.failures), au.failures

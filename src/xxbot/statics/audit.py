@@ -283,6 +283,10 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
                      if ak.FIRST_AFTER_BODIES <= f[0] < ak.FIRST_AFTER_PENETRATION]
     # track length
     err = float(length - tab.L_nom)
+    # (the arrays the compiled checks take are tested there, NOT_FINITE; these are not)
+    scalars = (rep.track_length, rep.tension_up, rep.tension_down)
+    if not all(map(math.isfinite, scalars)):
+        failures.append("reported track length or tensions not finite")
     if err > LENGTH_TOL:
         failures.append(f"track stretched by {err:.3g} m")
     if rep.taut and abs(err) > LENGTH_TOL:
@@ -393,4 +397,6 @@ class _Words:
             return f"the track is broken at {end}"
         if code == ak.WHEEL_CUT:
             return f"{rep.wheel_name[i]} cuts through the track by {v1:.3g} m"
+        if code == ak.NOT_FINITE:
+            return f"reported {ak.CHECKED_VALUES[i]} not finite"
         return f"{rep.wheel_name[i]} is loaded but {v1:.3g} m off the terrain"

@@ -489,11 +489,28 @@ def corner_depths(corners: np.ndarray, edge_points: np.ndarray, centers: np.ndar
  FORCE_NO_CONTACT, TERRAIN_PULLS_WHEEL, FORCE_OFF_CONTACT, SPRING_LENGTH, SPRING_RANGE,
  SPRING_LAW, SPRING_PRELOAD, SPRING_BUMP, WHEEL_MOMENT, EDGE_NOT_WRAPPED, EDGE_BALANCE,
  EDGE_PULLS, SPAN_CHAIN, SPAN_TANGENT, SPAN_WRAP, SPAN_BROKEN, WHEEL_CUT,
- WHEEL_OFF_TERRAIN) = range(24)
+ WHEEL_OFF_TERRAIN, NOT_FINITE) = range(25)
+#: The reported values :func:`checks` finds not finite (``NOT_FINITE``'s index), in its order:
+#: a NaN fails no comparison with a tolerance, so it is looked for on its own.
+CHECKED_VALUES = ("body weights", "centres of gravity", "wheel centres", "wheel radii",
+                  "ground forces", "contact points", "span starts", "span ends",
+                  "span tensions", "spring anchors", "spring anchors", "spring forces",
+                  "hinge pivots", "edge forces", "DOFs", "hinge rotations",
+                  "hinge-stop moments", "spring lengths", "wheel normal forces",
+                  "edge points")
 #: The first code found after the bodies' residuals, and the first after the penetration
 #: (where the audit puts its own checks of those in the list).
 FIRST_AFTER_BODIES = SPAN_CHAIN
 FIRST_AFTER_PENETRATION = WHEEL_CUT
+
+
+@numba.njit(cache=True)
+def _finite(a: np.ndarray) -> bool:
+    """Whether every value of ``a`` is finite."""
+    for v in a.flat:  # noqa: SIM110 (a loop: numba compiles no all() of a generator)
+        if not math.isfinite(v):
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -641,6 +658,17 @@ def checks(weights, cogs, cog_body, centers, radii, wheel_body, ground, contact,
         if wheel_normal[i] > ftol and abs(off) > penetration_tol:
             code[k], index[k], v1[k], v2[k] = WHEEL_OFF_TERRAIN, i, off, 0.0
             k += 1
+    finite = (_finite(weights), _finite(cogs), _finite(centers), _finite(radii),
+              _finite(ground), _finite(contact), _finite(starts), _finite(ends),
+              _finite(tensions), _finite(anchor_a), _finite(anchor_b), _finite(spring_force),
+              _finite(pivots), _finite(edge_force), _finite(q), _finite(hinge_rotation),
+              _finite(hinge_moment), _finite(spring_length), _finite(wheel_normal),
+              _finite(edge_points))
+    for i, ok in enumerate(finite):
+        if not ok:  # the first only (the arrays' room for codes has a few to spare)
+            code[k], index[k], v1[k], v2[k] = NOT_FINITE, i, 0.0, 0.0
+            k += 1
+            break
     return mres, fres, length, deepest, code[:k], index[:k], v1[:k], v2[:k]
 
 
