@@ -187,7 +187,8 @@ def test_the_failures_keep_the_audits_order(eq):
     assert np.isfinite(audit(ROBOT, STAIRS, bad).max_relative_residual)
 
 
-NAN_FIELDS = ("span_tension", "spring_force", "wheel_ground", "wheel_normal", "edge_force",
+NAN_FIELDS = ("wheel_center", "span_start", "span_end", "span_tension", "spring_force",
+              "wheel_ground", "wheel_normal", "edge_force",
               "edge_point", "spring_length", "hinge_rotation", "hinge_stop_moment",
               "body_cog", "tension_up", "tension_down", "track_length")
 
@@ -196,7 +197,9 @@ NAN_FIELDS = ("span_tension", "spring_force", "wheel_ground", "wheel_normal", "e
 def test_a_reported_value_that_is_not_a_number_fails(eq, field):
     """A NaN passes every comparison with a tolerance: the audit looks for it on its own.
     (Until 25 Dec, session 30, a NaN tension, spring force, ground force or centre of gravity
-    passed the audit: it reached the residuals, which no check then flagged.)"""
+    passed the audit: it reached the residuals, which no check then flagged; until session 31
+    a NaN wheel centre or span end raised ``InputError("points")`` from the terrain's distance
+    query instead of failing the audit.)"""
     from xxbot.statics.audit import audit_reported
 
     rep = eq.reported

@@ -76,6 +76,13 @@ def _sample_distances(terrain, centers: np.ndarray, starts: np.ndarray,
     return _terrain_distance(terrain, np.concatenate((centers, pts)))
 
 
+def _finite_points(points: np.ndarray) -> np.ndarray:
+    """``points`` with every coordinate that is not finite set to 0 (the same array where
+    all are finite)."""
+    ok = np.isfinite(points)
+    return points if ok.all() else np.where(ok, points, 0.0)
+
+
 def _element_id(name: str, wheel_index: dict[str, int]) -> int:
     """A span end's element id for :mod:`xxbot.statics.audit_kernels` (wheels 0..7, step edge
     ``E<k>`` at ``EDGE_ID + k``, -1 anything else)."""
@@ -250,7 +257,9 @@ def audit_reported(robot: Robot, terrain, q, pivots, rep: ReportedArrays) -> Aud
         mres_arr, fres_sf, length, pen, codes, index, v1, v2, finite = ak.checks_on_profile(
             *common, *tail, SPAN_SAMPLES, *tab.distance_tables)
     if not finite:
-        dist = _sample_distances(terrain, centers, starts, ends)
+        # a point that is not a number fails the compiled checks (NOT_FINITE); the terrain's
+        # own query refuses one, so its distance is taken at a stand-in (the origin)
+        dist = _sample_distances(terrain, *map(_finite_points, (centers, starts, ends)))
         mres_arr, fres_sf, length, deepest, codes, index, v1, v2 = ak.checks(
             *common, c(dist[:len(centers)]), *tail)
         pen = ak.penetration(radii, dist, float(deepest))
