@@ -104,6 +104,27 @@ def test_timeseries_columns(flat_run):
     assert np.mean(fz[t > 1.0]) == pytest.approx(default_robot().weight, rel=0.02)
 
 
+def test_springs_summary_is_the_time_series(flat_run):
+    """simulate.json's ``springs`` (the bump-stop summary) holds each spring's shortest length
+    and peak force of timeseries.csv (to its printed digits), and the printed line says which
+    reached the bump stop: on flat ground none does."""
+    data = json.loads((flat_run / "simulate.json").read_text())
+    with open(flat_run / "timeseries.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    robot = default_robot()
+    assert sorted(data["springs"]) == ["S1", "S2", "S3", "S4"]
+    for i, name in enumerate(("S1", "S2", "S3", "S4"), start=1):
+        rec, sp = data["springs"][name], robot.spring(name)
+        length = np.array([float(r[f"L{i}_m"]) for r in rows])
+        force = np.array([float(r[f"F_el{i}_N"]) for r in rows])
+        assert rec["min_length_m"] == pytest.approx(length.min(), rel=1e-5)
+        assert rec["peak_force_N"] == pytest.approx(force.max(), rel=1e-5)
+        assert rec["bump_stop_length_m"] == sp.min_length
+        assert rec["min_length_m"] > sp.min_length
+        assert rec["first_on_bump_stop_t_s"] is None and rec["on_bump_stop_s"] == 0.0
+    assert "springs on their bump stop: none" in (flat_run / "stdout.txt").read_text()
+
+
 def test_export_mjcf_loads(tmp_path):
     out = tmp_path / "xxbot.xml"
     assert main(["export-mjcf", "--out", str(out)]) == 0

@@ -301,6 +301,13 @@ def test_dynamic_validation_of_a_descent_goes_down_rear_first(robot, tmp_path):
                            tmp_path)
     assert res["ran"] and res["climbed"], res["message"]
     assert res["runs"][0]["message"].startswith("descended 1 step rear first")
+    # the springs' bump stops, from the run's simulate.json
+    run = res["runs"][0]
+    assert sorted(run["springs"]) == ["S1", "S2", "S3", "S4"]
+    assert run["springs_on_bump_stop"] == sorted(
+        n for n, v in run["springs"].items() if v["first_on_bump_stop_t_s"] is not None)
+    assert res["springs_free"] == (not run["springs_on_bump_stop"])
+    assert ("on the bump stop" in res["message"]) == (not res["springs_free"])
 
 
 def test_every_verdict_an_envelope_row_can_carry_has_its_own_colour():

@@ -136,6 +136,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
     stands on the top landing or a failure (tipped over, stalled, derailed, diverged)."""
     from xxbot.dynamics import output as out
     from xxbot.dynamics.model import build_model
+    from xxbot.dynamics.simulate import bump_stop_words
     from xxbot.dynamics.simulate import simulate as run
 
     robot = get_robot(robot_file)
@@ -199,6 +200,7 @@ def simulate(robot_file: Path | None, stairs: tuple[float, float, int] | None,
 
         write_animation(robot, terrain, res.frames, out_dir / "climb.gif")
     click.echo(f"outcome: {res.outcome} - {res.message}")
+    click.echo(f"springs on their bump stop: {bump_stop_words(res.springs)}")
     rtf_cpu = res.to_dict()["real_time_factor_cpu"]  # the number simulate.json holds
     click.echo(f"simulated {res.sim_time:.1f} s in {res.wall_time:.1f} s wall, "
                f"{res.cpu_time:.1f} s CPU (real-time factor {res.real_time_factor:.2f} wall, "

@@ -32,8 +32,12 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
              out_dir: str | Path, timeout_s: float = 1800.0) -> dict[str, Any]:
     """Simulate ``robot`` climbing each ``(rise_mm, run_mm)`` staircase of ``settings["count"]``
     steps (``settings["direction"] == "descend"``: going down it rear first, ``xxbot simulate
-    --descend``); returns ``{"ran", "climbed", "message", "runs": [...]}``. A front-first
-    descent (``rear_first`` false) is not simulated: the dynamics go down in reverse only."""
+    --descend``); returns ``{"ran", "climbed", "springs_free", "message", "runs": [...]}``:
+    ``climbed`` every run's outcome ``climbed``, ``springs_free`` no spring on its bump stop in
+    any run (``simulate.json``'s ``springs``, :func:`xxbot.dynamics.simulate.spring_extremes`:
+    the dynamic outcome itself does not look at the springs, the quasi-static verdict does).
+    A front-first descent (``rear_first`` false) is not simulated: the dynamics go down in
+    reverse only."""
     if not available():
         return {"ran": False, "climbed": None,
                 "message": "not run: the dynamic simulation (xxbot simulate) is not installed"}
@@ -60,6 +64,7 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
                "--no-animation", "--no-statics", "--out", str(d)]
         if descend:
             cmd.insert(-2, "--descend")
+        springs: dict[str, Any] = {}
         try:
             proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s,
                                   check=False)
@@ -67,13 +72,20 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
             if summary.is_file():
                 data = json.loads(summary.read_text())
                 outcome, message = str(data.get("outcome")), str(data.get("message", ""))
+                springs = data.get("springs") or {}
             else:
                 tail = (proc.stderr or proc.stdout).strip().splitlines()[-1:] or [""]
                 outcome, message = "error", f"exit {proc.returncode}: {tail[0]}"
         except subprocess.TimeoutExpired:
             outcome, message = "timeout", f"no result within {timeout_s:g} s"
+        bottomed = sorted(name for name, v in springs.items()
+                          if v.get("first_on_bump_stop_t_s") is not None)
         runs.append({"rise_mm": rise, "run_mm": run, "outcome": outcome, "message": message,
-                     "out": d.name})
+                     "springs_on_bump_stop": bottomed, "springs": springs, "out": d.name})
     climbed = all(r["outcome"] == "climbed" for r in runs)
-    msg = "; ".join(f"{r['rise_mm']:g} x {r['run_mm']:g} mm: {r['outcome']}" for r in runs)
-    return {"ran": True, "climbed": climbed, "message": msg, "runs": runs}
+    msg = "; ".join(f"{r['rise_mm']:g} x {r['run_mm']:g} mm: {r['outcome']}"
+                    + (f" ({', '.join(r['springs_on_bump_stop'])} on the bump stop)"
+                       if r["springs_on_bump_stop"] else "") for r in runs)
+    return {"ran": True, "climbed": climbed,
+            "springs_free": not any(r["springs_on_bump_stop"] for r in runs),
+            "message": msg, "runs": runs}

@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from xxbot.description.robot import BODY_DOF, GROUND_WHEEL_NAMES, Robot
+from xxbot.description.robot import BODY_DOF, GROUND_WHEEL_NAMES, SPRING_NAMES, Robot
 from xxbot.description.terrain import Terrain, tread_middles
 from xxbot.dynamics.model import ModelInfo, SimConfig, build_model
 from xxbot.errors import InputError
@@ -59,6 +59,12 @@ DERAIL_DISTANCE = 0.08
 CLIMB_MARGIN = 0.05
 SNAPSHOT_WINDOW = 0.4
 EVENTS = ("flat_ground", "first_step", "second_step", "third_step")
+#: A spring is counted on its bump stop within this distance [m] of its bump-stop length
+#: (``min_length``): the stop is MuJoCo's soft hinge range, which yields a few tenths of a
+#: millimetre under a climb's loads (S1 measured at 0.15 mm past it), and 0.1 mm short of it
+#: the elastic force is within ``k * 0.1 mm`` (at most 8 N for the default springs) of the
+#: force at the stop.
+BUMP_STOP_TOL = 1e-4
 ARM_COLUMNS = ("BFR", "BFF", "RSA", "FSA", "BRR", "BRF")  # theta2..theta7
 
 
@@ -86,6 +92,9 @@ class SimulationResult:
         quantities there.
     frames
         Animation frames: dicts ``t``, ``q`` (9 DOFs), ``links`` (hinge points ``(n, 2)``).
+    springs
+        Per spring (S1..S4) over the whole run: :func:`spring_extremes` (the peak elastic force
+        against the force at the bump stop, the shortest length, the time on the bump stop).
     residuals
         Worst loop-closure error [m], worst penetration [m], mean relative error of the
         vertical terrain force against the weight (after settling).
@@ -107,6 +116,7 @@ class SimulationResult:
     snapshots: dict[str, dict[str, float]]
     frames: list[dict[str, Any]] = field(default_factory=list)
     residuals: dict[str, float] = field(default_factory=dict)
+    springs: dict[str, dict[str, float | None]] = field(default_factory=dict)
     drive_start: float = 0.0
     cpu_time: float = math.nan
     reverse: bool = False
@@ -137,6 +147,7 @@ class SimulationResult:
             "events": dict(self.events),
             "snapshots": {k: dict(v) for k, v in self.snapshots.items()},
             "residuals": dict(self.residuals),
+            "springs": {k: dict(v) for k, v in self.springs.items()},
             "config": self.config.to_dict(),
             "track_chain_length_m": self.info.layout.length,
             "track_nominal_length_m": self.info.robot.track.nominal_length,
@@ -496,12 +507,57 @@ def simulate(
                                             if after.any() else math.nan),
     }
     _ = wheel_names
+    springs = spring_extremes(cols, robot) if rows else {}
     return SimulationResult(
         success=success, outcome=outcome, message=message, sim_time=sim_time, wall_time=wall,
         real_time_factor=sim_time / wall if wall > 0 else math.inf, speed_deg_s=speed_deg_s,
         config=cfg, info=info, columns=cols, events=events, snapshots=snapshots,
         frames=frames, residuals=resid, drive_start=settle_time, cpu_time=cpu,
-        reverse=bool(reverse))
+        reverse=bool(reverse), springs=springs)
+
+
+def spring_extremes(columns: dict[str, np.ndarray], robot: Robot, *,
+                    tol: float = BUMP_STOP_TOL) -> dict[str, dict[str, float | None]]:
+    """Per spring of ``robot``, from the time series ``columns`` (``t_s``, ``L<i>_m``,
+    ``F_el<i>_N`` of spring ``S<i>``): the peak elastic force
+    ``peak_force_N`` (eq. 10 at the shortest sampled length; the bump stop's own reaction is
+    not in it), the force at the bump stop ``bump_stop_force_N`` (``F0 + k (L_max - L_min)``,
+    the quasi-static envelope's limit), the shortest length ``min_length_m`` against
+    ``bump_stop_length_m``, and the time on the bump stop ``on_bump_stop_s`` (samples within
+    ``tol`` of it, each counted for the median sample interval) with the first such sample's
+    time ``first_on_bump_stop_t_s`` (None if never).
+
+    The quasi-static climb fails a station with a spring on its bump stop
+    (``spring_bottomed_out``); the dynamic outcome (``climbed`` or not) does not look at the
+    springs, so this is what says whether a dynamic climb bottomed the suspension."""
+    t = np.asarray(columns["t_s"], dtype=float)
+    dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+    out: dict[str, dict[str, float | None]] = {}
+    for i, name in enumerate(SPRING_NAMES, start=1):
+        sp = robot.spring(name)
+        length = np.asarray(columns[f"L{i}_m"], dtype=float)
+        force = np.asarray(columns[f"F_el{i}_N"], dtype=float)
+        on = np.nonzero(length <= sp.min_length + tol)[0]
+        out[sp.name] = {
+            "peak_force_N": float(force.max()),
+            "bump_stop_force_N": float(sp.preload
+                                       + sp.stiffness * (sp.max_length - sp.min_length)),
+            "min_length_m": float(length.min()),
+            "bump_stop_length_m": float(sp.min_length),
+            "on_bump_stop_s": float(len(on) * dt),
+            "first_on_bump_stop_t_s": float(t[on[0]]) if len(on) else None,
+        }
+    return out
+
+
+def bump_stop_words(springs: dict[str, dict[str, float | None]]) -> str:
+    """One line on the springs that reached their bump stop in a run (:func:`spring_extremes`):
+    ``"S1 0.42 s from t = 42.62 s, S4 0.10 s from t = 50.86 s"``, or ``"none"``."""
+    hit = [(name, v) for name, v in springs.items() if v["first_on_bump_stop_t_s"] is not None]
+    if not hit:
+        return "none"
+    return ", ".join(f"{name} {v['on_bump_stop_s']:.2f} s from t = "
+                     f"{v['first_on_bump_stop_t_s']:.2f} s" for name, v in hit)
 
 
 def reverse_spawn(robot: Robot, terrain: Terrain) -> np.ndarray:
