@@ -187,3 +187,41 @@ def test_ctrl_c_in_a_sweep_says_how_to_go_on(capsys, tmp_path, monkeypatch):
     last = err.strip().splitlines()[-1]
     assert last.startswith("Interrupted with 3 of 10 tasks done") and "run the same command" \
         in last and "Traceback" not in err
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_envelope_validates_in_the_dynamic_simulation(capsys, tmp_path):
+    """``--validate-dynamics``: each row's dyn_* columns are the dynamic simulation of that
+    staircase (the same outcome and simulated time as ``simulate`` run here on its own), the
+    agreement is the comparison of the two verdicts, the figure is written; a rerun resumes
+    the rows with their dynamic columns. One 1-step staircase, the quasi-static sweep at 50 mm
+    (a few seconds of simulation)."""
+    pytest.importorskip("mujoco")
+    from xxbot.description.io import default_robot
+    from xxbot.description.terrain import Terrain
+    from xxbot.dynamics.simulate import simulate
+
+    out = tmp_path / "env"
+    argv = ["envelope", "--rise-mm", "140", "--run-mm", "250", "--steps", "1", "--step-mm",
+            "50", "--validate-dynamics", "--out", str(out), "--no-progress", "--jobs", "1"]
+    code, stdout, err = _run(capsys, *argv)
+    assert code == 0, err
+    row = next(csv.DictReader((out / "envelope.csv").open()))
+    direct = simulate(default_robot(), Terrain.staircase(0.14, 0.25, 1), frame_dt=0.0)
+    assert row["dyn_outcome"] == direct.outcome
+    assert row["dyn_reason"] == direct.message
+    assert float(row["dyn_time_s"]) == pytest.approx(direct.sim_time, abs=1e-9)
+    assert (row["dyn_climbs"] == "true") == (direct.outcome == "climbed")
+    assert (row["dyn_agrees"] == "true") == (row["dyn_climbs"] == row["climbs"])
+    hit = sorted(n for n, v in direct.springs.items() if v["first_on_bump_stop_t_s"] is not None)
+    assert row["dyn_springs_on_bump_stop"] == ";".join(hit)
+    assert float(row["dyn_peak_spring_ratio"]) == pytest.approx(max(
+        v["peak_force_N"] / v["bump_stop_force_N"] for v in direct.springs.values()))
+    assert (out / "envelope_dynamics.png").stat().st_size > 1000
+    assert "dynamic simulation: " in stdout and "the verdicts agree at " in stdout
+    assert f"dynamics {direct.outcome}" in stdout  # on the paper's staircase line
+    before = (out / "envelope.csv").read_bytes()
+    code, stdout, _ = _run(capsys, *argv, "--no-figures")
+    assert code == 0 and "1 resumed" in stdout
+    assert (out / "envelope.csv").read_bytes() == before

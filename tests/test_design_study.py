@@ -345,3 +345,34 @@ def test_envelope_figures_name_the_direction_of_travel(tmp_path, monkeypatch, di
     verdict, metric = ([t.get_text() for t in fig.legends[0].get_texts()] for fig in figures)
     assert passed in verdict and "tips backward" in verdict
     assert failed in metric
+
+
+def test_the_dynamics_setting_is_a_flag_kept_only_when_set():
+    """``dynamics`` in the envelope's settings: true or false (anything else names the
+    field); false is dropped, so that rows stored without it keep their key."""
+    from xxbot.design.envelope import check_settings
+    from xxbot.errors import InputError
+
+    assert check_settings({"dynamics": True})["dynamics"] is True
+    assert "dynamics" not in check_settings({"dynamics": False})
+    assert check_settings({"dynamics": False}) == check_settings({})
+    with pytest.raises(InputError, match="dynamics"):
+        check_settings({"dynamics": "yes"})
+
+
+def test_a_dynamic_row_says_why_it_was_not_run(robot, monkeypatch):
+    """No dynamic simulation installed, or a front-first descent (the dynamics goes down rear
+    first only): the row says ``not_run`` and why, and compares nothing."""
+    import sys
+
+    from xxbot.design.dynamic import DYNAMIC_COLUMNS, dynamic_row
+
+    row = dynamic_row(robot, 0.14, 0.25, {"direction": "descend", "rear_first": False,
+                                          "count": 1}, True)
+    assert row["dyn_outcome"] == "not_run" and "rear first only" in row["dyn_reason"]
+    assert row["dyn_agrees"] is None and row["dyn_climbs"] is None
+    assert set(row) == set(DYNAMIC_COLUMNS)
+    monkeypatch.setitem(sys.modules, "xxbot.dynamics.simulate", None)  # import fails
+    row = dynamic_row(robot, 0.14, 0.25, {"direction": "ascend", "count": 1}, True)
+    assert row["dyn_outcome"] == "not_run" and "not installed" in row["dyn_reason"]
+    assert set(row) == set(DYNAMIC_COLUMNS)

@@ -88,11 +88,15 @@ stairs_multi = click.option(
               help="Runs (goings): LO:HI:STEP, LO:HI:xNUM or A,B,... [mm].")
 @_common
 @click.option("--no-figures", is_flag=True, help="Skip the heat maps.")
+@click.option("--validate-dynamics", is_flag=True,
+              help="Also run each staircase in the dynamic simulation (xxbot simulate's "
+                   "scenario, MuJoCo): its outcome beside the quasi-static verdict "
+                   "(the dyn_* columns; a few seconds a staircase).")
 @one_blas_thread
 def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, step_mm: float,
              descend: bool, rear_first: bool | None,
              jobs: int | None, scheduler: str | None, no_progress: bool,
-             out_dir: Path, no_figures: bool) -> None:
+             out_dir: Path, no_figures: bool, validate_dynamics: bool) -> None:
     """Climbability envelope: the quasi-static climb of every staircase of a rise x run grid.
 
     Writes envelope.csv (one row a staircase: verdict and why not, worst stability margin, peak
@@ -107,6 +111,8 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
     rises = parse_range(rise_mm, "--rise-mm")
     runs = parse_range(run_mm, "--run-mm")
     settings = _settings(count, step_mm, descend, rear_first)
+    if validate_dynamics:
+        settings["dynamics"] = True
     output_folder(out_dir)
     click.echo(f"xxbot envelope: {robot.name}, {len(rises)} rises x {len(runs)} runs, "
                f"{settings['count']} steps each, {settings['direction']} "
@@ -133,6 +139,13 @@ def envelope(robot_file: Path | None, rise_mm: str, run_mm: str, count: int, ste
                                                 out_dir / f"envelope_{col}.png",
                                                 title=f"{label} ({title})",
                                                 direction=settings["direction"]))
+        if validate_dynamics:
+            from xxbot.report.design_plots import plot_envelope_dynamics
+
+            figures.append(plot_envelope_dynamics(res.rows, rises, runs,
+                                                  out_dir / "envelope_dynamics.png",
+                                                  title=f"dynamic simulation ({title})",
+                                                  direction=settings["direction"]))
     _print_envelope(res)
     click.echo(f"wrote {out_dir / 'envelope.csv'}, envelope.json"
                + (f" and {len(figures)} figures" if figures else ""))
@@ -151,6 +164,10 @@ def _check_sweep(res: Any) -> None:
                                "the CSV); run the same command again to retry them")
 
 
+#: Staircases whose quasi-static and dynamic verdicts differ that are printed (all in the CSV).
+DIFFER_SHOWN = 12
+
+
 def _print_envelope(res: Any) -> None:
     from xxbot.design.envelope import verdict_words
 
@@ -162,6 +179,13 @@ def _print_envelope(res: Any) -> None:
         counts[key] = counts.get(key, 0) + 1
     click.echo(res.message)
     click.echo("verdicts: " + ", ".join(f"{k} {v}" for k, v in sorted(counts.items())))
+    differ = [r for r in res.rows if r.get("dyn_agrees") is False]
+    for r in differ[:DIFFER_SHOWN]:
+        statics = passed if r.get("climbs") else str(r.get("outcome"))
+        click.echo(f"  {r['rise_mm']:g} x {r['run_mm']:g} mm: quasi-static {statics}, dynamics "
+                   f"{r.get('dyn_outcome')} ({r.get('dyn_reason')})")
+    if len(differ) > DIFFER_SHOWN:
+        click.echo(f"  ... {len(differ) - DIFFER_SHOWN} more (envelope.csv, dyn_agrees)")
     try:
         p = res.row(140.0, 250.0)
     except KeyError:
@@ -171,7 +195,8 @@ def _print_envelope(res: Any) -> None:
                f"{p.get('worst_margin_mm', math.nan):.1f} mm, peak spring "
                f"{p.get('peak_spring', '')} {p.get('peak_spring_N', math.nan):.0f} N "
                f"({p.get('peak_spring_ratio', math.nan):.2f} of its bump-stop force), peak "
-               f"torque {p.get('peak_torque_Nm', math.nan):.1f} N m")
+               f"torque {p.get('peak_torque_Nm', math.nan):.1f} N m"
+               + (f"; dynamics {p['dyn_outcome']}" if p.get("dyn_outcome") else ""))
 
 
 # ------------------------------------------------------------------------------- study

@@ -1,10 +1,16 @@
 """Validate a design in the dynamic simulation (``xxbot simulate``, MuJoCo) when it is installed.
 
-The check runs the ``xxbot simulate`` command in a child process for each staircase, on the
-design saved as a robot file, and reads the outcome from its ``simulate.json``
-(``shared/contracts/simulate.schema.json``: ``outcome`` is ``"climbed"`` when the robot reached
-the top landing). Going through the command keeps this stage independent of the dynamics
-package's internals, and a crash or a hang of the simulation cannot take the optimiser down.
+:func:`validate` (``xxbot optimize --validate-dynamics``) runs the ``xxbot simulate`` command
+in a child process for each staircase, on the design saved as a robot file, and reads the
+outcome from its ``simulate.json`` (``shared/contracts/simulate.schema.json``: ``outcome`` is
+``"climbed"`` when the robot reached the top landing). Going through the command keeps the
+optimiser independent of the dynamics package's internals, and a crash or a hang of the
+simulation cannot take it down.
+
+:func:`dynamic_row` (``xxbot envelope --validate-dynamics``) runs the simulation in the sweep's
+own worker, next to the quasi-static climb of the same staircase (one process per staircase
+would load MuJoCo and the compiled kernels again each time), and reduces it to the envelope
+row's ``dyn_*`` columns (:data:`DYNAMIC_COLUMNS`).
 """
 
 from __future__ import annotations
@@ -89,3 +95,58 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
     return {"ran": True, "climbed": climbed,
             "springs_free": not any(r["springs_on_bump_stop"] for r in runs),
             "message": msg, "runs": runs}
+
+
+#: The columns :func:`dynamic_row` adds to an envelope row, in CSV order.
+DYNAMIC_COLUMNS: tuple[str, ...] = (
+    "dyn_climbs", "dyn_outcome", "dyn_reason", "dyn_time_s", "dyn_springs_on_bump_stop",
+    "dyn_peak_spring_ratio", "dyn_agrees",
+)
+
+
+def dynamic_row(robot: Robot, rise: float, run: float, settings: Mapping[str, Any],
+                quasi_static_climbs: bool) -> dict[str, Any]:
+    """The dynamic simulation of one staircase (``rise``, ``run`` [m], ``settings["count"]``
+    steps) at the default scenario of ``xxbot simulate`` (settle, then the sprocket at 15 deg/s;
+    a descent rear first, in reverse from the top landing, ``xxbot simulate --descend``),
+    reduced to the ``dyn_*`` columns of an envelope row:
+
+    * ``dyn_climbs``: the outcome is ``climbed`` (for a descent: went down); None where the
+      simulation was not run;
+    * ``dyn_outcome``, ``dyn_reason``: the outcome and its message, or ``not_run`` and why (no
+      MuJoCo; a front-first descent, which the dynamics does not drive);
+    * ``dyn_time_s``: the simulated time;
+    * ``dyn_springs_on_bump_stop``: the springs that reached their bump stop
+      (:func:`xxbot.dynamics.simulate.spring_extremes`), ``;``-separated;
+    * ``dyn_peak_spring_ratio``: the largest of the springs' peak elastic force over the force at
+      their bump stop (the quasi-static row's ``peak_spring_ratio``, here over the run);
+    * ``dyn_agrees``: ``dyn_climbs == quasi_static_climbs`` (None where not run).
+
+    The dynamic outcome does not look at the springs (the quasi-static verdict does: a station
+    with a spring on its bump stop fails), so ``dyn_agrees`` compares the outcomes only and the
+    springs are given beside it (docs/design.md, "The envelope against the dynamic
+    simulation")."""
+    descend = settings.get("direction") == "descend"
+    not_run = {"dyn_climbs": None, "dyn_outcome": "not_run", "dyn_time_s": float("nan"),
+               "dyn_springs_on_bump_stop": "", "dyn_peak_spring_ratio": float("nan"),
+               "dyn_agrees": None}
+    if descend and not settings.get("rear_first"):
+        return {**not_run, "dyn_reason": "the dynamics goes down rear first only"}
+    try:
+        from xxbot.dynamics.simulate import simulate
+    except ImportError as exc:
+        return {**not_run, "dyn_reason": f"the dynamic simulation is not installed ({exc})"}
+    from xxbot.description.terrain import Terrain
+
+    # the dynamics goes down the ascent's staircase in reverse, from its top landing
+    terrain = Terrain.staircase(rise, run, int(settings.get("count", 3)))
+    res = simulate(robot, terrain, frame_dt=0.0, reverse=descend)
+    springs = res.springs
+    bottomed = [name for name, v in springs.items() if v["first_on_bump_stop_t_s"] is not None]
+    ratio = max((v["peak_force_N"] / v["bump_stop_force_N"] for v in springs.values()),
+                default=float("nan"))
+    climbed = res.outcome == "climbed"
+    return {"dyn_climbs": climbed, "dyn_outcome": res.outcome, "dyn_reason": res.message,
+            "dyn_time_s": float(res.sim_time), "dyn_springs_on_bump_stop": ";".join(bottomed),
+            "dyn_peak_spring_ratio": float(ratio),
+            "dyn_agrees": climbed == bool(quasi_static_climbs)}

@@ -27,6 +27,7 @@ from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 
 from .codes import codes_met
+from .dynamic import DYNAMIC_COLUMNS
 from .evaluate import MM, _robot, check_reach, robot_context, staircase_geometry
 from .sweep import SweepResult, run_sweep
 
@@ -35,8 +36,10 @@ EVALUATION = "xxbot.design.envelope:evaluate_staircase"
 #: Default settings of an envelope climb: ``xxbot climb``'s 5 mm sweep (10 mm until 20 Dec: a
 #: coarser sweep may land on other branches, docs/design.md) on 3 steps (``xxbot climb``: 4).
 DEFAULT_SETTINGS: dict[str, Any] = {"step_m": 0.005, "count": 3, "direction": "ascend"}
-#: Every key the settings may have: the defaults' and ``rear_first``.
-SETTING_KEYS = (*DEFAULT_SETTINGS, "rear_first")
+#: Every key the settings may have: the defaults', ``rear_first`` and ``dynamics`` (also run
+#: the dynamic simulation of each staircase: :func:`xxbot.design.dynamic.dynamic_row`; kept in
+#: the settings only when true, so that the rows stored without it keep their key).
+SETTING_KEYS = (*DEFAULT_SETTINGS, "rear_first", "dynamics")
 
 #: What the envelope calls a staircase by its verdict, per direction of travel
 #: (:func:`verdict_words`).
@@ -198,6 +201,10 @@ def climb_row(robot: Robot, rise: float, run: float, settings: Mapping[str, Any]
     row.update(slope_deg=geo["slope_deg"], nosings_spanned=geo["nosings_spanned"],
                geometric_ok=geo["geometric_ok"],
                codes=";".join(codes_met(rise / MM, run / MM)))
+    if settings.get("dynamics"):
+        from .dynamic import dynamic_row  # (MuJoCo imported there, only when it runs)
+
+        row.update(dynamic_row(robot, rise, run, settings, bool(row["climbs"])))
     return row
 
 
@@ -333,6 +340,10 @@ def check_settings(settings: Mapping[str, Any]) -> dict[str, Any]:
     if out.get("rear_first") not in (None, True, False):
         raise InputError("rear_first", f"must be true, false or absent (the climb's default: "
                          f"rear first down), got {out['rear_first']!r}")
+    if not isinstance(out.get("dynamics", False), bool):
+        raise InputError("dynamics", f"must be true or false, got {out['dynamics']!r}")
+    if out.pop("dynamics", False):
+        out["dynamics"] = True
     if out.get("rear_first") is None:  # the climb's default, written out in the results
         from xxbot.statics.climb import default_rear_first
 
@@ -362,7 +373,9 @@ def envelope(
         Grid axes [mm] (positive).
     settings
         ``step_m`` (sweep step, default 5 mm, as ``xxbot climb``), ``count`` (steps of each
-        staircase, default 3), ``direction`` (``"ascend"`` / ``"descend"``).
+        staircase, default 3), ``direction`` (``"ascend"`` / ``"descend"``), ``rear_first``,
+        ``dynamics`` (true: each staircase also in the dynamic simulation, the rows' ``dyn_*``
+        columns, :func:`xxbot.design.dynamic.dynamic_row`).
     out
         Folder: ``envelope.csv`` and the resume store ``.sweep/envelope.jsonl``.
     jobs, scheduler, progress
@@ -387,12 +400,18 @@ def envelope(
         store=None if out_dir is None else out_dir / ".sweep" / "envelope.jsonl",
         csv_path=None if out_dir is None else out_dir / "envelope.csv",
         jobs=jobs, scheduler=scheduler, progress=progress, description="envelope",
-        columns=COLUMNS,
+        columns=COLUMNS + (DYNAMIC_COLUMNS if st.get("dynamics") else ()),
     )
     n_ok = sum(bool(r.get("climbs")) for r in sweep.rows)
     travel = "rear first" if st["rear_first"] else "front first"
     done = verdict_words(st["direction"])["passed"]
     msg = f"{n_ok}/{len(tasks)} staircases {done} ({st['direction']}, {travel}); {sweep.message}"
+    if st.get("dynamics"):
+        ran = [r for r in sweep.rows if r.get("dyn_climbs") is not None]
+        n_dyn = sum(bool(r["dyn_climbs"]) for r in ran)
+        n_agree = sum(bool(r["dyn_agrees"]) for r in ran)
+        msg += (f"; dynamic simulation: {n_dyn}/{len(ran)} {done}, the verdicts agree at "
+                f"{n_agree}/{len(ran)}")
     return EnvelopeResult(success=sweep.success, message=msg, rises_mm=rises, runs_mm=runs,
                           rows=sweep.rows, settings=st, sweep=sweep)
 

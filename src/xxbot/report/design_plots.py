@@ -166,6 +166,68 @@ def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[flo
     return atomic_savefig(fig, path, dpi=130)
 
 
+#: Colours of the dynamic simulation's outcomes (``xxbot simulate``; ``not_run``: not simulated).
+DYNAMIC_OUTCOME_COLORS: dict[str, str] = {
+    "climbed": "#2ca02c", "stalled": "#17becf", "tipped_over": "#d62728",
+    "derailed": "#e377c2", "diverged": "#000000", "timeout": "#bcbd22", "not_run": "#c7c7c7",
+}
+
+
+def plot_envelope_dynamics(rows: Sequence[Mapping[str, Any]], rises: Sequence[float],
+                           runs: Sequence[float], path: str | Path, title: str = "",
+                           direction: str = "ascend") -> Path:
+    """Map of the dynamic simulation's outcome of each staircase (the rows' ``dyn_outcome``,
+    ``xxbot envelope --validate-dynamics``), a cross where the quasi-static verdict differs
+    (``dyn_agrees`` false) and a dot where a spring reached its bump stop in the run."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
+    fig = _figure()
+    ax = fig.add_subplot()
+    names = list(DYNAMIC_OUTCOME_COLORS)
+    z = np.full((len(rises), len(runs)), np.nan)
+    ir = {float(v): i for i, v in enumerate(rises)}
+    ig = {float(v): j for j, v in enumerate(runs)}
+    differ, bottomed = [], []
+    for row in rows:
+        outcome = str(row.get("dyn_outcome") or "not_run")
+        i, j = ir[float(row["rise_mm"])], ig[float(row["run_mm"])]
+        z[i, j] = names.index(outcome if outcome in names else "diverged")
+        if row.get("dyn_agrees") is False:
+            differ.append((runs[j], rises[i]))
+        if row.get("dyn_springs_on_bump_stop"):
+            bottomed.append((runs[j], rises[i]))
+    cmap = ListedColormap([DYNAMIC_OUTCOME_COLORS[n] for n in names])
+    ax.pcolormesh(_edges(np.asarray(runs, float)), _edges(np.asarray(rises, float)),
+                  np.ma.masked_invalid(z), cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
+                  shading="flat")
+    words = verdict_words(direction)
+    present = sorted({int(v) for v in z[np.isfinite(z)]})
+    handles: list[Any] = [Patch(color=DYNAMIC_OUTCOME_COLORS[names[k]],
+                                label=("dynamics: " + (words["passed"] if names[k] == "climbed"
+                                                       else names[k].replace("_", " "))))
+                          for k in present]
+    if differ:
+        x, y = zip(*differ, strict=True)
+        ax.plot(x, y, "x", color="k", ms=9, mew=2, ls="none")
+        handles.append(Line2D([], [], marker="x", color="k", ms=8, mew=2, ls="none",
+                              label="quasi-static verdict differs"))
+    if bottomed:  # in the cell's lower right corner (the paper's star is at its centre)
+        ge, re_ = _edges(np.asarray(runs, float)), _edges(np.asarray(rises, float))
+        x = [g + 0.3 * (ge[ig[float(g)] + 1] - ge[ig[float(g)]]) for g, _ in bottomed]
+        y = [r - 0.3 * (re_[ir[float(r)] + 1] - re_[ir[float(r)]]) for _, r in bottomed]
+        ax.plot(x, y, "o", mfc="w", mec="k", ms=5, ls="none")
+        handles.append(Line2D([], [], marker="o", mfc="w", mec="k", ms=4, ls="none",
+                              label="a spring on its bump stop"))
+    handles += _codes_overlay(ax, np.asarray(runs, float), np.asarray(rises, float))
+    fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
+    ax.set_xlabel("run (going) [mm]")
+    ax.set_ylabel("rise [mm]")
+    ax.set_title(title or "dynamic simulation")
+    return atomic_savefig(fig, path, dpi=130)
+
+
 def plot_study(rows: Sequence[Mapping[str, Any]], param: str, metrics: Sequence[str],
                labels: Mapping[str, str], path: str | Path) -> Path:
     """Metrics against one parameter (other parameters at their base value), one line per
