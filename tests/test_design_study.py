@@ -376,3 +376,19 @@ def test_a_dynamic_row_says_why_it_was_not_run(robot, monkeypatch):
     row = dynamic_row(robot, 0.14, 0.25, {"direction": "ascend", "count": 1}, True)
     assert row["dyn_outcome"] == "not_run" and "not installed" in row["dyn_reason"]
     assert set(row) == set(DYNAMIC_COLUMNS)
+
+
+@pytest.mark.slow
+def test_an_envelope_whose_dynamics_cannot_run_says_so(robot):
+    """A front-first descent with ``dynamics``: the quasi-static rows as without it, the
+    dynamic columns ``not_run`` and the message says why (no 0/0 counts)."""
+    from xxbot.design.envelope import envelope
+
+    settings = {"count": 1, "step_m": 0.05, "direction": "descend", "rear_first": False}
+    res = envelope(robot, [140], [250], settings={**settings, "dynamics": True}, jobs=1,
+                   progress=False)
+    assert "dynamic simulation not run: the dynamics goes down rear first only" in res.message
+    row = res.rows[0]
+    assert row["dyn_outcome"] == "not_run" and row["dyn_agrees"] is None
+    plain = envelope(robot, [140], [250], settings=settings, jobs=1, progress=False).rows[0]
+    assert {k: v for k, v in row.items() if not k.startswith("dyn_")} == plain

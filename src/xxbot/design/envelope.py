@@ -410,8 +410,12 @@ def envelope(
         ran = [r for r in sweep.rows if r.get("dyn_climbs") is not None]
         n_dyn = sum(bool(r["dyn_climbs"]) for r in ran)
         n_agree = sum(bool(r["dyn_agrees"]) for r in ran)
-        msg += (f"; dynamic simulation: {n_dyn}/{len(ran)} {done}, the verdicts agree at "
-                f"{n_agree}/{len(ran)}")
+        if ran:
+            msg += (f"; dynamic simulation: {n_dyn}/{len(ran)} {done}, the verdicts agree at "
+                    f"{n_agree}/{len(ran)}")
+        else:
+            why = next((r.get("dyn_reason") for r in sweep.rows if r.get("dyn_reason")), "")
+            msg += f"; dynamic simulation not run{': ' + why if why else ''}"
     return EnvelopeResult(success=sweep.success, message=msg, rises_mm=rises, runs_mm=runs,
                           rows=sweep.rows, settings=st, sweep=sweep)
 
