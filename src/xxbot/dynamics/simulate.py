@@ -61,9 +61,9 @@ SNAPSHOT_WINDOW = 0.4
 EVENTS = ("flat_ground", "first_step", "second_step", "third_step")
 #: A spring is counted on its bump stop within this distance [m] of its bump-stop length
 #: (``min_length``): the stop is MuJoCo's soft hinge range, which yields a few tenths of a
-#: millimetre under a climb's loads (S1 measured at 0.15 mm past it), and 0.1 mm short of it
-#: the elastic force is within ``k * 0.1 mm`` (at most 8 N for the default springs) of the
-#: force at the stop.
+#: millimetre under a climb's loads (S1 measured 0.2 mm past it on 100 x 340 mm stairs), and
+#: 0.1 mm short of it the elastic force is within ``k * 0.1 mm`` (at most 8 N for the default
+#: springs) of the force at the stop.
 BUMP_STOP_TOL = 1e-4
 ARM_COLUMNS = ("BFR", "BFF", "RSA", "FSA", "BRR", "BRF")  # theta2..theta7
 
