@@ -183,7 +183,7 @@ def _print_envelope(res: Any) -> None:
     for r in differ[:DIFFER_SHOWN]:
         statics = passed if r.get("climbs") else str(r.get("outcome"))
         click.echo(f"  {r['rise_mm']:g} x {r['run_mm']:g} mm: quasi-static {statics}, dynamics "
-                   f"{r.get('dyn_outcome')} ({r.get('dyn_reason')})")
+                   f"{_dynamic_words(r, words)} ({r.get('dyn_reason')})")
     if len(differ) > DIFFER_SHOWN:
         click.echo(f"  ... {len(differ) - DIFFER_SHOWN} more (envelope.csv, dyn_agrees)")
     try:
@@ -196,7 +196,14 @@ def _print_envelope(res: Any) -> None:
                f"{p.get('peak_spring', '')} {p.get('peak_spring_N', math.nan):.0f} N "
                f"({p.get('peak_spring_ratio', math.nan):.2f} of its bump-stop force), peak "
                f"torque {p.get('peak_torque_Nm', math.nan):.1f} N m"
-               + (f"; dynamics {p['dyn_outcome']}" if p.get("dyn_outcome") else ""))
+               + (f"; dynamics {_dynamic_words(p, words)}" if p.get("dyn_outcome") else ""))
+
+
+def _dynamic_words(row: dict[str, Any], words: dict[str, str]) -> str:
+    """A row's dynamic outcome in the envelope's words: the contract's ``climbed`` is "descended"
+    on a descent (its message says "descended ... rear first")."""
+    outcome = str(row.get("dyn_outcome"))
+    return words["passed"] if outcome == "climbed" else outcome.replace("_", " ")
 
 
 # ------------------------------------------------------------------------------- study
