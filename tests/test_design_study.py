@@ -362,7 +362,8 @@ def test_the_dynamics_setting_is_a_flag_kept_only_when_set():
 
 def test_a_dynamic_row_says_why_it_was_not_run(robot, monkeypatch):
     """No dynamic simulation installed, or a front-first descent (the dynamics goes down rear
-    first only): the row says ``not_run`` and why, and compares nothing."""
+    first only): the row says ``not_run`` and why, and compares nothing; a design the
+    simulation refuses (an InputError) is ``error`` with its message, not a failed sweep."""
     import sys
 
     from xxbot.design.dynamic import DYNAMIC_COLUMNS, dynamic_row
@@ -372,6 +373,16 @@ def test_a_dynamic_row_says_why_it_was_not_run(robot, monkeypatch):
     assert row["dyn_outcome"] == "not_run" and "rear first only" in row["dyn_reason"]
     assert row["dyn_agrees"] is None and row["dyn_climbs"] is None
     assert set(row) == set(DYNAMIC_COLUMNS)
+    import xxbot.dynamics.simulate as dyn
+    from xxbot.errors import InputError
+
+    def refuses(*args, **kwargs):
+        raise InputError("links", "too few for this track")
+
+    monkeypatch.setattr(dyn, "simulate", refuses)
+    row = dynamic_row(robot, 0.14, 0.25, {"direction": "ascend", "count": 1}, True)
+    assert row["dyn_outcome"] == "error" and "links: too few" in row["dyn_reason"]
+    assert row["dyn_agrees"] is None and set(row) == set(DYNAMIC_COLUMNS)
     monkeypatch.setitem(sys.modules, "xxbot.dynamics.simulate", None)  # import fails
     row = dynamic_row(robot, 0.14, 0.25, {"direction": "ascend", "count": 1}, True)
     assert row["dyn_outcome"] == "not_run" and "not installed" in row["dyn_reason"]

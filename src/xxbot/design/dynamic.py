@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 from xxbot.description.robot import Robot
+from xxbot.errors import InputError
 
 
 def available() -> bool:
@@ -114,7 +115,8 @@ def dynamic_row(robot: Robot, rise: float, run: float, settings: Mapping[str, An
     * ``dyn_climbs``: the outcome is ``climbed`` (for a descent: went down); None where the
       simulation was not run;
     * ``dyn_outcome``, ``dyn_reason``: the outcome and its message, or ``not_run`` and why (no
-      MuJoCo; a front-first descent, which the dynamics does not drive);
+      MuJoCo; a front-first descent, which the dynamics does not drive), or ``error`` where the
+      simulation refuses the design or the staircase (its :class:`~xxbot.errors.InputError`);
     * ``dyn_time_s``: the simulated time;
     * ``dyn_springs_on_bump_stop``: the springs that reached their bump stop
       (:func:`xxbot.dynamics.simulate.spring_extremes`), ``;``-separated;
@@ -140,7 +142,11 @@ def dynamic_row(robot: Robot, rise: float, run: float, settings: Mapping[str, An
 
     # the dynamics goes down the ascent's staircase in reverse, from its top landing
     terrain = Terrain.staircase(rise, run, int(settings.get("count", 3)))
-    res = simulate(robot, terrain, frame_dt=0.0, reverse=descend)
+    try:
+        res = simulate(robot, terrain, frame_dt=0.0, reverse=descend)
+    except InputError as exc:  # a design the dynamic model cannot be built for: the row keeps
+        # its quasi-static verdict and says why there is no dynamic one
+        return {**not_run, "dyn_outcome": "error", "dyn_reason": f"not simulated: {exc}"}
     springs = res.springs
     bottomed = [name for name, v in springs.items() if v["first_on_bump_stop_t_s"] is not None]
     ratio = max((v["peak_force_N"] / v["bump_stop_force_N"] for v in springs.values()),
