@@ -166,10 +166,12 @@ def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[flo
     return atomic_savefig(fig, path, dpi=130)
 
 
-#: Colours of the dynamic simulation's outcomes (``xxbot simulate``; ``not_run``: not simulated).
+#: Colours of the dynamic simulation's outcomes (``xxbot simulate``; ``not_run``: not simulated;
+#: ``error``: the simulation refused the design, :func:`xxbot.design.dynamic.dynamic_row`).
 DYNAMIC_OUTCOME_COLORS: dict[str, str] = {
     "climbed": "#2ca02c", "stalled": "#17becf", "tipped_over": "#d62728",
     "derailed": "#e377c2", "diverged": "#000000", "timeout": "#bcbd22", "not_run": "#c7c7c7",
+    "error": "#8c564b",
 }
 
 
@@ -193,7 +195,7 @@ def plot_envelope_dynamics(rows: Sequence[Mapping[str, Any]], rises: Sequence[fl
     for row in rows:
         outcome = str(row.get("dyn_outcome") or "not_run")
         i, j = ir[float(row["rise_mm"])], ig[float(row["run_mm"])]
-        z[i, j] = names.index(outcome if outcome in names else "diverged")
+        z[i, j] = names.index(outcome if outcome in names else "error")
         if row.get("dyn_agrees") is False:
             differ.append((runs[j], rises[i]))
         if row.get("dyn_springs_on_bump_stop"):
