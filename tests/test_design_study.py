@@ -403,3 +403,29 @@ def test_an_envelope_whose_dynamics_cannot_run_says_so(robot):
     assert row["dyn_outcome"] == "not_run" and row["dyn_agrees"] is None
     plain = envelope(robot, [140], [250], settings=settings, jobs=1, progress=False).rows[0]
     assert {k: v for k, v in row.items() if not k.startswith("dyn_")} == plain
+
+
+def test_every_dynamic_outcome_has_its_own_colour(tmp_path):
+    """The dynamic envelope map: a colour for each outcome of the contract
+    (shared/contracts/simulate.schema.json) and for the rows not simulated or refused, all
+    different; a map of stand-in rows, one per outcome, with crosses and dots, is written."""
+    import json
+    from pathlib import Path
+
+    from xxbot.report.design_plots import DYNAMIC_OUTCOME_COLORS, plot_envelope_dynamics
+
+    schema = next((p / "shared" / "contracts" / "simulate.schema.json"
+                   for p in Path(__file__).resolve().parents
+                   if (p / "shared" / "contracts" / "simulate.schema.json").is_file()), None)
+    if schema is not None:
+        enum = json.loads(schema.read_text())["properties"]["outcome"]["enum"]
+        assert set(enum) <= set(DYNAMIC_OUTCOME_COLORS)
+    assert {"not_run", "error"} <= set(DYNAMIC_OUTCOME_COLORS)
+    assert len(set(DYNAMIC_OUTCOME_COLORS.values())) == len(DYNAMIC_OUTCOME_COLORS)
+    names = list(DYNAMIC_OUTCOME_COLORS)
+    rises, runs = [120.0, 160.0], [200.0 + 20.0 * k for k in range(4)]
+    rows = [{"rise_mm": r, "run_mm": g, "dyn_outcome": names[(i * 4 + j) % len(names)],
+             "dyn_agrees": (i + j) % 2 == 0, "dyn_springs_on_bump_stop": "S1" if j else ""}
+            for i, r in enumerate(rises) for j, g in enumerate(runs)]
+    path = plot_envelope_dynamics(rows, rises, runs, tmp_path / "d.png")
+    assert path.stat().st_size > 1000
