@@ -117,16 +117,53 @@ def plot_envelope_metric(rows: Sequence[Mapping[str, Any]], rises: Sequence[floa
     failed = verdict_words(direction)["failed"]
     if bad.any():
         ax.plot(G[bad], R[bad], "kx", ms=5, ls="none", label=failed)
-    handles = _codes_overlay(ax, runs_a, rises_a)
+    handles: list[Any] = []
     if bad.any():
         from matplotlib.lines import Line2D
 
         handles.append(Line2D([], [], color="k", marker="x", ls="none", label=failed))
+    return _finish_grid_map(fig, ax, handles, rises, runs, title or label, path)
+
+
+def _finish_grid_map(fig: Any, ax: Any, handles: list[Any], rises: Sequence[float],
+                     runs: Sequence[float], title: str, path: str | Path) -> Path:
+    """The building codes outlined over a (run, rise) map, the legend of ``handles`` and
+    theirs below it, the axes labelled, the figure written to ``path``."""
+    handles = handles + _codes_overlay(ax, np.asarray(runs, float), np.asarray(rises, float))
     fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
     ax.set_xlabel("run (going) [mm]")
     ax.set_ylabel("rise [mm]")
-    ax.set_title(title or label)
+    ax.set_title(title)
     return atomic_savefig(fig, path, dpi=130)
+
+
+def _draw_categories(ax: Any, rows: Sequence[Mapping[str, Any]], rises: Sequence[float],
+                     runs: Sequence[float], colors: Mapping[str, str],
+                     category: Any) -> list[str]:
+    """Colour each cell of the ``rises x runs`` grid by ``category(row)``, a key of ``colors``
+    (an unknown one drawn as the last key); returns the categories drawn, in ``colors``'
+    order."""
+    from matplotlib.colors import ListedColormap
+
+    names = list(colors)
+    z = np.full((len(rises), len(runs)), np.nan)
+    ir = {float(v): i for i, v in enumerate(rises)}
+    ig = {float(v): j for j, v in enumerate(runs)}
+    for row in rows:
+        name = category(row)
+        z[ir[float(row["rise_mm"])], ig[float(row["run_mm"])]] = names.index(
+            name if name in names else names[-1])
+    cmap = ListedColormap([colors[n] for n in names])
+    ax.pcolormesh(_edges(np.asarray(runs, float)), _edges(np.asarray(rises, float)),
+                  np.ma.masked_invalid(z), cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
+                  shading="flat")
+    return [names[k] for k in sorted({int(v) for v in z[np.isfinite(z)]})]
+
+
+def _verdict_category(row: Mapping[str, Any]) -> str:
+    if row.get("climbs"):
+        return "ok"
+    return "error" if row.get("status") == "error" else str(row.get("outcome", "error"))
 
 
 def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[float],
@@ -134,36 +171,17 @@ def plot_envelope_verdict(rows: Sequence[Mapping[str, Any]], rises: Sequence[flo
                           direction: str = "ascend") -> Path:
     """Map of the verdict: climbed (``direction`` "descend": descended), or the named outcome
     of the first failed station."""
-    from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
     fig = _figure()
     ax = fig.add_subplot()
-    names = list(OUTCOME_COLORS)
-    z = np.full((len(rises), len(runs)), np.nan)
-    ir = {float(v): i for i, v in enumerate(rises)}
-    ig = {float(v): j for j, v in enumerate(runs)}
-    for row in rows:
-        outcome = "error" if row.get("status") == "error" else str(row.get("outcome", "error"))
-        if row.get("climbs"):
-            outcome = "ok"
-        z[ir[float(row["rise_mm"])], ig[float(row["run_mm"])]] = names.index(
-            outcome if outcome in names else "error")
-    cmap = ListedColormap([OUTCOME_COLORS[n] for n in names])
-    ax.pcolormesh(_edges(np.asarray(runs, float)), _edges(np.asarray(rises, float)),
-                  np.ma.masked_invalid(z), cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
-                  shading="flat")
-    present = sorted({int(v) for v in z[np.isfinite(z)]})
-    handles = [Patch(color=OUTCOME_COLORS[names[k]],
-                     label=(verdict_words(direction)["passes"] if names[k] == "ok"
-                            else names[k].replace("_", " ")))
-               for k in present]
-    handles += _codes_overlay(ax, np.asarray(runs, float), np.asarray(rises, float))
-    fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
-    ax.set_xlabel("run (going) [mm]")
-    ax.set_ylabel("rise [mm]")
-    ax.set_title(title or "climbability verdict")
-    return atomic_savefig(fig, path, dpi=130)
+    present = _draw_categories(ax, rows, rises, runs, OUTCOME_COLORS, _verdict_category)
+    handles = [Patch(color=OUTCOME_COLORS[name],
+                     label=(verdict_words(direction)["passes"] if name == "ok"
+                            else name.replace("_", " ")))
+               for name in present]
+    return _finish_grid_map(fig, ax, handles, rises, runs, title or "climbability verdict",
+                            path)
 
 
 #: Colours of the dynamic simulation's outcomes (``xxbot simulate``; ``not_run``: not simulated;
@@ -181,35 +199,22 @@ def plot_envelope_dynamics(rows: Sequence[Mapping[str, Any]], rises: Sequence[fl
     """Map of the dynamic simulation's outcome of each staircase (the rows' ``dyn_outcome``,
     ``xxbot envelope --validate-dynamics``), a cross where the quasi-static verdict differs
     (``dyn_agrees`` false) and a dot where a spring reached its bump stop in the run."""
-    from matplotlib.colors import ListedColormap
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
     fig = _figure()
     ax = fig.add_subplot()
-    names = list(DYNAMIC_OUTCOME_COLORS)
-    z = np.full((len(rises), len(runs)), np.nan)
-    ir = {float(v): i for i, v in enumerate(rises)}
-    ig = {float(v): j for j, v in enumerate(runs)}
-    differ, bottomed = [], []
-    for row in rows:
-        outcome = str(row.get("dyn_outcome") or "not_run")
-        i, j = ir[float(row["rise_mm"])], ig[float(row["run_mm"])]
-        z[i, j] = names.index(outcome if outcome in names else "error")
-        if row.get("dyn_agrees") is False:
-            differ.append((runs[j], rises[i]))
-        if row.get("dyn_springs_on_bump_stop"):
-            bottomed.append((runs[j], rises[i]))
-    cmap = ListedColormap([DYNAMIC_OUTCOME_COLORS[n] for n in names])
-    ax.pcolormesh(_edges(np.asarray(runs, float)), _edges(np.asarray(rises, float)),
-                  np.ma.masked_invalid(z), cmap=cmap, vmin=-0.5, vmax=len(names) - 0.5,
-                  shading="flat")
+    present = _draw_categories(ax, rows, rises, runs, DYNAMIC_OUTCOME_COLORS,
+                               lambda row: str(row.get("dyn_outcome") or "not_run"))
     words = verdict_words(direction)
-    present = sorted({int(v) for v in z[np.isfinite(z)]})
-    handles: list[Any] = [Patch(color=DYNAMIC_OUTCOME_COLORS[names[k]],
-                                label=("dynamics: " + (words["passed"] if names[k] == "climbed"
-                                                       else names[k].replace("_", " "))))
-                          for k in present]
+    handles: list[Any] = [Patch(color=DYNAMIC_OUTCOME_COLORS[name],
+                                label=("dynamics: " + (words["passed"] if name == "climbed"
+                                                       else name.replace("_", " "))))
+                          for name in present]
+    differ = [(float(r["run_mm"]), float(r["rise_mm"])) for r in rows
+              if r.get("dyn_agrees") is False]
+    bottomed = [(float(r["run_mm"]), float(r["rise_mm"])) for r in rows
+                if r.get("dyn_springs_on_bump_stop")]
     if differ:
         x, y = zip(*differ, strict=True)
         ax.plot(x, y, "x", color="k", ms=9, mew=2, ls="none")
@@ -217,17 +222,14 @@ def plot_envelope_dynamics(rows: Sequence[Mapping[str, Any]], rises: Sequence[fl
                               label="quasi-static verdict differs"))
     if bottomed:  # in the cell's lower right corner (the paper's star is at its centre)
         ge, re_ = _edges(np.asarray(runs, float)), _edges(np.asarray(rises, float))
-        x = [g + 0.3 * (ge[ig[float(g)] + 1] - ge[ig[float(g)]]) for g, _ in bottomed]
-        y = [r - 0.3 * (re_[ir[float(r)] + 1] - re_[ir[float(r)]]) for _, r in bottomed]
+        ig = {float(v): j for j, v in enumerate(runs)}
+        ir = {float(v): i for i, v in enumerate(rises)}
+        x = [g + 0.3 * (ge[ig[g] + 1] - ge[ig[g]]) for g, _ in bottomed]
+        y = [r - 0.3 * (re_[ir[r] + 1] - re_[ir[r]]) for _, r in bottomed]
         ax.plot(x, y, "o", mfc="w", mec="k", ms=5, ls="none")
         handles.append(Line2D([], [], marker="o", mfc="w", mec="k", ms=4, ls="none",
                               label="a spring on its bump stop"))
-    handles += _codes_overlay(ax, np.asarray(runs, float), np.asarray(rises, float))
-    fig.legend(handles=handles, fontsize=7, loc="outside lower center", ncols=3)
-    ax.set_xlabel("run (going) [mm]")
-    ax.set_ylabel("rise [mm]")
-    ax.set_title(title or "dynamic simulation")
-    return atomic_savefig(fig, path, dpi=130)
+    return _finish_grid_map(fig, ax, handles, rises, runs, title or "dynamic simulation", path)
 
 
 def plot_study(rows: Sequence[Mapping[str, Any]], param: str, metrics: Sequence[str],
