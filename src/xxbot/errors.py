@@ -19,6 +19,12 @@ class InputError(ValueError):
         self.reason = reason
         super().__init__(f"{field}: {reason}")
 
+    def __reduce__(self) -> tuple[type, tuple[str, str]]:
+        # pickled with its own arguments (the default passes the message alone, which
+        # __init__ does not take: raised in a worker process, it broke the pool instead of
+        # reaching the caller)
+        return type(self), (self.field, self.reason)
+
 
 class SweepInterrupted(KeyboardInterrupt):
     """A sweep stopped by the user (Ctrl-C) part of the way: how far it got and where its
@@ -44,3 +50,6 @@ class SweepInterrupted(KeyboardInterrupt):
         what = f"tasks {during}" if during else "tasks"
         super().__init__(f"interrupted with {done} of {total} {what} done; {kept} (no CSV "
                          "was written)")
+
+    def __reduce__(self) -> tuple[type, tuple[int, int, str | None, str]]:
+        return type(self), (self.done, self.total, self.store, self.during)
