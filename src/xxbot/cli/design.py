@@ -169,9 +169,10 @@ DIFFER_SHOWN = 12
 
 
 def _print_envelope(res: Any) -> None:
-    from xxbot.design.envelope import verdict_words
+    from xxbot.design.envelope import dynamic_outcome_words, verdict_words
 
-    words = verdict_words(res.settings.get("direction", "ascend"))
+    direction = res.settings.get("direction", "ascend")
+    words = verdict_words(direction)
     passed, verb = words["passes"], words["verb"]
     counts: dict[str, int] = {}
     for r in res.rows:
@@ -183,7 +184,8 @@ def _print_envelope(res: Any) -> None:
     for r in differ[:DIFFER_SHOWN]:
         statics = passed if r.get("climbs") else str(r.get("outcome"))
         click.echo(f"  {r['rise_mm']:g} x {r['run_mm']:g} mm: quasi-static {statics}, dynamics "
-                   f"{_dynamic_words(r, words)} ({r.get('dyn_reason')})")
+                   f"{dynamic_outcome_words(str(r.get('dyn_outcome')), direction)} "
+                   f"({r.get('dyn_reason')})")
     if len(differ) > DIFFER_SHOWN:
         click.echo(f"  ... {len(differ) - DIFFER_SHOWN} more (envelope.csv, dyn_agrees)")
     try:
@@ -196,14 +198,9 @@ def _print_envelope(res: Any) -> None:
                f"{p.get('peak_spring', '')} {p.get('peak_spring_N', math.nan):.0f} N "
                f"({p.get('peak_spring_ratio', math.nan):.2f} of its bump-stop force), peak "
                f"torque {p.get('peak_torque_Nm', math.nan):.1f} N m"
-               + (f"; dynamics {_dynamic_words(p, words)}" if p.get("dyn_outcome") else ""))
+               + (f"; dynamics {dynamic_outcome_words(p['dyn_outcome'], direction)}"
+                  if p.get("dyn_outcome") else ""))
 
-
-def _dynamic_words(row: dict[str, Any], words: dict[str, str]) -> str:
-    """A row's dynamic outcome in the envelope's words: the contract's ``climbed`` is "descended"
-    on a descent (its message says "descended ... rear first")."""
-    outcome = str(row.get("dyn_outcome"))
-    return words["passed"] if outcome == "climbed" else outcome.replace("_", " ")
 
 
 # ------------------------------------------------------------------------------- study

@@ -3,9 +3,9 @@
 :func:`validate` (``xxbot optimize --validate-dynamics``) runs the ``xxbot simulate`` command
 in a child process for each staircase, on the design saved as a robot file, and reads the
 outcome from its ``simulate.json`` (``shared/contracts/simulate.schema.json``: ``outcome`` is
-``"climbed"`` when the robot reached the top landing). Going through the command keeps the
-optimiser independent of the dynamics package's internals, and a crash or a hang of the
-simulation cannot take it down.
+``"climbed"`` when the robot reached the top landing; its ``springs`` read with
+:func:`xxbot.dynamics.simulate.springs_on_bump_stop`). Going through the command, a crash or a
+hang of the simulation cannot take the optimiser down.
 
 :func:`dynamic_row` (``xxbot envelope --validate-dynamics``) runs the simulation in the sweep's
 own worker, next to the quasi-static climb of the same staircase (one process per staircase
@@ -48,6 +48,7 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
     if not available():
         return {"ran": False, "climbed": None,
                 "message": "not run: the dynamic simulation (xxbot simulate) is not installed"}
+    from xxbot.dynamics.simulate import springs_on_bump_stop
     descend = settings.get("direction") == "descend"
     if descend and settings.get("rear_first") is False:
         return {"ran": False, "climbed": None,
@@ -85,8 +86,7 @@ def validate(robot: Robot, stairs: Sequence[tuple[float, float]], settings: Mapp
                 outcome, message = "error", f"exit {proc.returncode}: {tail[0]}"
         except subprocess.TimeoutExpired:
             outcome, message = "timeout", f"no result within {timeout_s:g} s"
-        bottomed = sorted(name for name, v in springs.items()
-                          if v.get("first_on_bump_stop_t_s") is not None)
+        bottomed = sorted(springs_on_bump_stop(springs))
         runs.append({"rise_mm": rise, "run_mm": run, "outcome": outcome, "message": message,
                      "springs_on_bump_stop": bottomed, "springs": springs, "out": d.name})
     climbed = all(r["outcome"] == "climbed" for r in runs)
@@ -135,7 +135,7 @@ def dynamic_row(robot: Robot, rise: float, run: float, settings: Mapping[str, An
     if descend and not settings.get("rear_first"):
         return {**not_run, "dyn_reason": "the dynamics goes down rear first only"}
     try:
-        from xxbot.dynamics.simulate import simulate
+        from xxbot.dynamics.simulate import simulate, springs_on_bump_stop
     except ImportError as exc:
         return {**not_run, "dyn_reason": f"the dynamic simulation is not installed ({exc})"}
     from xxbot.description.terrain import Terrain
@@ -147,12 +147,11 @@ def dynamic_row(robot: Robot, rise: float, run: float, settings: Mapping[str, An
     except InputError as exc:  # a design the dynamic model cannot be built for: the row keeps
         # its quasi-static verdict and says why there is no dynamic one
         return {**not_run, "dyn_outcome": "error", "dyn_reason": f"not simulated: {exc}"}
-    springs = res.springs
-    bottomed = [name for name, v in springs.items() if v["first_on_bump_stop_t_s"] is not None]
-    ratio = max((v["peak_force_N"] / v["bump_stop_force_N"] for v in springs.values()),
+    ratio = max((v["peak_force_N"] / v["bump_stop_force_N"] for v in res.springs.values()),
                 default=float("nan"))
     climbed = res.outcome == "climbed"
     return {"dyn_climbs": climbed, "dyn_outcome": res.outcome, "dyn_reason": res.message,
-            "dyn_time_s": float(res.sim_time), "dyn_springs_on_bump_stop": ";".join(bottomed),
+            "dyn_time_s": float(res.sim_time),
+            "dyn_springs_on_bump_stop": ";".join(springs_on_bump_stop(res.springs)),
             "dyn_peak_spring_ratio": float(ratio),
             "dyn_agrees": climbed == bool(quasi_static_climbs)}

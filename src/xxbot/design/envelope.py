@@ -27,7 +27,7 @@ from xxbot.description.robot import Robot
 from xxbot.errors import InputError
 
 from .codes import codes_met
-from .dynamic import DYNAMIC_COLUMNS
+from .dynamic import DYNAMIC_COLUMNS, dynamic_row
 from .evaluate import MM, _robot, check_reach, robot_context, staircase_geometry
 from .sweep import SweepResult, run_sweep
 
@@ -56,6 +56,12 @@ def verdict_words(direction: str) -> dict[str, str]:
     "descended"), ``failed`` ("not climbed" / "not descended") and ``verb`` ("climb" /
     "descend")."""
     return _VERDICT_WORDS["descend" if direction == "descend" else "ascend"]
+
+
+def dynamic_outcome_words(outcome: str, direction: str) -> str:
+    """A dynamic outcome (a row's ``dyn_outcome``) in the envelope's words: the contract's
+    ``climbed`` is "descended" on a descent (its message says "descended ... rear first")."""
+    return verdict_words(direction)["passed"] if outcome == "climbed" else outcome.replace("_", " ")
 
 
 #: Wall-time limit of one staircase's climb [s] (a safety net against a solver that hangs);
@@ -202,8 +208,6 @@ def climb_row(robot: Robot, rise: float, run: float, settings: Mapping[str, Any]
                geometric_ok=geo["geometric_ok"],
                codes=";".join(codes_met(rise / MM, run / MM)))
     if settings.get("dynamics"):
-        from .dynamic import dynamic_row  # (MuJoCo imported there, only when it runs)
-
         row.update(dynamic_row(robot, rise, run, settings, bool(row["climbs"])))
     return row
 

@@ -550,14 +550,20 @@ def spring_extremes(columns: dict[str, np.ndarray], robot: Robot, *,
     return out
 
 
+def springs_on_bump_stop(springs: dict[str, dict[str, Any]]) -> list[str]:
+    """The springs of a run's :func:`spring_extremes` (or of ``simulate.json``'s ``springs``)
+    that reached their bump stop, in its order."""
+    return [name for name, v in springs.items() if v.get("first_on_bump_stop_t_s") is not None]
+
+
 def bump_stop_words(springs: dict[str, dict[str, float | None]]) -> str:
     """One line on the springs that reached their bump stop in a run (:func:`spring_extremes`):
     ``"S1 0.42 s from t = 42.62 s, S4 0.10 s from t = 50.86 s"``, or ``"none"``."""
-    hit = [(name, v) for name, v in springs.items() if v["first_on_bump_stop_t_s"] is not None]
+    hit = springs_on_bump_stop(springs)
     if not hit:
         return "none"
-    return ", ".join(f"{name} {v['on_bump_stop_s']:.2f} s from t = "
-                     f"{v['first_on_bump_stop_t_s']:.2f} s" for name, v in hit)
+    return ", ".join(f"{name} {springs[name]['on_bump_stop_s']:.2f} s from t = "
+                     f"{springs[name]['first_on_bump_stop_t_s']:.2f} s" for name in hit)
 
 
 def reverse_spawn(robot: Robot, terrain: Terrain) -> np.ndarray:

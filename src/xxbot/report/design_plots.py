@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from xxbot.design.codes import BLONDEL_STRIDE_MM, BUILDING_CODES
-from xxbot.design.envelope import verdict_words
+from xxbot.design.envelope import dynamic_outcome_words, verdict_words
 from xxbot.files import atomic_savefig
 
 #: The paper's staircase (Section 4): rise, run [mm].
@@ -206,10 +206,8 @@ def plot_envelope_dynamics(rows: Sequence[Mapping[str, Any]], rises: Sequence[fl
     ax = fig.add_subplot()
     present = _draw_categories(ax, rows, rises, runs, DYNAMIC_OUTCOME_COLORS,
                                lambda row: str(row.get("dyn_outcome") or "not_run"))
-    words = verdict_words(direction)
     handles: list[Any] = [Patch(color=DYNAMIC_OUTCOME_COLORS[name],
-                                label=("dynamics: " + (words["passed"] if name == "climbed"
-                                                       else name.replace("_", " "))))
+                                label="dynamics: " + dynamic_outcome_words(name, direction))
                           for name in present]
     differ = [(float(r["run_mm"]), float(r["rise_mm"])) for r in rows
               if r.get("dyn_agrees") is False]
